@@ -1,0 +1,13 @@
+"""meshslide: slide the vertices of a polygon mesh over its own surface.
+
+An implementation of D. Pinskiy, "Sliding Deformation: Shape Preserving Per-Vertex
+Displacement" (Eurographics 2010).  The public names are those of ``SPEC.md``;
+importing this package pulls in no optional extra.
+"""
+
+from .errors import FormatError, MeshError, MeshslideError, SlideError
+from .mesh import Mesh
+from .core import FALLOFFS, STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, DeformationSpace, SlideResult, slide
+
+__all__ = ["Mesh", "DeformationSpace", "SlideResult", "slide", "FALLOFFS", "STATUS_OK", "STATUS_BOUNDARY", "STATUS_STALLED", "MeshslideError", "MeshError", "SlideError", "FormatError"]
+__version__ = "0.1.0"

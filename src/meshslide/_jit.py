@@ -1,0 +1,25 @@
+"""The one place that sets numba's compilation flags.
+
+Every kernel in meshslide is decorated with :func:`kernel`: ``cache=True`` (the
+compiled code is stored beside the sources, so a fresh process pays the compile
+once per install), ``nogil=True`` (a viewer or a bake can run kernels on threads),
+and no ``fastmath`` (results must be reproducible bit for bit, and must not depend
+on the thread count).  Kernels never set their own flags.
+"""
+
+from __future__ import annotations
+
+import numba
+
+__all__ = ["kernel", "prange"]
+
+prange = numba.prange
+
+
+def kernel(fn=None, *, parallel: bool = False):
+    """Compile ``fn`` with meshslide's flags; ``parallel=True`` enables ``prange``."""
+
+    def wrap(f):
+        return numba.njit(cache=True, nogil=True, parallel=parallel, fastmath=False, error_model="numpy")(f)
+
+    return wrap if fn is None else wrap(fn)

@@ -1,0 +1,154 @@
+"""Local parameterization (§3.1): one chart per active vertex, in its tangent plane.
+
+A chart maps a mesh vertex ``Q`` near the active vertex ``P`` to ``u_PQ`` in ``P``'s
+tangent plane Ψ_p (equations 1-3): a direction times the length of the normal curve
+from ``P`` to ``Q`` (the mesh cut by the plane spanned by ``n_P`` and ``PQ``,
+:func:`meshslide.core.geometry.normal_curve`).  Every chart starts with the 1-ring —
+all corners of the faces around ``P`` — and grows on demand, one face at a time, while
+a displaced point is being located (:mod:`meshslide.core.displace`).  Charts are
+independent of each other, so they are built in parallel.
+
+Two variants, chosen by ``chart=``:
+
+``"paper"``
+    As §3.1: the direction of ``u_PQ`` is ``PQ`` projected into Ψ_p, its length the
+    sum of the normal curve's chords.
+``"geodesic"`` (the default)
+    The same normal curve, with two corrections that make the chart the exponential
+    map to third order: each chord is lengthened to the arc its end normals bound
+    (chord/arc = sin(φ/2)/(φ/2), about φ²/24 too short: 0.04 % at 64 faces around a
+    circle), and the direction is corrected for the curvature the projection ignores,
+    ``log_P(Q) ≈ Π(PQ) - (h/3) Π(n_Q - n_P)`` with ``h = PQ·n_P`` (from the geodesic's
+    Taylor expansion ``γ = P + s v + ½ s² II(v,v) n - ⅙ s³ II(v,v) S v + …``).  On a
+    cylinder the projected direction of a diagonal neighbour is off by
+    ``sin 2ψ · α²/12`` (α the angle around the axis): 0.08 % for 64 faces around.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jit import kernel, prange
+from .geometry import WALK_OK, dot3, norm3, normal_curve, tangent_basis
+
+CHART_PAPER = 0
+CHART_GEODESIC = 1
+CHARTS = {"paper": CHART_PAPER, "geodesic": CHART_GEODESIC}
+
+# A normal curve gives up after this many faces, or this many times the chord.
+MAX_CURVE_STEPS = 256
+MAX_CURVE_STRETCH = 4.0
+
+
+@kernel
+def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                vertex_offsets, vertex_corners, p, q, b1, b2, mode):
+    """Chart coordinates ``(x, y, ok)`` of vertex ``q`` in the chart of vertex ``p``.
+
+    ``ok`` is False where the normal curve did not reach ``q`` (an open boundary or a
+    fold in between); the chord, arc-corrected in the geodesic mode, stands in for its
+    length then.
+    """
+    if q == p:
+        return 0.0, 0.0, True
+    n = N[p]
+    d = P[q] - P[p]
+    h = dot3(d, n)
+    dirv = d - h * n
+    if mode == CHART_GEODESIC:
+        dn = N[q] - n
+        dn = dn - dot3(dn, n) * n
+        dirv = dirv - (h / 3.0) * dn
+    chord = norm3(d)
+    frame = np.zeros(3)
+    L, status = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                             vertex_offsets, vertex_corners, p, q, mode == CHART_GEODESIC, frame,
+                             MAX_CURVE_STEPS, MAX_CURVE_STRETCH * chord)
+    ok = status == WALK_OK
+    if not ok:
+        L = chord
+    Ld = norm3(dirv)
+    if Ld == 0.0:
+        return 0.0, 0.0, False
+    return L * dot3(dirv, b1) / Ld, L * dot3(dirv, b2) / Ld, ok
+
+
+@kernel(parallel=True)
+def build_ring_charts(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                      vertex_offsets, vertex_corners, active, mode):
+    """The 1-ring charts of the active vertices.
+
+    Returns
+    -------
+    basis : (A, 2, 3) float64
+        Each active vertex's tangent basis ``{b1, b2}`` (equation 3): ``b1`` is its
+        first fan edge projected into the tangent plane, ``b2 = n × b1``.
+    chart_offsets : (A + 1,) int64
+    chart_vertex : (K,) int64
+    chart_uv : (K, 2) float64
+        Vertex ``chart_vertex[k]`` sits at ``chart_uv[k]`` in the chart of active vertex
+        ``i`` for ``k`` in ``chart_offsets[i]:chart_offsets[i+1]``: the distinct corners
+        of the faces around it, itself first at (0, 0).
+    chart_ok : (K,) bool
+        False where the normal curve failed and the chord stood in.
+    """
+    A = active.size
+    counts = np.empty(A, np.int64)
+    for i in range(A):
+        p = active[i]
+        c = 1
+        for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
+            f = corner_face[vertex_corners[k]]
+            c += face_offsets[f + 1] - face_offsets[f] - 1
+        counts[i] = c
+    offsets = np.zeros(A + 1, np.int64)
+    for i in range(A):
+        offsets[i + 1] = offsets[i] + counts[i]
+    K = offsets[A]
+    chart_vertex = np.full(K, -1, np.int64)
+    chart_uv = np.zeros((K, 2))
+    chart_ok = np.ones(K, np.bool_)
+    basis = np.zeros((A, 2, 3))
+    n_used = np.zeros(A, np.int64)
+    for i in prange(A):
+        p = active[i]
+        s = offsets[i]
+        h0 = vertex_corners[vertex_offsets[p]]
+        e = P[face_vertices[next_corner[h0]]] - P[p]
+        b1, b2 = tangent_basis(N[p], e)
+        basis[i, 0] = b1
+        basis[i, 1] = b2
+        chart_vertex[s] = p
+        used = 1
+        for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
+            f = corner_face[vertex_corners[k]]
+            for c in range(face_offsets[f], face_offsets[f + 1]):
+                q = face_vertices[c]
+                seen = False
+                for j in range(s, s + used):
+                    if chart_vertex[j] == q:
+                        seen = True
+                        break
+                if seen:
+                    continue
+                x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                       twin, vertex_offsets, vertex_corners, p, q, b1, b2, mode)
+                chart_vertex[s + used] = q
+                chart_uv[s + used, 0] = x
+                chart_uv[s + used, 1] = y
+                chart_ok[s + used] = ok
+                used += 1
+        n_used[i] = used
+    # Compact: vertices shared by several faces of the ring were counted more than once.
+    new_offsets = np.zeros(A + 1, np.int64)
+    for i in range(A):
+        new_offsets[i + 1] = new_offsets[i] + n_used[i]
+    cv = np.empty(new_offsets[A], np.int64)
+    cu = np.empty((new_offsets[A], 2))
+    co = np.empty(new_offsets[A], np.bool_)
+    for i in prange(A):
+        for j in range(n_used[i]):
+            cv[new_offsets[i] + j] = chart_vertex[offsets[i] + j]
+            cu[new_offsets[i] + j] = chart_uv[offsets[i] + j]
+            co[new_offsets[i] + j] = chart_ok[offsets[i] + j]
+    return basis, new_offsets, cv, cu, co

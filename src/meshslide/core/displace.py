@@ -1,0 +1,299 @@
+"""Vertex displacement (§3.3, equations 5-8): locate each displaced point in its chart
+and map it back onto the surface.
+
+Each active vertex ``P`` has a target ``d_p`` in its chart (equation 7).  The target is
+first looked for in the chart's faces around ``P``; when it is not there, the segment
+from ``P`` to the target is followed through the projected faces, crossing into the
+face beyond each chart edge it leaves through, and adding that face to the chart (its
+new corners get their chart coordinates from normal curves) until the face holding the
+target is reached — the paper's on-demand growth, one face at a time.  The target's
+intrinsic coordinates in that projected face (barycentric on a triangle, inverse
+bilinear on a quad, the centroid fan on an n-gon, see :mod:`meshslide.mesh.evaluate`)
+are then the sliding map ``(face, face_coords)`` and give the 3D point on the face.
+
+A segment that leaves the mesh through an open boundary edge stops on it
+(``STATUS_BOUNDARY``); one that does not arrive within its face budget stops where it
+is (``STATUS_STALLED``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jit import kernel, prange
+from .charts import chart_point
+from .geometry import barycentric, cross2, inverse_bilinear
+
+STATUS_OK = 0
+STATUS_BOUNDARY = 1
+STATUS_STALLED = 2
+
+EPS = 1e-10  # tolerance on face coordinates for "inside"
+GROW_CAPACITY = 256  # chart vertices a single walk remembers beyond the 1-ring
+
+
+@kernel
+def corner_coords(n, j):
+    """Face coordinates of corner ``j`` of an ``n``-gon."""
+    if n == 3:
+        if j == 0:
+            return 0.0, 0.0
+        if j == 1:
+            return 1.0, 0.0
+        return 0.0, 1.0
+    if n == 4:
+        if j == 0:
+            return 0.0, 0.0
+        if j == 1:
+            return 1.0, 0.0
+        if j == 2:
+            return 1.0, 1.0
+        return 0.0, 1.0
+    return float(j), 0.0
+
+
+@kernel
+def locate_in_face(n, cx, cy, tx, ty, clamp):
+    """Face coordinates ``(u, v, inside)`` of the chart point ``(tx, ty)`` in a projected face.
+
+    With ``clamp`` the coordinates are forced into the face even when the point is outside
+    (used where a walk stops on an edge or gives up).
+    """
+    if n == 3:
+        u, v = barycentric(tx, ty, cx[0], cy[0], cx[1], cy[1], cx[2], cy[2])
+        if not (u == u and v == v):
+            return 0.0, 0.0, False
+        inside = u >= -EPS and v >= -EPS and u + v <= 1.0 + EPS
+        if inside or clamp:
+            u = min(max(u, 0.0), 1.0)
+            v = min(max(v, 0.0), 1.0)
+            if u + v > 1.0:
+                s = u + v
+                u /= s
+                v /= s
+        return u, v, inside
+    if n == 4:
+        u, v = inverse_bilinear(tx, ty, cx[0], cy[0], cx[1], cy[1], cx[2], cy[2], cx[3], cy[3])
+        if not (u == u and v == v):
+            if clamp:
+                # Degenerate chart quad: fall back to its two triangles (c0 c1 c2), (c0 c2 c3).
+                a, b = barycentric(tx, ty, cx[0], cy[0], cx[1], cy[1], cx[2], cy[2])
+                if a == a:
+                    return min(max(a + b, 0.0), 1.0), min(max(b, 0.0), 1.0), False
+                return 0.5, 0.5, False
+            return 0.0, 0.0, False
+        inside = u >= -EPS and u <= 1.0 + EPS and v >= -EPS and v <= 1.0 + EPS
+        if inside or clamp:
+            u = min(max(u, 0.0), 1.0)
+            v = min(max(v, 0.0), 1.0)
+        return u, v, inside
+    mx = 0.0
+    my = 0.0
+    for k in range(n):
+        mx += cx[k]
+        my += cy[k]
+    mx /= n
+    my /= n
+    best_i = 0
+    best_a = 0.0
+    best_b = 0.0
+    best_out = np.inf
+    for i in range(n):
+        j = (i + 1) % n
+        a, b = barycentric(tx, ty, cx[i], cy[i], cx[j], cy[j], mx, my)
+        if not (a == a and b == b):
+            continue
+        c = 1.0 - a - b
+        out = max(max(-a, -b), max(-c, 0.0))
+        if out < best_out:
+            best_out = out
+            best_i = i
+            best_a = a
+            best_b = b
+    inside = best_out <= EPS
+    if inside or clamp:
+        a = min(max(best_a, 0.0), 1.0)
+        b = min(max(best_b, 0.0), 1.0)
+        if a + b > 1.0:
+            s = a + b
+            a /= s
+            b /= s
+        # Point = (1-a-b) c_i + a c_{i+1} + b m  ->  u = i + a / (1-b), v = b.
+        w = 1.0 - b
+        t = a / w if w > 0.0 else 0.0
+        return best_i + min(max(t, 0.0), 1.0), b, inside
+    return 0.0, 0.0, False
+
+
+@kernel
+def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+               vertex_offsets, vertex_corners, p, b1, b2, mode, f, ring_v, ring_uv, grow_v, grow_uv, n_grow,
+               cx, cy):
+    """Chart coordinates of the corners of face ``f`` into ``cx, cy``; returns the new ``n_grow``."""
+    s = face_offsets[f]
+    n = face_offsets[f + 1] - s
+    for j in range(n):
+        q = face_vertices[s + j]
+        found = False
+        for k in range(ring_v.size):
+            if ring_v[k] == q:
+                cx[j] = ring_uv[k, 0]
+                cy[j] = ring_uv[k, 1]
+                found = True
+                break
+        if not found:
+            for k in range(n_grow):
+                if grow_v[k] == q:
+                    cx[j] = grow_uv[k, 0]
+                    cy[j] = grow_uv[k, 1]
+                    found = True
+                    break
+        if not found:
+            x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                                   vertex_offsets, vertex_corners, p, q, b1, b2, mode)
+            cx[j] = x
+            cy[j] = y
+            if n_grow < grow_v.size:
+                grow_v[n_grow] = q
+                grow_uv[n_grow, 0] = x
+                grow_uv[n_grow, 1] = y
+                n_grow += 1
+    return n_grow
+
+
+@kernel(parallel=True)
+def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                   vertex_offsets, vertex_corners, max_face_size, active, basis,
+                   chart_offsets, chart_vertex, chart_uv, targets, mode, max_faces):
+    """Locate every active vertex's target ``targets[i]`` (chart coordinates) on the mesh.
+
+    Returns
+    -------
+    face : (A,) int64
+    coords : (A, 2) float64
+    status : (A,) int8
+    walked : (A,) int32
+        Faces crossed beyond the 1-ring (0 when the target lies in the 1-ring).
+    """
+    A = active.size
+    face_out = np.empty(A, np.int64)
+    coords_out = np.empty((A, 2))
+    status = np.zeros(A, np.int8)
+    walked = np.zeros(A, np.int32)
+    for i in prange(A):
+        p = active[i]
+        tx = targets[i, 0]
+        ty = targets[i, 1]
+        ring_v = chart_vertex[chart_offsets[i] : chart_offsets[i + 1]]
+        ring_uv = chart_uv[chart_offsets[i] : chart_offsets[i + 1]]
+        b1 = basis[i, 0]
+        b2 = basis[i, 1]
+        h0 = vertex_corners[vertex_offsets[p]]
+        if tx == 0.0 and ty == 0.0:
+            f = corner_face[h0]
+            u, v = corner_coords(face_offsets[f + 1] - face_offsets[f], h0 - face_offsets[f])
+            face_out[i] = f
+            coords_out[i, 0] = u
+            coords_out[i, 1] = v
+            continue
+        cx = np.empty(max_face_size)
+        cy = np.empty(max_face_size)
+        grow_v = np.empty(GROW_CAPACITY, np.int64)
+        grow_uv = np.empty((GROW_CAPACITY, 2))
+        n_grow = 0
+        # 1. The faces around P.  Also note the one whose sector holds the target's direction.
+        done = False
+        start_f = -1
+        for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
+            h = vertex_corners[k]
+            f = corner_face[h]
+            s = face_offsets[f]
+            n = face_offsets[f + 1] - s
+            n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                                vertex_offsets, vertex_corners, p, b1, b2, mode, f, ring_v, ring_uv,
+                                grow_v, grow_uv, n_grow, cx, cy)
+            u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
+            if inside:
+                face_out[i] = f
+                coords_out[i, 0] = u
+                coords_out[i, 1] = v
+                done = True
+                break
+            if start_f < 0:
+                j = h - s
+                ja = (j + 1) % n
+                jb = (j + n - 1) % n
+                ca = cross2(cx[ja], cy[ja], tx, ty)
+                cb = cross2(tx, ty, cx[jb], cy[jb])
+                if cross2(cx[ja], cy[ja], cx[jb], cy[jb]) >= 0.0:
+                    in_sector = ca >= 0.0 and cb >= 0.0
+                else:
+                    in_sector = ca >= 0.0 or cb >= 0.0
+                if in_sector:
+                    start_f = f
+        if done:
+            continue
+        if start_f < 0:
+            start_f = corner_face[h0]
+        # 2. Walk the segment 0 -> T through projected faces, growing the chart.
+        f = start_f
+        entry = -1
+        t_entry = 0.0
+        result_status = STATUS_STALLED
+        steps = 0
+        while True:
+            s = face_offsets[f]
+            n = face_offsets[f + 1] - s
+            n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                                vertex_offsets, vertex_corners, p, b1, b2, mode, f, ring_v, ring_uv,
+                                grow_v, grow_uv, n_grow, cx, cy)
+            if entry >= 0:
+                u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
+                if inside:
+                    face_out[i] = f
+                    coords_out[i, 0] = u
+                    coords_out[i, 1] = v
+                    result_status = STATUS_OK
+                    break
+            # The exit: the edge the line 0 -> T crosses first beyond the entry.
+            best_e = -1
+            best_t = np.inf
+            for j in range(n):
+                e = s + j
+                if e == entry:
+                    continue
+                j2 = (j + 1) % n
+                sa = cross2(tx, ty, cx[j], cy[j])
+                sb = cross2(tx, ty, cx[j2], cy[j2])
+                if (sa >= 0.0) == (sb >= 0.0):
+                    continue
+                tau = sa / (sa - sb)
+                X = cx[j] + tau * (cx[j2] - cx[j])
+                Y = cy[j] + tau * (cy[j2] - cy[j])
+                t = (X * tx + Y * ty) / (tx * tx + ty * ty)
+                if t > t_entry - 1e-12 * (entry >= 0) and t < best_t and not (entry < 0 and t <= 0.0):
+                    best_e = e
+                    best_t = t
+            if best_e < 0 or best_t >= 1.0 or steps >= max_faces:
+                # Numerically the target is here (or no way on): put it on this face.
+                u, v, inside = locate_in_face(n, cx, cy, tx, ty, True)
+                face_out[i] = f
+                coords_out[i, 0] = u
+                coords_out[i, 1] = v
+                result_status = STATUS_OK if (best_e >= 0 and best_t >= 1.0) or inside else STATUS_STALLED
+                break
+            tw = twin[best_e]
+            if tw < 0:
+                u, v, inside = locate_in_face(n, cx, cy, best_t * tx, best_t * ty, True)
+                face_out[i] = f
+                coords_out[i, 0] = u
+                coords_out[i, 1] = v
+                result_status = STATUS_BOUNDARY
+                break
+            f = corner_face[tw]
+            entry = tw
+            t_entry = best_t
+            steps += 1
+        status[i] = result_status
+        walked[i] = steps
+    return face_out, coords_out, status, walked

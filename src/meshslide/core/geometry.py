@@ -1,0 +1,327 @@
+"""Geometric primitives the kernels share: small vector algebra, the minimal rotation
+between two normals, intrinsic coordinates in a projected face, and one walk along a
+normal curve (§3.1 of the paper).
+
+Everything here is a numba kernel on scalars and small arrays, so that the chart
+builder (``charts``), the region-basis transport (``transport``) and the displacement
+(``displace``) compile it into their own loops.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import kernel
+
+# Statuses of a walk along a normal curve.
+WALK_OK = 0
+WALK_BOUNDARY = 1  # the curve reached an open boundary before its target
+WALK_LOST = 2  # the curve did not reach its target within its step or length budget
+WALK_DEGENERATE = 3  # no plane: the target lies along the normal, or a zero normal
+
+
+@kernel
+def dot3(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@kernel
+def cross3(a, b):
+    return np.array((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
+
+
+@kernel
+def norm3(a):
+    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+@kernel
+def min_rotate(v, n1, n2):
+    """Rotate ``v`` by the smallest rotation that takes unit ``n1`` to unit ``n2``.
+
+    ``R v = v + 2 (n1·v) n2 - ((n1+n2)·v) / (1 + n1·n2) (n1+n2)``: Rodrigues' formula
+    written without the axis, so it is exact for parallel normals and needs no trig.
+    Opposite normals have no smallest rotation; ``v`` is then returned unchanged.
+    """
+    c = dot3(n1, n2)
+    if c <= -1.0 + 1e-12:
+        return v.copy()
+    s = n1 + n2
+    return v + 2.0 * dot3(n1, v) * n2 - (dot3(s, v) / (1.0 + c)) * s
+
+
+@kernel
+def tangent_basis(n, e):
+    """An orthonormal basis ``(b1, b2)`` of the plane normal to ``n``: ``b1`` along ``e``
+    projected (Gram-Schmidt, as the paper's note to equation 3 suggests), ``b2 = n × b1``."""
+    b1 = e - dot3(e, n) * n
+    L = norm3(b1)
+    if L < 1e-300:
+        # e along n: take the axis least aligned with n.
+        a = np.zeros(3)
+        k = 0
+        if abs(n[1]) < abs(n[k]):
+            k = 1
+        if abs(n[2]) < abs(n[k]):
+            k = 2
+        a[k] = 1.0
+        b1 = a - dot3(a, n) * n
+        L = norm3(b1)
+    b1 = b1 / L
+    b2 = cross3(n, b1)
+    return b1, b2
+
+
+@kernel
+def arc_factor(n1, n2, m):
+    """Arc length over chord length of a circle arc whose end normals, seen in the
+    plane with unit normal ``m``, are ``n1`` and ``n2``: ``(φ/2) / sin(φ/2)``."""
+    a = n1 - dot3(n1, m) * m
+    b = n2 - dot3(n2, m) * m
+    c = cross3(a, b)
+    phi = math.atan2(norm3(c), dot3(a, b))
+    h = 0.5 * phi
+    if h < 1e-4:
+        return 1.0 + h * h / 6.0
+    return h / math.sin(h)
+
+
+@kernel
+def face_has_vertex(face_offsets, face_vertices, f, v):
+    for k in range(face_offsets[f], face_offsets[f + 1]):
+        if face_vertices[k] == v:
+            return True
+    return False
+
+
+@kernel
+def lerp_normal(N, a, b, tau):
+    n = (1.0 - tau) * N[a] + tau * N[b]
+    L = norm3(n)
+    if L > 0.0:
+        n = n / L
+    return n
+
+
+@kernel
+def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                 vertex_offsets, vertex_corners, s, t, arc, frame, max_steps, max_length):
+    """Walk the normal curve from vertex ``s`` to vertex ``t`` (§3.1, Figure 3).
+
+    The curve is the mesh cut by the plane through ``P[s]`` spanned by the normal
+    ``N[s]`` and the direction ``P[t] - P[s]``, walked face to face from ``s`` in the
+    direction of ``t`` until a face holding ``t`` is reached.  Segment lengths are
+    summed; with ``arc`` each segment's chord is lengthened to the circle arc that
+    its end normals (vertex normals interpolated along the crossed edges) bound, which
+    makes the sum exact on spheres and cylinders up to the normals' own error.
+
+    ``frame`` (a 3-vector, updated in place) is carried along: at every crossing it is
+    turned by the minimal rotation between consecutive normals, ending in ``t``'s
+    tangent plane.  On a sphere those normals all lie in the cutting plane, so this is
+    parallel transport along the great circle; on a developable surface it is exact.
+
+    A vertex exactly on the plane counts as lying on its positive side (symbolic
+    perturbation), so a curve through a vertex crosses one of its edges at an end.
+
+    Returns
+    -------
+    (length, status)
+        ``status`` is one of ``WALK_OK``, ``WALK_BOUNDARY``, ``WALK_LOST``,
+        ``WALK_DEGENERATE``; the length is then the part walked.
+    """
+    X0 = P[s].copy()
+    n0 = N[s]
+    d = P[t] - X0
+    m = cross3(n0, d)
+    Lm = norm3(m)
+    if Lm <= 1e-14 * norm3(d) or norm3(n0) == 0.0:
+        return 0.0, WALK_DEGENERATE
+    m = m / Lm
+    w = d - dot3(d, n0) * n0
+    # The target in a face around s: the curve is the straight cut from s to t.
+    for k in range(vertex_offsets[s], vertex_offsets[s + 1]):
+        f = corner_face[vertex_corners[k]]
+        if face_has_vertex(face_offsets, face_vertices, f, t):
+            L = norm3(d)
+            if arc:
+                L *= arc_factor(n0, N[t], m)
+            tmp = min_rotate(frame, n0, N[t])
+            frame[:] = tmp
+            return L, WALK_OK
+    # Otherwise find the face around s that the plane leaves s into, toward t.
+    exit_h = -1
+    X = X0
+    tau_x = 0.0
+    for k in range(vertex_offsets[s], vertex_offsets[s + 1]):
+        h = vertex_corners[k]
+        e = next_corner[h]
+        while next_corner[e] != h:
+            a = face_vertices[e]
+            b = face_vertices[next_corner[e]]
+            sa = dot3(m, P[a] - X0)
+            sb = dot3(m, P[b] - X0)
+            if (sa >= 0.0) != (sb >= 0.0):
+                tau = sa / (sa - sb)
+                Y = P[a] + tau * (P[b] - P[a])
+                if dot3(Y - X0, w) > 0.0:
+                    exit_h = e
+                    X = Y
+                    tau_x = tau
+                    break
+            e = next_corner[e]
+        if exit_h >= 0:
+            break
+    if exit_h < 0:
+        return 0.0, WALK_LOST
+    nX = lerp_normal(N, face_vertices[exit_h], face_vertices[next_corner[exit_h]], tau_x)
+    seg = norm3(X - X0)
+    if arc:
+        seg *= arc_factor(n0, nX, m)
+    length = seg
+    tmp = min_rotate(frame, n0, nX)
+    frame[:] = tmp
+    u = X - X0  # the direction of travel, kept from the last segment of non-zero length
+    if norm3(u) == 0.0:
+        u = w
+    for step in range(max_steps):
+        tw = twin[exit_h]
+        if tw < 0:
+            return length, WALK_BOUNDARY
+        f = corner_face[tw]
+        if face_has_vertex(face_offsets, face_vertices, f, t):
+            seg = norm3(P[t] - X)
+            if arc:
+                seg *= arc_factor(nX, N[t], m)
+            length += seg
+            tmp = min_rotate(frame, nX, N[t])
+            frame[:] = tmp
+            return length, WALK_OK
+        # The exit: another edge of f that the plane crosses, the nearest one ahead.
+        best = -1
+        best_ahead = np.inf
+        best_tau = 0.0
+        bestY = X
+        e = next_corner[tw]
+        while e != tw:
+            a = face_vertices[e]
+            b = face_vertices[next_corner[e]]
+            sa = dot3(m, P[a] - X0)
+            sb = dot3(m, P[b] - X0)
+            if (sa >= 0.0) != (sb >= 0.0):
+                tau = sa / (sa - sb)
+                Y = P[a] + tau * (P[b] - P[a])
+                ahead = dot3(Y - X, u)
+                if best < 0 or (ahead > 0.0 and (best_ahead <= 0.0 or ahead < best_ahead)):
+                    best = e
+                    best_ahead = ahead
+                    best_tau = tau
+                    bestY = Y
+            e = next_corner[e]
+        if best < 0:
+            return length, WALK_LOST
+        n_new = lerp_normal(N, face_vertices[best], face_vertices[next_corner[best]], best_tau)
+        seg = norm3(bestY - X)
+        if arc:
+            seg *= arc_factor(nX, n_new, m)
+        length += seg
+        tmp = min_rotate(frame, nX, n_new)
+        frame[:] = tmp
+        if norm3(bestY - X) > 0.0:
+            u = bestY - X
+        X = bestY
+        nX = n_new
+        exit_h = best
+        if length > max_length:
+            return length, WALK_LOST
+    return length, WALK_LOST
+
+
+# --------------------------------------------------------------------------- locate
+
+
+@kernel
+def cross2(ax, ay, bx, by):
+    return ax * by - ay * bx
+
+
+@kernel
+def barycentric(px, py, ax, ay, bx, by, cx, cy):
+    """(u, v) with p = (1-u-v) a + u b + v c; (nan, nan) for a degenerate triangle."""
+    d = cross2(bx - ax, by - ay, cx - ax, cy - ay)
+    if d == 0.0:
+        return np.nan, np.nan
+    u = cross2(px - ax, py - ay, cx - ax, cy - ay) / d
+    v = cross2(bx - ax, by - ay, px - ax, py - ay) / d
+    return u, v
+
+
+@kernel
+def inverse_bilinear(px, py, ax, ay, bx, by, cx, cy, dx, dy):
+    """(u, v) with p = (1-u)(1-v) a + u(1-v) b + uv c + (1-u)v d.
+
+    The closed form (a quadratic in v) picks the root nearest the unit square, then
+    two Newton steps on the full bilinear map polish it; where the closed form is
+    ill-conditioned (nearly degenerate or nearly parallelogram quads) Newton from the
+    centre takes over.  Returns (nan, nan) where no solution exists.
+    """
+    ex = bx - ax
+    ey = by - ay
+    fx = dx - ax
+    fy = dy - ay
+    gx = ax - bx + cx - dx
+    gy = ay - by + cy - dy
+    hx = px - ax
+    hy = py - ay
+    k2 = cross2(gx, gy, fx, fy)
+    k1 = cross2(ex, ey, fx, fy) + cross2(hx, hy, gx, gy)
+    k0 = cross2(hx, hy, ex, ey)
+    scale = abs(cross2(ex, ey, fx, fy)) + abs(cross2(gx, gy, fx, fy)) + 1e-300
+    u = np.nan
+    v = np.nan
+    if abs(k2) <= 1e-10 * scale:
+        if k1 != 0.0:
+            v = -k0 / k1
+    else:
+        disc = k1 * k1 - 4.0 * k0 * k2
+        if disc >= 0.0:
+            sq = math.sqrt(disc)
+            # Numerically stable pair of roots.
+            q = -0.5 * (k1 + math.copysign(sq, k1))
+            v1 = q / k2
+            v2 = k0 / q if q != 0.0 else v1
+            v = v1 if abs(v1 - 0.5) <= abs(v2 - 0.5) else v2
+    if v == v:
+        denx = ex + gx * v
+        deny = ey + gy * v
+        if abs(denx) >= abs(deny):
+            u = (hx - fx * v) / denx if denx != 0.0 else np.nan
+        else:
+            u = (hy - fy * v) / deny if deny != 0.0 else np.nan
+    if not (u == u and v == v) or abs(u) > 1e6 or abs(v) > 1e6:
+        u = 0.5
+        v = 0.5
+    # Newton on F(u, v) = a + e u + f v + g uv - p.
+    for _ in range(8):
+        rx = ex * u + fx * v + gx * u * v - hx
+        ry = ey * u + fy * v + gy * u * v - hy
+        j11 = ex + gx * v
+        j12 = fx + gx * u
+        j21 = ey + gy * v
+        j22 = fy + gy * u
+        det = j11 * j22 - j12 * j21
+        if det == 0.0:
+            break
+        du = (j22 * rx - j12 * ry) / det
+        dv = (-j21 * rx + j11 * ry) / det
+        u -= du
+        v -= dv
+        if abs(du) + abs(dv) < 1e-15:
+            break
+    rx = ex * u + fx * v + gx * u * v - hx
+    ry = ey * u + fy * v + gy * u * v - hy
+    tol = 1e-9 * (abs(ex) + abs(ey) + abs(fx) + abs(fy) + abs(gx) + abs(gy) + 1e-300)
+    if abs(rx) + abs(ry) > tol:
+        return np.nan, np.nan
+    return u, v

@@ -1,0 +1,207 @@
+"""Correspondence across local parameterizations (§3.2): the region basis carried to
+every active vertex.
+
+The region basis ``{a1, a2}`` is the handle's tangent basis.  Each active vertex needs
+its representation ``{a1', a2'}`` in its own tangent plane, so that one displacement
+``(s, t)`` means the same direction everywhere (equation 7).  Two ways, chosen by
+``transport=``:
+
+``"paper"``
+    §3.2 as written: breadth-first from the handle over the mesh edges, each vertex
+    takes the mean of its already-processed neighbours' ``a1``, ``a2`` projected into
+    its tangent plane (the garbled equation 4), then Gram-Schmidt.  The frame follows
+    the staircase of the breadth-first rings and drifts: on a quad sphere about 0.85°
+    mean / 3.7° max off parallel transport over a region of radius 0.7R.
+``"normal-curve"`` (the default)
+    The frame is carried from the handle along the normal curve to each vertex (the
+    same curve §3.1 uses for lengths), turned at every crossed edge by the minimal
+    rotation between consecutive normals.  On a sphere the normal curves from the
+    handle are great circles and the normals stay in their plane, so this is parallel
+    transport along the geodesic; on a developable surface it is exact.  Each vertex is
+    independent (parallel), and the cost grows with the active vertices' distance
+    from the handle, never with the mesh.  Where a curve cannot reach its vertex (an
+    open boundary or a fold between them) the vertex is settled afterwards, in order
+    of distance from the handle, from the frames of its already-settled neighbours
+    carried by the minimal rotation between the two vertex normals; a vertex that no
+    path reaches (another component) takes the handle's frame projected into its plane.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jit import kernel, prange
+from .geometry import WALK_OK, cross3, dot3, min_rotate, norm3, normal_curve
+
+TRANSPORT_PAPER = 0
+TRANSPORT_NORMAL_CURVE = 1
+TRANSPORTS = {"paper": TRANSPORT_PAPER, "normal-curve": TRANSPORT_NORMAL_CURVE}
+
+
+@kernel
+def _orthonormal_frame(n, a1):
+    """Project ``a1`` into the plane of ``n``, normalise, and complete with ``a2 = n × a1``."""
+    a1 = a1 - dot3(a1, n) * n
+    L = norm3(a1)
+    if L == 0.0:
+        return a1, a1
+    a1 = a1 / L
+    return a1, cross3(n, a1)
+
+
+@kernel(parallel=True)
+def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                         vertex_offsets, vertex_corners, handle, a1, active, max_steps, stretch):
+    A = active.size
+    out = np.zeros((A, 3))
+    ok = np.zeros(A, np.bool_)
+    for i in prange(A):
+        p = active[i]
+        if p == handle:
+            out[i] = a1
+            ok[i] = True
+            continue
+        frame = a1.copy()
+        chord = norm3(P[p] - P[handle])
+        L, status = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                                 vertex_offsets, vertex_corners, handle, p, False, frame,
+                                 max_steps, stretch * chord)
+        if status == WALK_OK:
+            f1, _ = _orthonormal_frame(N[p], frame)
+            out[i] = f1
+            ok[i] = norm3(f1) > 0.0
+    return out, ok
+
+
+@kernel
+def _settle_upwind(P, N, face_vertices, next_corner, prev_corner, twin, vertex_offsets, vertex_corners,
+                   handle, a1, active, local, frames, ok):
+    """Give a frame to every active vertex whose normal curve failed (see module notes).
+
+    ``local[v]`` is the index of vertex ``v`` in ``active`` or -1.  Vertices are taken
+    in order of distance from the handle; each averages the frames of its settled
+    neighbours (active ones, by an edge) carried by the minimal rotation between the
+    two normals.  Unreached ones get the handle's frame projected into their plane.
+    """
+    A = active.size
+    dist = np.empty(A)
+    for i in range(A):
+        dist[i] = norm3(P[active[i]] - P[handle])
+    order = np.argsort(dist)
+    for r in range(A):
+        i = order[r]
+        if ok[i]:
+            continue
+        p = active[i]
+        acc = np.zeros(3)
+        for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
+            h = vertex_corners[k]
+            for q in (face_vertices[next_corner[h]], face_vertices[prev_corner[h]]):
+                j = local[q]
+                if j >= 0 and ok[j]:
+                    acc += min_rotate(frames[j], N[q], N[p])
+        if norm3(acc) == 0.0:
+            acc = a1.copy()
+        f1, _ = _orthonormal_frame(N[p], acc)
+        if norm3(f1) == 0.0:
+            f1, _ = _orthonormal_frame(N[p], a1 + cross3(N[handle], a1))
+        frames[i] = f1
+        ok[i] = True
+
+
+@kernel
+def _paper_frames(P, N, face_vertices, next_corner, prev_corner, vertex_offsets, vertex_corners,
+                  handle, a1, a2, active, local):
+    """§3.2 as written: breadth-first propagation with averaged projections (equation 4)."""
+    A = active.size
+    V = N.shape[0]
+    level = np.full(V, -1, np.int64)
+    f1 = np.zeros((V, 3))
+    f2 = np.zeros((V, 3))
+    queue = np.empty(V, np.int64)
+    level[handle] = 0
+    f1[handle] = a1
+    f2[handle] = a2
+    queue[0] = handle
+    head = 0
+    tail = 1
+    remaining = A - (1 if local[handle] >= 0 else 0)
+    # Ring by ring over the whole component until every active vertex is reached; each
+    # vertex sees the neighbours of the previous ring (those already processed).
+    while head < tail and remaining > 0:
+        ring_end = tail
+        lv = level[queue[head]] + 1
+        # Discover the next ring.
+        start_next = tail
+        for qi in range(head, ring_end):
+            v = queue[qi]
+            for k in range(vertex_offsets[v], vertex_offsets[v + 1]):
+                h = vertex_corners[k]
+                for q in (face_vertices[next_corner[h]], face_vertices[prev_corner[h]]):
+                    if level[q] < 0:
+                        level[q] = lv
+                        queue[tail] = q
+                        tail += 1
+        # Frames of the new ring from the previous ring.
+        for qi in range(start_next, tail):
+            p = queue[qi]
+            n = N[p]
+            s1 = np.zeros(3)
+            s2 = np.zeros(3)
+            m = 0
+            for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
+                h = vertex_corners[k]
+                for q in (face_vertices[next_corner[h]], face_vertices[prev_corner[h]]):
+                    if level[q] == lv - 1:
+                        s1 += f1[q]
+                        s2 += f2[q]
+                        m += 1
+            s1 = s1 / max(m, 1)
+            s2 = s2 / max(m, 1)
+            s1 = s1 - dot3(s1, n) * n
+            s2 = s2 - dot3(s2, n) * n
+            L1 = norm3(s1)
+            if L1 > 0.0:
+                s1 = s1 / L1
+            s2 = s2 - dot3(s2, s1) * s1
+            L2 = norm3(s2)
+            if L2 > 0.0:
+                s2 = s2 / L2
+            f1[p] = s1
+            f2[p] = s2
+            if local[p] >= 0:
+                remaining -= 1
+        head = ring_end
+    out1 = np.zeros((A, 3))
+    out2 = np.zeros((A, 3))
+    for i in range(A):
+        p = active[i]
+        if level[p] < 0:
+            g1, g2 = _orthonormal_frame(N[p], a1)
+            out1[i] = g1
+            out2[i] = g2
+        else:
+            out1[i] = f1[p]
+            out2[i] = f2[p]
+    return out1, out2
+
+
+def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096, stretch=4.0):
+    """The region basis ``{a1', a2'}`` at every active vertex, as (A, 2, 3) float64."""
+    t = mesh.topology
+    V = mesh.n_vertices
+    local = np.full(V, -1, np.int64)
+    local[active] = np.arange(active.size)
+    if mode == TRANSPORT_PAPER:
+        f1, f2 = _paper_frames(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner,
+                               t.vertex_offsets, t.vertex_corners, handle, a1, a2, active, local)
+        return np.stack([f1, f2], axis=1), np.zeros(active.size, bool)
+    frames, ok = _normal_curve_frames(mesh.vertices, N, t.face_offsets, t.face_vertices, t.corner_face,
+                                      t.next_corner, t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners,
+                                      handle, a1, active, max_steps, stretch)
+    settled = ~ok
+    if settled.any():
+        _settle_upwind(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner, t.twin,
+                       t.vertex_offsets, t.vertex_corners, handle, a1, active, local, frames, ok)
+    f2 = np.cross(N[active], frames)
+    return np.stack([frames, f2], axis=1), settled

@@ -1,0 +1,288 @@
+"""Connectivity of a polygon mesh: halfedges, vertex fans, boundary loops, components.
+
+The mesh is stored as flat CSR arrays (``face_offsets``, ``face_vertices``).  Corner
+``h`` (an index into ``face_vertices``) doubles as the halfedge from
+``face_vertices[h]`` to the next corner of its face, so only the twin of each
+halfedge and each vertex's ordered fan of corners need computing.  Everything here
+is O(corners): sorting keys in numpy, and short numba loops where a walk is needed.
+
+Validation lives here too, because the checks *are* the connectivity: a repeated
+vertex in a face, an edge with three faces, two faces that disagree on orientation
+and a vertex whose faces form two fans are all found while building it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._jit import kernel
+from ..errors import MeshError, first_ids
+
+__all__ = ["Topology", "build_topology"]
+
+
+@dataclass(frozen=True, eq=False)
+class Topology:
+    """The connectivity of a mesh, shared by every mesh with the same faces.
+
+    Attributes
+    ----------
+    n_vertices : int
+    face_offsets : (F + 1,) int64
+        Face ``f`` has corners ``face_offsets[f]:face_offsets[f + 1]``.
+    face_vertices : (C,) int64
+        The vertex of each corner, faces counter-clockwise seen from outside.
+    corner_face : (C,) int64
+        The face of each corner.
+    next_corner, prev_corner : (C,) int64
+        The next and previous corner in the same face.
+    twin : (C,) int64
+        Halfedge ``h`` runs from ``face_vertices[h]`` to ``face_vertices[next_corner[h]]``;
+        ``twin[h]`` is the halfedge running the other way in the adjacent face, or -1 on
+        a boundary.
+    vertex_offsets : (V + 1,) int64
+    vertex_corners : (C,) int64
+        The corners at vertex ``v`` are ``vertex_corners[vertex_offsets[v]:vertex_offsets[v+1]]``,
+        in fan order: each is followed by the corner across the edge to the previous
+        vertex of its face (``twin[prev_corner[h]]``).  A boundary vertex's fan starts
+        at the corner whose outgoing halfedge is a boundary.
+    boundary_vertex : (V,) bool
+    """
+
+    n_vertices: int
+    face_offsets: np.ndarray
+    face_vertices: np.ndarray
+    corner_face: np.ndarray
+    next_corner: np.ndarray
+    prev_corner: np.ndarray
+    twin: np.ndarray
+    vertex_offsets: np.ndarray
+    vertex_corners: np.ndarray
+    boundary_vertex: np.ndarray
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.face_offsets.size - 1)
+
+    @property
+    def n_corners(self) -> int:
+        return int(self.face_vertices.size)
+
+    @property
+    def face_sizes(self) -> np.ndarray:
+        return np.diff(self.face_offsets)
+
+    def boundary_loops(self) -> list[np.ndarray]:
+        """The boundary loops, each an array of vertex ids in order (the mesh's interior on the left)."""
+        starts, verts = _boundary_loops(self.face_vertices, self.next_corner, self.twin, self.vertex_offsets, self.vertex_corners)
+        return [verts[starts[i] : starts[i + 1]] for i in range(starts.size - 1)]
+
+    def components(self) -> np.ndarray:
+        """(V,) int64: the connected component of each vertex (unreferenced vertices get their own)."""
+        return _components(self.n_vertices, self.face_vertices, self.next_corner)
+
+
+def _readonly(*arrays):
+    for a in arrays:
+        a.setflags(write=False)
+
+
+def build_topology(n_vertices: int, face_offsets: np.ndarray, face_vertices: np.ndarray) -> Topology:
+    """Build and validate the connectivity of a polygon mesh.
+
+    Parameters
+    ----------
+    n_vertices : int
+    face_offsets : (F + 1,) int64, starting at 0, increasing by at least 3
+    face_vertices : (C,) int64 in ``[0, n_vertices)``
+
+    Raises
+    ------
+    MeshError
+        A face with fewer than 3 corners or a repeated vertex, an index out of range,
+        an edge shared by more than two faces, adjacent faces with opposite
+        orientations, or a vertex whose faces do not form one fan.
+    """
+    V = int(n_vertices)
+    fo = np.ascontiguousarray(face_offsets, dtype=np.int64)
+    fv = np.ascontiguousarray(face_vertices, dtype=np.int64)
+    F = fo.size - 1
+    C = fv.size
+    if F < 0 or fo[0] != 0 or fo[-1] != C:
+        raise MeshError(f"face offsets must start at 0 and end at the corner count {C}; got {fo[:1]} ... {fo[-1:]}")
+    sizes = np.diff(fo)
+    small = np.flatnonzero(sizes < 3)
+    if small.size:
+        raise MeshError(f"faces need 3 or more vertices; faces {first_ids(small)} have fewer (the first has {int(sizes[small[0]])})")
+    bad = np.flatnonzero((fv < 0) | (fv >= V))
+    if bad.size:
+        f = np.searchsorted(fo, bad, side="right") - 1
+        raise MeshError(
+            f"face vertex index out of range [0, {V}): face {int(f[0])} refers to vertex {int(fv[bad[0]])}"
+            f" ({bad.size} bad indices in faces {first_ids(np.unique(f))})"
+        )
+    corner_face = np.repeat(np.arange(F, dtype=np.int64), sizes)
+    idx = np.arange(C, dtype=np.int64)
+    next_corner = idx + 1
+    next_corner[fo[1:] - 1] = fo[:-1]
+    prev_corner = idx - 1
+    prev_corner[fo[:-1]] = fo[1:] - 1
+
+    # A face that repeats a vertex: sort (face, vertex) keys and look for equal neighbours.
+    key = corner_face * V + fv
+    order = np.argsort(key, kind="stable")
+    sk = key[order]
+    dup = np.flatnonzero(sk[1:] == sk[:-1])
+    if dup.size:
+        faces = np.unique(corner_face[order[dup]])
+        raise MeshError(
+            f"face {int(faces[0])} repeats vertex {int(fv[order[dup[0]]])}; faces that repeat a vertex: {first_ids(faces)}"
+        )
+
+    # Halfedges: directed keys src * V + dst.  An undirected edge with more than two
+    # halfedges is non-manifold; two halfedges in the same direction mean the two faces
+    # disagree on orientation.
+    src = fv
+    dst = fv[next_corner]
+    lo = np.minimum(src, dst)
+    hi = np.maximum(src, dst)
+    ukey = lo * V + hi
+    uorder = np.argsort(ukey, kind="stable")
+    suk = ukey[uorder]
+    run_start = np.flatnonzero(np.r_[True, suk[1:] != suk[:-1]])
+    run_len = np.diff(np.r_[run_start, C])
+    many = np.flatnonzero(run_len > 2)
+    if many.size:
+        h = uorder[run_start[many[0]] : run_start[many[0]] + run_len[many[0]]]
+        raise MeshError(
+            f"non-manifold edge ({int(lo[h[0]])}, {int(hi[h[0]])}) is shared by {h.size} faces "
+            f"{first_ids(corner_face[h])}; {many.size} such edges in all"
+        )
+    dkey = src * V + dst
+    dorder = np.argsort(dkey, kind="stable")
+    sdk = dkey[dorder]
+    same = np.flatnonzero(sdk[1:] == sdk[:-1])
+    if same.size:
+        h0, h1 = dorder[same[0]], dorder[same[0] + 1]
+        raise MeshError(
+            f"faces {int(corner_face[h0])} and {int(corner_face[h1])} disagree on orientation: both run edge "
+            f"({int(src[h0])} -> {int(dst[h0])}) the same way ({same.size} such edges in all); "
+            "faces must be counter-clockwise seen from outside"
+        )
+    rkey = dst * V + src
+    pos = np.searchsorted(sdk, rkey)
+    pos = np.minimum(pos, C - 1)
+    found = sdk[pos] == rkey if C else np.zeros(0, bool)
+    twin = np.where(found, dorder[pos], -1).astype(np.int64)
+
+    # Vertex fans, in order; a vertex whose faces form more than one fan is non-manifold.
+    vorder = np.argsort(fv, kind="stable").astype(np.int64)
+    vertex_offsets = np.zeros(V + 1, dtype=np.int64)
+    np.cumsum(np.bincount(fv, minlength=V), out=vertex_offsets[1:])
+    vertex_corners, bad_vertex = _vertex_fans(V, prev_corner, twin, vertex_offsets, vorder)
+    if bad_vertex >= 0:
+        n = vertex_offsets[bad_vertex + 1] - vertex_offsets[bad_vertex]
+        raise MeshError(
+            f"non-manifold vertex {bad_vertex}: its {n} faces {first_ids(corner_face[vorder[vertex_offsets[bad_vertex]:vertex_offsets[bad_vertex + 1]]])} "
+            "do not form a single fan"
+        )
+    boundary_vertex = np.zeros(V, dtype=bool)
+    boundary_vertex[fv[twin < 0]] = True
+    arrays = (fo, fv, corner_face, next_corner, prev_corner, twin, vertex_offsets, vertex_corners, boundary_vertex)
+    _readonly(*arrays)
+    return Topology(V, *arrays)
+
+
+@kernel
+def _vertex_fans(V, prev_corner, twin, vertex_offsets, by_vertex):
+    """Order each vertex's corners into its fan; return (fans, first bad vertex or -1)."""
+    out = np.empty_like(by_vertex)
+    for v in range(V):
+        s = vertex_offsets[v]
+        n = vertex_offsets[v + 1] - s
+        if n == 0:
+            continue
+        start = by_vertex[s]
+        n_starts = 0
+        for k in range(s, s + n):
+            if twin[by_vertex[k]] < 0:
+                start = by_vertex[k]
+                n_starts += 1
+        if n_starts > 1:
+            return out, v
+        h = start
+        count = 0
+        while True:
+            out[s + count] = h
+            count += 1
+            t = twin[prev_corner[h]]
+            if t < 0 or t == start or count >= n:
+                break
+            h = t
+        if count != n or (n_starts == 1 and twin[prev_corner[h]] >= 0):
+            return out, v
+        if n_starts == 0 and twin[prev_corner[h]] != start:
+            return out, v
+    return out, -1
+
+
+@kernel
+def _boundary_loops(face_vertices, next_corner, twin, vertex_offsets, vertex_corners):
+    C = face_vertices.size
+    V = vertex_offsets.size - 1
+    # The boundary halfedge leaving each boundary vertex is the first corner of its fan.
+    out_edge = np.full(V, -1, np.int64)
+    for v in range(V):
+        s = vertex_offsets[v]
+        if vertex_offsets[v + 1] > s and twin[vertex_corners[s]] < 0:
+            out_edge[v] = vertex_corners[s]
+    seen = np.zeros(C, np.bool_)
+    verts = np.empty(C, np.int64)
+    starts = np.empty(C + 1, np.int64)
+    n_loops = 0
+    n = 0
+    starts[0] = 0
+    for h0 in range(C):
+        if twin[h0] >= 0 or seen[h0]:
+            continue
+        h = h0
+        while not seen[h]:
+            seen[h] = True
+            verts[n] = face_vertices[h]
+            n += 1
+            h = out_edge[face_vertices[next_corner[h]]]
+        n_loops += 1
+        starts[n_loops] = n
+    return starts[: n_loops + 1].copy(), verts[:n].copy()
+
+
+@kernel
+def _components(V, face_vertices, next_corner):
+    parent = np.arange(V)
+    for h in range(face_vertices.size):
+        a = face_vertices[h]
+        b = face_vertices[next_corner[h]]
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        if a != b:
+            if a < b:
+                parent[b] = a
+            else:
+                parent[a] = b
+    label = np.full(V, -1, np.int64)
+    n = 0
+    for v in range(V):
+        r = v
+        while parent[r] != r:
+            r = parent[r]
+        if label[r] < 0:
+            label[r] = n
+            n += 1
+        label[v] = label[r]
+    return label

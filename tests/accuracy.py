@@ -1,0 +1,99 @@
+"""Accuracy against the continuous reference of SPEC.md on plane, cylinder and sphere.
+
+``CASES`` are the surfaces and regions of the engine's accuracy table; ``measure``
+slides one case and returns the tangential error statistics.  Used by
+``tests/test_accuracy.py`` and by ``benchmarks/accuracy.py`` (which writes the table
+in ``docs/algorithm.md``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import meshes as Z
+import reference as R
+
+
+def _nearest(V, direction):
+    u = np.asarray(direction, float)
+    u = u / np.linalg.norm(u)
+    return int(np.argmax(V @ u / np.linalg.norm(V, axis=1)))
+
+
+def _direction_on_sphere(P0, angle):
+    n = P0 / np.linalg.norm(P0)
+    e = np.cross([0.0, 0.0, 1.0], n)
+    if np.linalg.norm(e) < 1e-6:
+        e = np.array([1.0, 0.0, 0.0])
+    e /= np.linalg.norm(e)
+    f = np.cross(n, e)
+    return np.cos(angle) * e + np.sin(angle) * f
+
+
+def case(name, **kw):
+    """(mesh vertices, faces, handle, displacement, radius, reference(P, f), projection)."""
+    if name == "plane":
+        n = kw.get("n", 40)
+        V, F = Z.plane_grid(n, n, 1.0)
+        h = int(np.argmin(np.linalg.norm(V - [0.013, -0.008, 0], axis=1)))
+        edge = 1.0 / n
+        d = 1.5 * edge * np.array([np.cos(0.6), np.sin(0.6), 0.0])
+        return V, F, h, d, kw.get("r", 0.3), (lambda P, f: R.plane_reference(P, f, d)), Z.project_to_plane
+    if name == "cylinder":
+        na = kw.get("n", 64)
+        V, F = Z.cylinder(na, int(round(na * 40 / 64)))
+        h = int(np.argmin(np.linalg.norm(V - [1.0, 0.0, 0.02], axis=1)))
+        P0 = V[h]
+        e_phi, e_z = R.cylinder_frame(P0)
+        ang = np.deg2rad(kw.get("angle", 45.0))  # to the axis
+        edge = 2 * np.pi / na
+        d = 1.5 * edge * (np.cos(ang) * e_z + np.sin(ang) * e_phi)
+        return V, F, h, d, kw.get("r", 0.7), (lambda P, f: R.cylinder_reference(P, f, d, P0, 1.0)), Z.project_to_cylinder
+    if name in ("quad_sphere", "latlong_sphere"):
+        if name == "quad_sphere":
+            n = kw.get("n", 24)
+            V, F = Z.quad_sphere(n)
+            edge = np.pi / 2 / n
+        else:
+            n = kw.get("n", 32)
+            V, F = Z.latlong_sphere(n, 2 * n)
+            edge = np.pi / n
+        h = _nearest(V, kw.get("at", (1.0, 0.6, 0.3)))
+        P0 = V[h]
+        d = 1.5 * edge * _direction_on_sphere(P0, kw.get("angle", 0.4))
+        return V, F, h, d, kw.get("r", 0.7), (lambda P, f: R.sphere_reference(P, f, d, P0, 1.0)), Z.project_to_sphere
+    raise KeyError(name)
+
+
+def measure(name, *, chart="geodesic", transport="normal-curve", **kw):
+    import meshslide as ms
+
+    V, F, h, d, r, ref, proj = case(name, **kw)
+    mesh = ms.Mesh(V, F)
+    res = ms.slide(mesh, h, d, radius=r, chart=chart, transport=transport)
+    f = res.falloff
+    keep = f > 0.1
+    n0 = mesh.vertex_normals[h]
+    dt = d - (d @ n0) * n0
+    dp = f * np.linalg.norm(dt)
+    target = ref(V[res.active], f)
+    err = R.tangential_error(res.positions[res.active], target, dp, proj)
+    out = R.error_stats(err[keep])
+    out["status"] = np.bincount(res.status, minlength=3).tolist()
+    out["n_active"] = int(res.active.size)
+    return out
+
+
+# The engine's accuracy table (issue: "How well"): (label, case name, options, mean, max).
+CASES = [
+    ("plane, 40 x 40 quads", "plane", {}, 1e-12, 1e-12),
+    ("cylinder 64 x 40, 30 deg to the axis", "cylinder", {"angle": 30.0}, 5e-4, 1e-3),
+    ("cylinder 64 x 40, 45 deg to the axis", "cylinder", {"angle": 45.0}, 5e-4, 1e-3),
+    ("cylinder 64 x 40, 60 deg to the axis", "cylinder", {"angle": 60.0}, 5e-4, 1e-3),
+    ("quad sphere 24, region 0.3R", "quad_sphere", {"r": 0.3}, 5e-4, 1e-3),
+    ("quad sphere 24, region 0.5R", "quad_sphere", {"r": 0.5}, 5e-4, 1e-3),
+    ("quad sphere 24, region 0.7R", "quad_sphere", {"r": 0.7}, 5e-4, 1e-3),
+    ("lat-long sphere 32 x 64, region 0.7R", "latlong_sphere", {"r": 0.7}, 1e-3, 2e-3),
+    ("lat-long sphere 32 x 64, region 0.7R at the pole", "latlong_sphere", {"r": 0.7, "at": (0.05, 0.03, 1.0)}, 1e-3, 2e-3),
+    ("quad sphere 24, region 1.2R", "quad_sphere", {"r": 1.2}, 5e-4, 1e-3),
+]
