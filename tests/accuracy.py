@@ -65,12 +65,56 @@ def case(name, **kw):
     raise KeyError(name)
 
 
-def measure(name, *, chart="geodesic", transport="normal-curve", **kw):
+def exact_frames(name, V, h, a1, ids, normals):
+    """The handle's ``a1`` parallel-transported (closed form) to the vertices ``ids``,
+    projected into their mesh tangent planes: (n, 2, 3)."""
+    P = V[ids]
+    if name == "plane":
+        t1 = np.broadcast_to(a1, P.shape).copy()
+    elif name == "cylinder":
+        e_phi0, e_z0 = R.cylinder_frame(V[h])
+        al, be = a1 @ e_phi0, a1 @ e_z0
+        phi = np.arctan2(P[:, 1], P[:, 0])
+        e_phi = np.stack([-np.sin(phi), np.cos(phi), np.zeros_like(phi)], axis=1)
+        t1 = al * e_phi + be * np.array([0.0, 0.0, 1.0])
+    else:
+        t1 = R.sphere_transport(a1, V[h], P)
+    n = normals[ids]
+    t1 = t1 - np.einsum("ij,ij->i", t1, n)[:, None] * n
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    return np.stack([t1, np.cross(n, t1)], axis=1)
+
+
+def transport_angle(name, *, transport="normal-curve", **kw):
+    """Angle (degrees) between the carried region basis and exact parallel transport:
+    mean and max over the vertices with falloff > 0.1."""
     import meshslide as ms
 
     V, F, h, d, r, ref, proj = case(name, **kw)
     mesh = ms.Mesh(V, F)
-    res = ms.slide(mesh, h, d, radius=r, chart=chart, transport=transport)
+    space = ms.DeformationSpace(mesh, h, r, transport=transport)
+    ex = exact_frames(name, V, h, space.region_basis[0], space.active, mesh.vertex_normals)
+    c = np.clip(np.einsum("ij,ij->i", ex[:, 0], space.frames[:, 0]), -1, 1)
+    s = np.einsum("ij,ij->i", np.cross(ex[:, 0], space.frames[:, 0]), mesh.vertex_normals[space.active])
+    ang = np.degrees(np.abs(np.arctan2(s, c)))[space.falloff > 0.1]
+    return {"mean": float(ang.mean()), "max": float(ang.max())}
+
+
+def measure(name, *, chart="geodesic", transport="normal-curve", exact_transport=False, **kw):
+    """Tangential error statistics of one case (see ``CASES``).
+
+    With ``exact_transport`` the carried basis is replaced by the closed-form parallel
+    transport, so what remains is the chart's and the locate step's part alone.
+    """
+    import meshslide as ms
+
+    V, F, h, d, r, ref, proj = case(name, **kw)
+    mesh = ms.Mesh(V, F)
+    space = ms.DeformationSpace(mesh, h, r, chart=chart, transport=transport)
+    if exact_transport:
+        space.frames = exact_frames(name, V, h, space.region_basis[0], space.active, mesh.vertex_normals)
+        space._frames2d = np.einsum("akx,abx->akb", space.frames, space.basis)
+    res = space.displace(d)
     f = res.falloff
     keep = f > 0.1
     n0 = mesh.vertex_normals[h]

@@ -234,6 +234,16 @@ def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, 
         if done:
             continue
         if start_f < 0:
+            if twin[h0] < 0:
+                # A boundary vertex whose displacement points off the surface: it stays
+                # where it is, on the boundary.
+                f = corner_face[h0]
+                u, v = corner_coords(face_offsets[f + 1] - face_offsets[f], h0 - face_offsets[f])
+                face_out[i] = f
+                coords_out[i, 0] = u
+                coords_out[i, 1] = v
+                status[i] = STATUS_BOUNDARY
+                continue
             start_f = corner_face[h0]
         # 2. Walk the segment 0 -> T through projected faces, growing the chart.
         f = start_f

@@ -61,7 +61,8 @@ def evaluate_falloff(falloff: Falloff, x: np.ndarray) -> np.ndarray:
     if not callable(falloff):
         raise SlideError(f"falloff must be a name in {sorted(FALLOFFS)} or a callable; got {type(falloff).__name__}")
     try:
-        f = np.asarray(falloff(x.copy()), dtype=np.float64)
+        with np.errstate(all="ignore"):
+            f = np.asarray(falloff(x.copy()), dtype=np.float64)
     except Exception as exc:  # a user's function: report what it raised, where
         raise SlideError(f"the falloff callable raised {type(exc).__name__}: {exc}") from exc
     if f.shape != x.shape:

@@ -12,13 +12,9 @@ __all__ = ["check_handle", "support_region"]
 
 def check_handle(mesh, handle) -> int:
     """The handle as a vertex id, checked: an integer in range on a vertex with faces."""
-    if isinstance(handle, (bool, np.bool_)) or not isinstance(handle, (int, np.integer)):
-        try:
-            ok = float(handle).is_integer()
-        except (TypeError, ValueError):
-            ok = False
-        if not ok or isinstance(handle, (bool, np.bool_)):
-            raise SlideError(f"handle must be a vertex index (an integer); got {handle!r}")
+    integral = isinstance(handle, (int, np.integer)) or (isinstance(handle, (float, np.floating)) and float(handle).is_integer())
+    if isinstance(handle, (bool, np.bool_)) or not integral:
+        raise SlideError(f"handle must be a vertex index (an integer); got {handle!r}")
     h = int(handle)
     if not 0 <= h < mesh.n_vertices:
         raise SlideError(f"handle {h} is out of range: the mesh has {mesh.n_vertices} vertices (0 to {mesh.n_vertices - 1})")

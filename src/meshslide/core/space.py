@@ -125,10 +125,10 @@ class DeformationSpace:
             raise SlideError(f"unknown transport {transport!r}; expected one of {sorted(TRANSPORTS)}")
         self.mesh = mesh
         self.handle = check_handle(mesh, handle)
-        self.radius = None if radius is None else float(radius)
         self.chart = chart
         self.transport = transport
         self.active, self.falloff = support_region(mesh, self.handle, radius, falloff, weights)
+        self.radius = None if weights is not None or radius is None else float(radius)
         self.active.setflags(write=False)
         self.falloff.setflags(write=False)
         N = mesh.vertex_normals

@@ -1,0 +1,56 @@
+"""Accuracy tables against the continuous reference (SPEC.md), written to
+``benchmarks/results/accuracy.md`` and quoted in ``docs/algorithm.md``.
+
+Run: ``python benchmarks/accuracy.py``.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import sys
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests"))
+
+import accuracy as A  # noqa: E402
+
+
+def pct(s):
+    return f"{100 * s['mean']:.3f} / {100 * s['max']:.3f}"
+
+
+def main() -> None:
+    lines = ["# Accuracy against the continuous reference", "",
+             "Tangential error / |d_p| in percent (mean / max over active vertices with falloff > 0.1),",
+             "|d| = 1.5 edge lengths.  `chart`: `geodesic` (default) or `paper`; `transport`:",
+             "`normal-curve` (default) or `paper`.  *chart part* replaces the carried basis by the",
+             "exact parallel transport, so what remains is the chart and locate steps alone; the",
+             "transport columns give the carried basis's angle to exact parallel transport.", "",
+             "| case | target | default | chart part | paper chart | paper transport | paper (both) | transport angle, default (°) | transport angle, paper (°) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for label, name, kw, mean, worst in A.CASES:
+        d = A.measure(name, **kw)
+        c = A.measure(name, exact_transport=True, **kw)
+        pc = A.measure(name, chart="paper", **kw)
+        pt = A.measure(name, transport="paper", **kw)
+        pb = A.measure(name, chart="paper", transport="paper", **kw)
+        ta = A.transport_angle(name, **kw)
+        tp = A.transport_angle(name, transport="paper", **kw)
+        target = f"{100 * mean:.3g} / {100 * worst:.3g}"
+        lines.append(f"| {label} | {target} | {pct(d)} | {pct(c)} | {pct(pc)} | {pct(pt)} | {pct(pb)} | "
+                     f"{ta['mean']:.4f} / {ta['max']:.4f} | {tp['mean']:.3f} / {tp['max']:.3f} |")
+    lines += ["", "## Convergence (default options)", "",
+              "| case | resolution | mean % | max % |", "| --- | --- | --- | --- |"]
+    for name, label, ns, kw in [("cylinder", "cylinder, 45° (n around)", (16, 32, 64, 128), {"angle": 45.0}),
+                                ("quad_sphere", "quad sphere, region 0.7R (n per cube side)", (6, 12, 24, 48), {"r": 0.7}),
+                                ("latlong_sphere", "lat-long sphere, region 0.7R (rings)", (8, 16, 32, 64), {"r": 0.7})]:
+        for n in ns:
+            s = A.measure(name, n=n, **kw)
+            lines.append(f"| {label} | {n} | {100 * s['mean']:.4f} | {100 * s['max']:.4f} |")
+    out = ROOT / "benchmarks" / "results" / "accuracy.md"
+    out.write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,57 @@
+"""Against the continuous reference of SPEC.md: the engine's accuracy table, the paper's
+own steps measured beside it, and convergence under refinement."""
+
+import numpy as np
+import pytest
+
+import accuracy as A
+
+
+@pytest.mark.parametrize("label, name, kw, mean, worst", A.CASES, ids=[c[0] for c in A.CASES])
+def test_default_meets_the_accuracy_table(label, name, kw, mean, worst):
+    s = A.measure(name, **kw)
+    assert s["status"][1:] == [0, 0], s
+    assert s["mean"] <= mean and s["max"] <= worst, s
+
+
+@pytest.mark.parametrize("r", [0.7, 1.2])
+def test_the_paper_transport_drifts_and_the_default_does_not(r):
+    """§3.2's breadth-first propagation follows the staircase of the rings: it is tens of
+    times further from parallel transport than the normal-curve transport."""
+    paper = A.transport_angle("quad_sphere", transport="paper", r=r)
+    ours = A.transport_angle("quad_sphere", r=r)
+    assert paper["mean"] > 0.3 and paper["max"] > 2.0
+    assert ours["mean"] < 0.02 and ours["max"] < 0.06
+    err_paper = A.measure("quad_sphere", transport="paper", r=r)
+    err = A.measure("quad_sphere", r=r)
+    assert err_paper["mean"] > 10 * err["mean"]
+
+
+def test_the_paper_chart_is_less_accurate_on_the_cylinder():
+    paper = A.measure("cylinder", chart="paper", angle=60.0)
+    ours = A.measure("cylinder", angle=60.0)
+    assert paper["mean"] > 1.5 * ours["mean"] and paper["max"] > 1.3 * ours["max"]
+
+
+def test_exact_transport_isolates_the_chart_part():
+    both = A.measure("quad_sphere", r=0.7)
+    chart_only = A.measure("quad_sphere", r=0.7, exact_transport=True)
+    assert chart_only["mean"] <= both["mean"]
+    assert chart_only["mean"] > 0.5 * both["mean"]  # the chart dominates what is left
+
+
+@pytest.mark.parametrize(
+    "name, coarse, fine, kw",
+    [
+        ("cylinder", 32, 64, {"angle": 45.0}),
+        ("quad_sphere", 12, 24, {"r": 0.7}),
+        ("latlong_sphere", 16, 32, {"r": 0.7}),
+    ],
+)
+def test_error_shrinks_as_the_mesh_is_refined(name, coarse, fine, kw):
+    # |d| is 1.5 edge lengths at each resolution, so the relative error should fall
+    # about fourfold per halving of the edge (second order).
+    a = A.measure(name, n=coarse, **kw)
+    b = A.measure(name, n=fine, **kw)
+    assert b["mean"] < a["mean"] / 2.5, (a, b)
+    assert b["max"] < a["max"] / 2.0, (a, b)
