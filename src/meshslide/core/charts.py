@@ -60,7 +60,7 @@ def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
         dn = dn - dot3(dn, n) * n
         dirv = dirv - (h / 3.0) * dn
     chord = norm3(d)
-    frame = np.zeros(3)
+    frame = np.zeros((0, 3))
     L, status = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                              vertex_offsets, vertex_corners, p, q, mode == CHART_GEODESIC, frame,
                              MAX_CURVE_STEPS, MAX_CURVE_STRETCH * chord)

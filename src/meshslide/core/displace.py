@@ -127,11 +127,22 @@ def locate_in_face(n, cx, cy, tx, ty, clamp):
 
 @kernel
 def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-               vertex_offsets, vertex_corners, p, b1, b2, mode, f, ring_v, ring_uv, grow_v, grow_uv, n_grow,
+               vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv, grow_v, grow_uv, n_grow,
                cx, cy):
-    """Chart coordinates of the corners of face ``f`` into ``cx, cy``; returns the new ``n_grow``."""
+    """Chart coordinates of the corners of face ``f`` into ``cx, cy``; returns the new ``n_grow``.
+
+    A corner new to the chart gets its coordinates from its normal curve.  Where that
+    curve fails, or lands on the wrong side of the edge ``entry`` the walk came in by
+    (the tangent-plane projection folds where the surface turns by more than a right
+    angle within the chart: a coarse mesh at a tight bend), the face is unfolded
+    across that edge instead: the corner keeps its 3D distances to the edge's ends,
+    scaled to the chart's edge length.
+    """
     s = face_offsets[f]
     n = face_offsets[f + 1] - s
+    # Corners computed here: their grow-table slot (-2 when the table is full), -1 otherwise.
+    fresh = np.full(n, -1, np.int64)
+    failed = np.zeros(n, np.bool_)
     for j in range(n):
         q = face_vertices[s + j]
         found = False
@@ -153,11 +164,45 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
                                    vertex_offsets, vertex_corners, p, q, b1, b2, mode)
             cx[j] = x
             cy[j] = y
+            failed[j] = not ok
+            fresh[j] = -2
             if n_grow < grow_v.size:
                 grow_v[n_grow] = q
                 grow_uv[n_grow, 0] = x
                 grow_uv[n_grow, 1] = y
+                fresh[j] = n_grow
                 n_grow += 1
+    if entry < 0:
+        return n_grow
+    ja = entry - s
+    jb = (ja + 1) % n
+    ax = cx[ja]
+    ay = cy[ja]
+    ex = cx[jb] - ax
+    ey = cy[jb] - ay
+    L2 = np.sqrt(ex * ex + ey * ey)
+    a = face_vertices[s + ja]
+    e3 = P[face_vertices[s + jb]] - P[a]
+    L3 = np.sqrt(e3[0] * e3[0] + e3[1] * e3[1] + e3[2] * e3[2])
+    if L2 == 0.0 or L3 == 0.0:
+        return n_grow
+    for j in range(n):
+        if fresh[j] == -1 or j == ja or j == jb:
+            continue
+        if not failed[j] and cross2(ex, ey, cx[j] - ax, cy[j] - ay) > 0.0:
+            continue
+        w = P[face_vertices[s + j]] - P[a]
+        x = (w[0] * e3[0] + w[1] * e3[1] + w[2] * e3[2]) / L3
+        r0 = w[0] - x * e3[0] / L3
+        r1 = w[1] - x * e3[1] / L3
+        r2 = w[2] - x * e3[2] / L3
+        y = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+        k = L2 / L3
+        cx[j] = ax + k * (x * ex - y * ey) / L2
+        cy[j] = ay + k * (x * ey + y * ex) / L2
+        if fresh[j] >= 0:
+            grow_uv[fresh[j], 0] = cx[j]
+            grow_uv[fresh[j], 1] = cy[j]
     return n_grow
 
 
@@ -210,7 +255,7 @@ def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, 
             s = face_offsets[f]
             n = face_offsets[f + 1] - s
             n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                vertex_offsets, vertex_corners, p, b1, b2, mode, f, ring_v, ring_uv,
+                                vertex_offsets, vertex_corners, p, b1, b2, mode, f, -1, ring_v, ring_uv,
                                 grow_v, grow_uv, n_grow, cx, cy)
             u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
             if inside:
@@ -255,7 +300,7 @@ def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, 
             s = face_offsets[f]
             n = face_offsets[f + 1] - s
             n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                vertex_offsets, vertex_corners, p, b1, b2, mode, f, ring_v, ring_uv,
+                                vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv,
                                 grow_v, grow_uv, n_grow, cx, cy)
             if entry >= 0:
                 u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)

@@ -106,6 +106,13 @@ def lerp_normal(N, a, b, tau):
 
 
 @kernel
+def _turn(frame, n1, n2):
+    for k in range(frame.shape[0]):
+        tmp = min_rotate(frame[k], n1, n2)
+        frame[k] = tmp
+
+
+@kernel
 def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                  vertex_offsets, vertex_corners, s, t, arc, frame, max_steps, max_length):
     """Walk the normal curve from vertex ``s`` to vertex ``t`` (§3.1, Figure 3).
@@ -117,7 +124,7 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
     its end normals (vertex normals interpolated along the crossed edges) bound, which
     makes the sum exact on spheres and cylinders up to the normals' own error.
 
-    ``frame`` (a 3-vector, updated in place) is carried along: at every crossing it is
+    ``frame`` ((k, 3) vectors, updated in place; k may be 0) is carried along: at every crossing it is
     turned by the minimal rotation between consecutive normals, ending in ``t``'s
     tangent plane.  On a sphere those normals all lie in the cutting plane, so this is
     parallel transport along the great circle; on a developable surface it is exact.
@@ -147,8 +154,7 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
             L = norm3(d)
             if arc:
                 L *= arc_factor(n0, N[t], m)
-            tmp = min_rotate(frame, n0, N[t])
-            frame[:] = tmp
+            _turn(frame, n0, N[t])
             return L, WALK_OK
     # Otherwise find the face around s that the plane leaves s into, toward t.
     exit_h = -1
@@ -180,8 +186,7 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
     if arc:
         seg *= arc_factor(n0, nX, m)
     length = seg
-    tmp = min_rotate(frame, n0, nX)
-    frame[:] = tmp
+    _turn(frame, n0, nX)
     u = X - X0  # the direction of travel, kept from the last segment of non-zero length
     if norm3(u) == 0.0:
         u = w
@@ -190,13 +195,16 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         if tw < 0:
             return length, WALK_BOUNDARY
         f = corner_face[tw]
+        if face_has_vertex(face_offsets, face_vertices, f, s):
+            # The cut closed on itself round s (a strongly curved or coarse patch): t lies
+            # on another branch of it.
+            return length, WALK_LOST
         if face_has_vertex(face_offsets, face_vertices, f, t):
             seg = norm3(P[t] - X)
             if arc:
                 seg *= arc_factor(nX, N[t], m)
             length += seg
-            tmp = min_rotate(frame, nX, N[t])
-            frame[:] = tmp
+            _turn(frame, nX, N[t])
             return length, WALK_OK
         # The exit: another edge of f that the plane crosses, the nearest one ahead.
         best = -1
@@ -226,8 +234,7 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         if arc:
             seg *= arc_factor(nX, n_new, m)
         length += seg
-        tmp = min_rotate(frame, nX, n_new)
-        frame[:] = tmp
+        _turn(frame, nX, n_new)
         if norm3(bestY - X) > 0.0:
             u = bestY - X
         X = bestY

@@ -61,15 +61,33 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
             out[i] = a1
             ok[i] = True
             continue
-        frame = a1.copy()
+        frame = np.empty((1, 3))
+        frame[0] = a1
         chord = norm3(P[p] - P[handle])
         L, status = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                                  vertex_offsets, vertex_corners, handle, p, False, frame,
                                  max_steps, stretch * chord)
         if status == WALK_OK:
-            f1, _ = _orthonormal_frame(N[p], frame)
+            f1, _ = _orthonormal_frame(N[p], frame[0])
             out[i] = f1
             ok[i] = norm3(f1) > 0.0
+            continue
+        # Second chance: the normal curve of p towards the handle.  Rotations are
+        # orthogonal, so carrying p's own basis (c1, c2) to the handle and reading a1
+        # in the carried pair gives a1' = (a1·c1') c1 + (a1·c2') c2.
+        c1, c2 = _orthonormal_frame(N[p], a1)
+        if norm3(c1) == 0.0:
+            continue
+        back = np.empty((2, 3))
+        back[0] = c1
+        back[1] = c2
+        L, status = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                                 vertex_offsets, vertex_corners, p, handle, False, back, max_steps, stretch * chord)
+        if status != WALK_OK:
+            continue
+        f1, _ = _orthonormal_frame(N[p], dot3(a1, back[0]) * c1 + dot3(a1, back[1]) * c2)
+        out[i] = f1
+        ok[i] = norm3(f1) > 0.0
     return out, ok
 
 
