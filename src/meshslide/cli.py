@@ -1,0 +1,351 @@
+"""The ``meshslide`` command: look at, slide, render and demo meshes without writing Python.
+
+Every error that bad input can cause is printed as one line, ``meshslide: error: ...``,
+with no traceback, and the command exits with status 2; an output file is written
+whole or not at all, and an input file is never modified.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import MeshslideError
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line naming the problem (and the command's --help)."""
+
+    def error(self, message):  # noqa: D401 - argparse's API
+        raise MeshslideError(f"{message} (see '{self.prog} --help')")
+
+
+class _Out:
+    """Console output: rich when it is installed and the output is a terminal, plain text otherwise."""
+
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+        self.console = None
+        if not quiet:
+            try:
+                from rich.console import Console
+
+                self.console = Console(stderr=False, highlight=False)
+            except ImportError:
+                self.console = None
+
+    def print(self, *parts):
+        if self.quiet:
+            return
+        text = " ".join(str(p) for p in parts)
+        if self.console is not None:
+            self.console.print(text, markup=False)
+        else:
+            print(text)
+
+    @contextlib.contextmanager
+    def status(self, message: str):
+        """A spinner (rich) for steps that may take over a second, with their time printed after."""
+        t0 = time.perf_counter()
+        if self.quiet:
+            yield
+            return
+        if self.console is not None and self.console.is_terminal:
+            with self.console.status(message):
+                yield
+        else:
+            yield
+        self.print(f"{message} ... {time.perf_counter() - t0:.2f} s")
+
+    def table(self, title: str, rows: list[tuple[str, str]]):
+        if self.quiet:
+            return
+        if self.console is not None:
+            from rich.table import Table
+
+            t = Table(title=title, show_header=False, title_justify="left")
+            t.add_column(style="bold")
+            t.add_column()
+            for k, v in rows:
+                t.add_row(k, v)
+            self.console.print(t)
+        else:
+            print(title)
+            for k, v in rows:
+                print(f"  {k:<22} {v}")
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _load(path):
+    from .io import load
+
+    if not Path(path).exists():
+        raise MeshslideError(f"{path}: no such file")
+    return load(path)
+
+
+def _handle(mesh, args) -> int:
+    if args.near is not None:
+        from .mesh.mesh import Mesh  # noqa: F401 - for the type only
+
+        referenced = np.flatnonzero(np.diff(mesh.topology.vertex_offsets) > 0)
+        if referenced.size == 0:
+            raise MeshslideError("the mesh has no faces, so no handle can be picked")
+        d = np.linalg.norm(mesh.vertices[referenced] - np.asarray(args.near, float), axis=1)
+        return int(referenced[np.argmin(d)])
+    return args.handle
+
+
+def _weights(path, mesh):
+    if path is None:
+        return None
+    p = Path(path)
+    if not p.exists():
+        raise MeshslideError(f"{path}: no such weights file")
+    try:
+        if p.suffix == ".npy":
+            w = np.load(p, allow_pickle=False)
+        else:
+            w = np.loadtxt(p, dtype=np.float64, ndmin=1, delimiter="," if p.suffix == ".csv" else None)
+    except (ValueError, OSError) as exc:
+        raise MeshslideError(f"{path}: cannot read weights ({exc}); expected a .npy array or a text file of one number per vertex") from None
+    w = np.asarray(w, dtype=np.float64).ravel()
+    if w.size != mesh.n_vertices:
+        raise MeshslideError(f"{path}: {w.size} weights for a mesh of {mesh.n_vertices} vertices")
+    return w
+
+
+def _save_npz_atomic(path, **arrays):
+    from .io._atomic import atomic_write
+
+    with atomic_write(path) as fh:
+        np.savez_compressed(fh, **arrays)
+
+
+def _save_sliding_map(path, res):
+    _save_npz_atomic(path, active=res.active, face=res.face, face_coords=res.face_coords,
+                     status=res.status, falloff=res.falloff)
+
+
+def _summary(res, mesh, seconds) -> list[tuple[str, str]]:
+    moved = np.linalg.norm(res.positions[res.active] - mesh.vertices[res.active], axis=1)
+    st = np.bincount(res.status, minlength=3)
+    return [
+        ("active vertices", f"{res.active.size:,} of {mesh.n_vertices:,}"),
+        ("largest move", f"{moved.max(initial=0):.6g} ({moved.max(initial=0) / mesh.mean_edge_length:.2f} mean edges)"),
+        ("landed / boundary / stopped", f"{st[0]:,} / {st[1]:,} / {st[2]:,}"),
+        ("time", f"{seconds * 1e3:.1f} ms"),
+    ]
+
+
+# --------------------------------------------------------------------------- commands
+
+
+def cmd_info(args, out: _Out) -> int:
+    mesh = _load(args.mesh)
+    sizes = np.bincount(np.minimum(mesh.face_sizes, 5), minlength=6)
+    loops = mesh.boundary_loops()
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    unreferenced = int(np.sum(np.diff(mesh.topology.vertex_offsets) == 0))
+    rows = [
+        ("vertices", f"{mesh.n_vertices:,}" + (f" ({unreferenced:,} unreferenced)" if unreferenced else "")),
+        ("faces", f"{mesh.n_faces:,}: {sizes[3]:,} triangles, {sizes[4]:,} quads, {sizes[5]:,} n-gons"),
+        ("components", f"{mesh.n_components:,}"),
+        ("boundary loops", f"{len(loops):,}" + (f" ({sum(len(l) for l in loops):,} edges)" if loops else " (closed)")),
+        ("manifold", "yes, consistently oriented"),
+        ("mean edge length", f"{mesh.mean_edge_length:.6g}"),
+        ("bounding box", f"{np.array2string(lo, precision=4)} to {np.array2string(hi, precision=4)}"),
+        ("attributes", ", ".join([f"corner {k}" for k in mesh.corner_data] + [f"vertex {k}" for k in mesh.vertex_data]
+                                 + [f"face {k}" for k in mesh.face_data]) or "none"),
+    ]
+    if args.json:
+        print(json.dumps({k: v for k, v in rows}))
+    else:
+        out.table(str(args.mesh), rows)
+    return 0
+
+
+def cmd_slide(args, out: _Out) -> int:
+    from . import DeformationSpace
+    from .io import save
+
+    mesh = _load(args.input)
+    handle = _handle(mesh, args)
+    weights = _weights(args.weights, mesh)
+    if weights is None and args.radius is None:
+        raise MeshslideError("give --radius (or --weights, which set the region themselves)")
+    with out.status("deformation space"):
+        t0 = time.perf_counter()
+        space = DeformationSpace(mesh, handle, args.radius, args.falloff, weights, chart=args.chart,
+                                 transport=args.transport)
+        res = space.displace(args.displacement)
+        seconds = time.perf_counter() - t0
+    slid = mesh.with_positions(res.positions)
+    save(args.output, slid)
+    if args.sliding_map:
+        _save_sliding_map(args.sliding_map, res)
+    out.table(f"slid {args.input} -> {args.output} (handle {handle})", _summary(res, mesh, seconds))
+    return 0
+
+
+def cmd_render(args, out: _Out) -> int:
+    from .render import render_before_after, render_png
+
+    mesh = _load(args.input)
+    before = _load(args.before) if args.before else None
+    opts = dict(view=tuple(args.view) if args.view else None, size=tuple(args.size) if args.size else None,
+                focus="moved" if args.focus_moved else None, title=args.title)
+    opts = {k: v for k, v in opts.items() if v is not None}
+    with out.status(f"render {args.output}"):
+        if before is not None and args.side_by_side:
+            render_before_after(args.output, before, mesh, **opts)
+        else:
+            render_png(args.output, mesh, before=before, **opts)
+    return 0
+
+
+def _new_folder(base: Path) -> Path:
+    for k in range(1, 1000):
+        p = base if k == 1 else base.with_name(f"{base.name}-{k}")
+        if not p.exists():
+            return p
+    raise MeshslideError(f"{base}: could not find a free folder name")
+
+
+def cmd_demo(args, out: _Out) -> int:
+    """Slide the bundled ICT face: the brow skin up the forehead, as the paper's deformer does."""
+    from . import DeformationSpace
+    from .data import ict_face
+    from .io import save
+
+    folder = Path(args.folder) if args.folder else _new_folder(Path.cwd() / "meshslide-demo")
+    folder.mkdir(parents=True, exist_ok=True)
+    with out.status("load the ICT face"):
+        mesh = ict_face()
+    P = mesh.vertices
+    lo, hi = P.min(axis=0), P.max(axis=0)
+    # The handle: the forehead skin above the left brow (x > 0 is the face's left, +y up, +z forward).
+    target = np.array([lo[0] + 0.64 * (hi[0] - lo[0]), lo[1] + 0.80 * (hi[1] - lo[1]), hi[2]])
+    front = np.flatnonzero(mesh.vertex_normals[:, 2] > 0.5)
+    handle = int(front[np.argmin(np.linalg.norm(P[front] - target, axis=1))])
+    radius = 0.12 * float(np.linalg.norm(hi - lo))
+    edge = mesh.mean_edge_length
+    n = mesh.vertex_normals[handle]
+    up = np.array([0.0, 1.0, 0.0]) - n[1] * n
+    d = 3.0 * edge * up / np.linalg.norm(up)
+    with out.status("compile and build the deformation space (the first run compiles the kernels)"):
+        space = DeformationSpace(mesh, handle, radius)
+        space.displace(np.zeros(3))
+    t0 = time.perf_counter()
+    space = DeformationSpace(mesh, handle, radius)
+    t1 = time.perf_counter()
+    res = space.displace(d)
+    t2 = time.perf_counter()
+    slid = mesh.with_positions(res.positions)
+    out_mesh = folder / "ict_face_slid.obj"
+    save(out_mesh, slid)
+    save(folder / "ict_face.obj", mesh)
+    _save_sliding_map(folder / "sliding_map.npz", res)
+    picture = folder / "before_after.png"
+    try:
+        from .render import render_before_after
+
+        with out.status("render the before/after picture"):
+            render_before_after(picture, mesh, slid, focus=(P[handle], 1.6 * radius), view=(15.0, 5.0),
+                                title="meshslide demo: the brow skin slides up the forehead; the shape stays")
+    except MeshslideError as exc:
+        picture = None
+        out.print(f"no picture: {exc}")
+    rows = _summary(res, mesh, t2 - t0) + [
+        ("deformation space", f"{(t1 - t0) * 1e3:.1f} ms (charts + region basis)"),
+        ("displace", f"{(t2 - t1) * 1e3:.2f} ms"),
+        ("handle", f"vertex {handle}, radius {radius:.4g}, |d| = {np.linalg.norm(d):.4g}"),
+        ("wrote", f"{out_mesh.name}, ict_face.obj, sliding_map.npz" + (", before_after.png" if picture else "")),
+        ("folder", str(folder)),
+    ]
+    out.table("meshslide demo: the ICT face", rows)
+    return 0
+
+
+# --------------------------------------------------------------------------- parser
+
+
+def _parser() -> argparse.ArgumentParser:
+    from . import FALLOFFS, __version__
+
+    p = _Parser(prog="meshslide", description="Slide mesh vertices over their own surface without changing its shape "
+                                              "(Pinskiy, Sliding Deformation, EG 2010).")
+    p.add_argument("--version", action="version", version=f"meshslide {__version__}")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    s = sub.add_parser("info", help="counts, face kinds, components, boundary loops, manifold check")
+    s.add_argument("mesh", help="a mesh file (.obj .ply .off .usd .usda .usdc)")
+    s.add_argument("--json", action="store_true", help="print the facts as one JSON object")
+    s.set_defaults(run=cmd_info)
+
+    s = sub.add_parser("slide", help="slide the vertices around a handle by a displacement")
+    s.add_argument("input", help="the mesh to slide")
+    s.add_argument("output", help="where to write the slid mesh (any supported format)")
+    g = s.add_mutually_exclusive_group(required=True)
+    g.add_argument("--handle", type=int, metavar="ID", help="the handle vertex")
+    g.add_argument("--near", type=float, nargs=3, metavar=("X", "Y", "Z"), help="take the vertex nearest this point")
+    s.add_argument("--displacement", "-d", type=float, nargs=3, required=True, metavar=("DX", "DY", "DZ"),
+                   help="the handle's displacement (its part along the normal is dropped)")
+    s.add_argument("--radius", "-r", type=float, help="region radius in 3D (may be omitted with --weights)")
+    s.add_argument("--falloff", default="cubic", choices=sorted(FALLOFFS), help="default: cubic")
+    s.add_argument("--weights", metavar="FILE", help="per-vertex weights in [0, 1] (.npy, or text: one per vertex)")
+    s.add_argument("--chart", default="geodesic", choices=["geodesic", "paper"], help="default: geodesic")
+    s.add_argument("--transport", default="normal-curve", choices=["normal-curve", "paper"],
+                   help="default: normal-curve")
+    s.add_argument("--sliding-map", metavar="OUT.npz", help="also write the sliding map (active, face, face_coords)")
+    s.set_defaults(run=cmd_slide)
+
+    s = sub.add_parser("render", help="a picture of a mesh; with --before, moved vertices coloured by distance")
+    s.add_argument("input")
+    s.add_argument("output", help="the PNG to write")
+    s.add_argument("--before", metavar="MESH", help="the same mesh before it moved")
+    s.add_argument("--side-by-side", action="store_true", help="with --before: two panels, before and after")
+    s.add_argument("--focus-moved", action="store_true", help="frame the vertices that moved")
+    s.add_argument("--view", type=float, nargs=2, metavar=("AZIMUTH", "ELEVATION"), help="degrees; default 0 10")
+    s.add_argument("--size", type=int, nargs=2, metavar=("W", "H"), help="pixels")
+    s.add_argument("--title", help="the title line ('' for none)")
+    s.set_defaults(run=cmd_render)
+
+    s = sub.add_parser("demo", help="slide the bundled ICT face and write the result and a picture")
+    s.add_argument("folder", nargs="?", help="where to write (default: a new folder meshslide-demo here)")
+    s.set_defaults(run=cmd_demo)
+    return p
+
+
+def main(argv=None) -> int:
+    """Run the command line; returns the exit status."""
+    try:
+        args = _parser().parse_args(argv)
+        return args.run(args, _Out(args.quiet))
+    except MeshslideError as exc:
+        print(f"meshslide: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"meshslide: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("meshslide: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,128 @@
+"""Reading and writing meshes: OBJ, PLY, OFF and USD, chosen by the file's suffix.
+
+>>> import meshslide as ms                     # doctest: +SKIP
+>>> mesh = ms.load("head.obj")                 # doctest: +SKIP
+>>> ms.save("head.ply", mesh)                  # doctest: +SKIP
+>>> ms.save("head.usda", mesh)                 # doctest: +SKIP
+
+Every writer is atomic: the file is written to a temporary file in the same folder
+and moved over the target only once it is complete, so a failed save leaves no file
+behind and an existing target untouched.  Readers never modify their input.  Each
+format's module docstring says which attributes it reads into ``corner_data``,
+``vertex_data``, ``face_data`` and ``meta``, and writes back.
+"""
+
+from __future__ import annotations
+
+import os
+
+from ..errors import FormatError
+from ..mesh import Mesh
+from ._common import as_path
+from .obj import read_obj, write_obj
+from .off import read_off, write_off
+from .ply import read_ply, write_ply
+
+__all__ = ["load", "save", "SUFFIXES", "read_obj", "write_obj", "read_ply", "write_ply", "read_off", "write_off"]
+
+#: The suffixes :func:`load` and :func:`save` understand, and the format each means.
+SUFFIXES = {".obj": "obj", ".ply": "ply", ".off": "off", ".usd": "usd", ".usda": "usd", ".usdc": "usd"}
+
+
+def _format(path: str, format: str | None) -> str:
+    if format is not None:
+        key = str(format).lower().lstrip(".")
+        if key in SUFFIXES.values():
+            return key
+        if "." + key in SUFFIXES:
+            return SUFFIXES["." + key]
+        raise FormatError(f"unknown format {format!r}; supported: {', '.join(sorted(set(SUFFIXES.values())))}")
+    suffix = os.path.splitext(path)[1].lower()
+    if suffix not in SUFFIXES:
+        got = f"suffix {suffix!r}" if suffix else "no suffix"
+        raise FormatError(f"{path}: unknown mesh format ({got}); supported suffixes: {', '.join(SUFFIXES)}")
+    return SUFFIXES[suffix]
+
+
+def load(path, *, format: str | None = None, prim_path: str | None = None, time: float | None = None) -> Mesh:
+    """Read a mesh file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        ``.obj``, ``.ply``, ``.off``, ``.usd``, ``.usda`` or ``.usdc`` (any case).
+    format : {"obj", "ply", "off", "usd"}, optional
+        Read as this format whatever the suffix.
+    prim_path, time : optional
+        USD only: the ``Mesh`` prim to read and the time code (see
+        :func:`meshslide.io.usd.read_usd`).
+
+    Returns
+    -------
+    Mesh
+
+    Raises
+    ------
+    FormatError
+        Unknown suffix, missing or unreadable file, malformed or truncated content (the
+        message names the file and the line, or the element and byte offset), or USD
+        without usd-core.
+    MeshError
+        The content does not make a valid mesh (an index out of range, a non-manifold
+        edge, ...).
+    """
+    path = as_path(path)
+    fmt = _format(path, format)
+    if fmt != "usd" and (prim_path is not None or time is not None):
+        raise FormatError(f"{path}: prim_path and time apply to USD files only")
+    if fmt == "obj":
+        return read_obj(path)
+    if fmt == "ply":
+        return read_ply(path)
+    if fmt == "off":
+        return read_off(path)
+    from .usd import read_usd
+
+    return read_usd(path, prim_path=prim_path, time=time)
+
+
+def save(path, mesh: Mesh, *, format: str | None = None, ascii: bool | None = None, byte_order: str = "little") -> None:
+    """Write a mesh file, atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        ``.obj``, ``.ply``, ``.off``, ``.usd``, ``.usda`` or ``.usdc`` (any case).
+    mesh : Mesh
+    format : {"obj", "ply", "off", "usd"}, optional
+        Write this format whatever the suffix.
+    ascii : bool, optional
+        PLY: text instead of binary (default binary).  USD: text in a ``.usd`` file
+        (``.usda`` is always text, ``.usdc`` always binary).  OBJ and OFF are text.
+    byte_order : {"little", "big"}, default "little"
+        Binary PLY only.
+
+    Raises
+    ------
+    FormatError
+        Unknown suffix, a bad option, or the file cannot be written.  Nothing is left
+        behind and an existing file is untouched.
+    """
+    path = as_path(path)
+    if not isinstance(mesh, Mesh):
+        raise FormatError(f"save needs a meshslide Mesh; got {type(mesh).__name__}")
+    fmt = _format(path, format)
+    if fmt in ("obj", "off") and ascii is False:
+        raise FormatError(f"{path}: {fmt.upper()} is a text format; there is no binary {fmt.upper()}")
+    if fmt != "ply" and byte_order != "little":
+        raise FormatError(f"{path}: byte_order applies to binary PLY only")
+    if fmt == "obj":
+        write_obj(path, mesh)
+    elif fmt == "off":
+        write_off(path, mesh)
+    elif fmt == "ply":
+        write_ply(path, mesh, ascii=bool(ascii), byte_order=byte_order)
+    else:
+        from .usd import write_usd
+
+        write_usd(path, mesh, ascii=ascii)

@@ -1,0 +1,148 @@
+"""Helpers shared by the format modules: reading bytes, tokenising text, building the mesh.
+
+The text readers (OBJ, OFF, ASCII PLY) work on whole blocks of lines at once: the
+lines of one kind are cut out of the file as a single ``bytes`` object, split into
+tokens by :meth:`bytes.split` (C speed), counted per line with numpy, and converted
+with one numpy cast.  Python loops only ever run over the few irregular lines, or
+on the error path to find the line to name.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ..errors import FormatError, MeshError
+from ..mesh import Mesh
+
+__all__ = [
+    "WS",
+    "read_bytes",
+    "decode",
+    "tokenize_block",
+    "to_numbers",
+    "build_mesh",
+    "header_lines",
+    "as_path",
+]
+
+#: The bytes :meth:`bytes.split` treats as whitespace (space, \t, \n, \v, \f, \r).
+WS = np.zeros(256, dtype=bool)
+WS[[9, 10, 11, 12, 13, 32]] = True
+
+
+def as_path(path) -> str:
+    """``path`` as a ``str`` (``str`` or :class:`os.PathLike`), or a :class:`FormatError`."""
+    try:
+        return os.fspath(path)
+    except TypeError:
+        raise FormatError(f"a file path must be a str or os.PathLike; got {type(path).__name__}") from None
+
+
+def read_bytes(path: str) -> bytes:
+    """The whole file, or a :class:`FormatError` saying why it cannot be read."""
+    try:
+        with open(path, "rb") as f:
+            return f.read()
+    except FileNotFoundError:
+        raise FormatError(f"cannot read {path!r}: no such file") from None
+    except IsADirectoryError:
+        raise FormatError(f"cannot read {path!r}: it is a directory") from None
+    except OSError as exc:
+        raise FormatError(f"cannot read {path!r}: {exc.strerror or exc}") from exc
+
+
+def decode(raw: bytes) -> str:
+    """Text of a name or comment: UTF-8, or Latin-1 when it is not valid UTF-8."""
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return raw.decode("latin-1")
+
+
+def header_lines(header) -> list[str]:
+    """``meta["header"]`` (a str of lines, or a list of lines) as a list of single lines."""
+    if header is None:
+        return []
+    if isinstance(header, str):
+        parts = [header]
+    else:
+        parts = [str(h) for h in header]
+    out: list[str] = []
+    for p in parts:
+        out.extend(p.replace("\r\n", "\n").replace("\r", "\n").split("\n"))
+    return out
+
+
+def tokenize_block(block: bytes, n_lines: int) -> tuple[np.ndarray, np.ndarray]:
+    """Split a block of ``n_lines`` newline-separated lines into tokens.
+
+    Parameters
+    ----------
+    block : bytes
+        The lines, each ended by ``\\n`` (the last one may not be).
+    n_lines : int
+
+    Returns
+    -------
+    tokens : (T,) bytes array (numpy ``S`` dtype; ``float64`` empty array when T == 0)
+    counts : (n_lines,) int64
+        How many tokens each line has.
+    """
+    b = np.frombuffer(block, dtype=np.uint8)
+    ws = WS[b]
+    start = ~ws
+    start[1:] &= ws[:-1]
+    tok_pos = np.flatnonzero(start)
+    nl = np.flatnonzero(b == 10)
+    line_starts = np.empty(n_lines + 1, dtype=np.int64)
+    line_starts[0] = 0
+    line_starts[1:n_lines] = nl[: n_lines - 1] + 1
+    line_starts[n_lines] = b.size
+    counts = np.diff(np.searchsorted(tok_pos, line_starts))
+    tokens = block.split()
+    if len(tokens) != tok_pos.size:  # pragma: no cover - WS matches bytes.split by construction
+        raise AssertionError("tokeniser disagrees with bytes.split")
+    arr = np.array(tokens) if tokens else np.zeros(0, dtype="S1")
+    return arr, counts
+
+
+def _converts(tokens: np.ndarray, dtype) -> bool:
+    try:
+        tokens.astype(dtype)
+    except (ValueError, OverflowError):
+        return False
+    return True
+
+
+def to_numbers(tokens: np.ndarray, dtype) -> tuple[np.ndarray | None, int]:
+    """Convert a bytes array to numbers; on failure find the first bad token.
+
+    Returns
+    -------
+    values : ndarray or None
+        ``None`` when some token is not a number.
+    bad : int
+        The index of the first token that is not a number (-1 when all are).
+    """
+    try:
+        return tokens.astype(dtype), -1
+    except (ValueError, OverflowError):
+        pass
+    lo, hi = 0, tokens.size  # tokens[:lo] convert, tokens[:hi] do not
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if _converts(tokens[:mid], dtype):
+            lo = mid
+        else:
+            hi = mid
+    return None, hi - 1
+
+
+def build_mesh(name: str, vertices, counts, indices, **kw) -> Mesh:
+    """``Mesh.from_arrays`` with the file's name put in front of any :class:`MeshError`."""
+    try:
+        return Mesh.from_arrays(vertices, counts, indices, **kw)
+    except MeshError as exc:
+        raise MeshError(f"{name}: {exc}") from exc

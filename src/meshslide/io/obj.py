@@ -1,0 +1,549 @@
+"""Wavefront OBJ: polygons, texture coordinates, groups and materials.
+
+What is read
+------------
+- ``v x y z [w]``: positions; a ``w`` or vertex colours after ``x y z`` are ignored.
+- ``vt u [v [w]]``: texture coordinates; faces that carry ``v/vt`` indices give
+  ``corner_data["uv"]`` (C, 2) float64, one row per face corner.  Either every face
+  carries them or none does.
+- ``vn``: ignored (meshslide computes its own normals); ``v//vn`` and ``v/vt/vn`` faces
+  are read.
+- ``f``: polygons of any size, in file order, corners in file order.  Indices start at
+  1; negative ones count back from the last ``v`` (``vt``) defined before the face.
+- ``g`` / ``o``: ``face_data["group"]`` (F,) int32 into ``meta["groups"]`` (names in
+  order of first use; -1 = before any group, or a bare ``g``).
+- ``usemtl``: ``face_data["material"]`` (F,) int32 into ``meta["materials"]``;
+  ``mtllib``: ``meta["mtllib"]`` (str).
+- Comment lines at the head of the file (a licence notice, say): ``meta["header"]``,
+  a str of lines without their leading ``#``.  Other comments are dropped.
+- ``\\`` at the end of a line continues it on the next.  ``s``, ``l``, ``p`` and the
+  free-form statements are ignored.
+
+What is written
+---------------
+``meta["header"]`` as ``#`` lines, ``mtllib``, ``v`` with every float written by
+``repr`` (the shortest string that reads back to the same float64, so a round trip is
+bit-exact), ``vt`` (one per distinct uv, in order of first use), then the faces with
+``g`` / ``usemtl`` lines wherever the group or material changes.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from .._jit import kernel
+from ..errors import FormatError, MeshError
+from ..mesh import Mesh
+from ._atomic import atomic_write
+from ._common import WS, as_path, build_mesh, decode, header_lines, read_bytes, to_numbers, tokenize_block
+
+__all__ = ["read_obj", "parse_obj", "write_obj", "format_obj"]
+
+_V, _VT, _VN, _F, _COMMENT, _BLANK, _OTHER = range(7)
+_CONTINUATION = re.compile(rb"\\[ \t\r]*\n")
+_WS_NOT_NL = WS.copy()
+_WS_NOT_NL[10] = False
+_CHUNK = 200_000  # rows formatted at a time by the writer
+
+
+def read_obj(path) -> Mesh:
+    """Read a Wavefront OBJ file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    Mesh
+        With ``corner_data["uv"]``, ``face_data["group"]``, ``face_data["material"]``
+        and ``meta`` entries as the file provides (see the module docstring).
+
+    Raises
+    ------
+    FormatError
+        The file cannot be read, or a line is malformed: the message names the file,
+        the line number and what was expected.
+    MeshError
+        A face index is out of range, or the faces do not make a valid mesh.
+    """
+    path = as_path(path)
+    return parse_obj(read_bytes(path), name=path)
+
+
+def _join_continuations(data: bytes) -> tuple[bytes, np.ndarray]:
+    """Join ``\\``-continued lines; return the new text and each line's first physical line number."""
+    out: list[bytes] = []
+    numbers: list[int] = []
+    pending: bytes | None = None
+    first = 0
+    for i, line in enumerate(data.split(b"\n")):
+        stripped = line.rstrip(b" \t\r")
+        if stripped.endswith(b"\\"):
+            if pending is None:
+                pending, first = b"", i
+            pending += stripped[:-1] + b" "
+            continue
+        if pending is not None:
+            out.append(pending + line)
+            numbers.append(first + 1)
+            pending = None
+        else:
+            out.append(line)
+            numbers.append(i + 1)
+    if pending is not None:
+        out.append(pending)
+        numbers.append(first + 1)
+    return b"\n".join(out), np.asarray(numbers, dtype=np.int64)
+
+
+def parse_obj(data: bytes, *, name: str = "<obj>") -> Mesh:
+    """Parse the bytes of an OBJ file; ``name`` is used in error messages.  See :func:`read_obj`."""
+    nul = data.find(b"\0")
+    if nul >= 0:
+        line = data.count(b"\n", 0, nul) + 1
+        raise FormatError(f"{name}, line {line}: NUL byte at byte offset {nul}; an OBJ file is text")
+    if b"\n" not in data and b"\r" in data:  # classic Mac line ends
+        data = data.replace(b"\r", b"\n")
+    lineno = None
+    if _CONTINUATION.search(data):
+        data, lineno = _join_continuations(data)
+
+    arr = np.frombuffer(data, dtype=np.uint8)
+    starts, ends = _line_bounds(arr)
+    padded = np.full(arr.size + 3, 10, dtype=np.uint8)
+    padded[: arr.size] = arr
+    c0, c1 = padded[starts], padded[starts + 1]
+    blank = (c0 == 10) | ((c0 == 13) & (c1 == 10))
+    if np.any(_WS_NOT_NL[c0] & ~blank):  # indented lines: strip them (lines keep their numbers)
+        data = b"\n".join(line.lstrip() for line in data.split(b"\n"))
+        arr = np.frombuffer(data, dtype=np.uint8)
+        starts, ends = _line_bounds(arr)
+        padded = np.full(arr.size + 3, 10, dtype=np.uint8)
+        padded[: arr.size] = arr
+        c0, c1 = padded[starts], padded[starts + 1]
+        blank = c0 == 10
+    c2 = padded[starts + 2]
+    n_lines = starts.size
+
+    def line_of(i) -> int:
+        """The 1-based physical line number of logical line ``i``."""
+        return int(lineno[i]) if lineno is not None else int(i) + 1
+
+    kind = np.full(n_lines, _OTHER, dtype=np.uint8)
+    is_v = c0 == ord("v")
+    kind[is_v & WS[c1]] = _V
+    kind[is_v & (c1 == ord("t")) & WS[c2]] = _VT
+    kind[is_v & (c1 == ord("n")) & WS[c2]] = _VN
+    kind[(c0 == ord("f")) & WS[c1]] = _F
+    kind[c0 == ord("#")] = _COMMENT
+    kind[blank] = _BLANK
+
+    meta: dict = {}
+    # ---- the header: the comment lines before the first statement
+    statements = np.flatnonzero((kind != _COMMENT) & (kind != _BLANK))
+    head_end = int(statements[0]) if statements.size else n_lines
+    head = [decode(data[starts[i] + 1 : ends[i]].rstrip(b"\r")) for i in range(head_end) if kind[i] == _COMMENT]
+    if head:
+        meta["header"] = "\n".join(head)
+
+    buf = arr.copy()
+    # ---- comments after a statement ("f 1 2 3 # a triangle") are blanked out
+    hashes = np.flatnonzero(arr == ord("#"))
+    if hashes.size:
+        hash_line = np.searchsorted(starts, hashes, side="right") - 1
+        keep = kind[hash_line] != _COMMENT
+        lines_with, first_hash = np.unique(hash_line[keep], return_index=True)
+        for li, h in zip(lines_with.tolist(), hashes[keep][first_hash].tolist()):
+            buf[h : ends[li]] = 32
+    # ---- blank the keywords so that each block holds only numbers
+    buf[starts[kind == _V]] = 32
+    buf[starts[kind == _VT]] = 32
+    buf[starts[kind == _VT] + 1] = 32
+    buf[starts[kind == _F]] = 32
+    seg = np.diff(np.append(starts, arr.size))
+    byte_kind = np.repeat(kind, seg)
+
+    def block(k):
+        lines = np.flatnonzero(kind == k)
+        tokens, counts = tokenize_block(buf[byte_kind == k].tobytes(), lines.size)
+        return lines, tokens, counts
+
+    # ---- v
+    v_lines, tokens, counts = block(_V)
+    vertices = _rows(tokens, counts, v_lines, 3, 3, "a 'v' line needs x y z", name, line_of).astype(np.float64)
+    # ---- vt
+    vt_lines, tokens, counts = block(_VT)
+    uvs = _rows(tokens, counts, vt_lines, 1, 2, "a 'vt' line needs u [v]", name, line_of)
+    # ---- f: one pass of a compiled scanner over the face block
+    f_lines = np.flatnonzero(kind == _F)
+    fblock = np.ascontiguousarray(buf[byte_kind == _F])
+    counts = np.zeros(f_lines.size, dtype=np.int64)
+    _count_tokens(fblock, counts)
+    small = np.flatnonzero(counts < 3)
+    if small.size:
+        i = small[0]
+        raise FormatError(f"{name}, line {line_of(f_lines[i])}: a face needs 3 or more vertices; got {int(counts[i])}")
+    offsets = np.zeros(counts.size + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    n_corners = int(offsets[-1])
+    v_raw = np.empty(n_corners, dtype=np.int64)
+    vt_raw = np.empty(n_corners, dtype=np.int64)
+    has_vt = np.empty(n_corners, dtype=np.bool_)
+    error = np.zeros(3, dtype=np.int64)
+    _parse_face_tokens(fblock, v_raw, vt_raw, has_vt, error)
+
+    def corner_line(c) -> int:
+        return line_of(f_lines[np.searchsorted(offsets, c, side="right") - 1])
+
+    if error[0]:
+        at = int(error[1])
+        end = at
+        while end < fblock.size and not WS[fblock[end]]:
+            end += 1
+        tok = fblock[at:end].tobytes().decode("latin-1")
+        raise FormatError(
+            f"{name}, line {corner_line(int(error[2]))}: cannot read face vertex {tok!r}: {_FACE_ERRORS[int(error[0])]} "
+            "(expected v, v/vt, v/vt/vn or v//vn with whole-number indices)"
+        )
+    if has_vt.any() and not has_vt.all():
+        _mixed_vt(has_vt, offsets, f_lines, name, line_of)
+    if not has_vt.any():
+        vt_raw = None
+
+    v_idx = _resolve(v_raw, v_lines, f_lines, counts, vertices.shape[0], "vertex", name, corner_line)
+    corner_data = {}
+    if vt_raw is not None:
+        vt_idx = _resolve(vt_raw, vt_lines, f_lines, counts, uvs.shape[0], "texture", name, corner_line)
+        corner_data["uv"] = uvs[vt_idx]
+
+    # ---- the few other statements: groups, materials, mtllib
+    face_data = {}
+    groups = {"g": [], "o": []}
+    group_at: list[tuple[int, int]] = []
+    mat_at: list[tuple[int, int]] = []
+    group_names: dict[str, int] = {}
+    mat_names: dict[str, int] = {}
+    mtllib: list[str] = []
+    for li in np.flatnonzero(kind == _OTHER).tolist():
+        text = buf[starts[li] : ends[li]].tobytes().strip()
+        if not text:
+            continue
+        parts = text.split(None, 1)
+        key = parts[0]
+        arg = decode(parts[1].strip()) if len(parts) > 1 else ""
+        if key in (b"g", b"o"):
+            groups[key.decode()].append(li)
+            gid = -1 if not arg else group_names.setdefault(arg, len(group_names))
+            group_at.append((li, gid))
+        elif key == b"usemtl":
+            mid = -1 if not arg else mat_names.setdefault(arg, len(mat_names))
+            mat_at.append((li, mid))
+        elif key == b"mtllib":
+            if arg:
+                mtllib.append(arg)
+        # s, l, p, vp, cstype, ... and unknown statements are ignored
+    if group_at:
+        face_data["group"] = _assign(group_at, f_lines)
+        meta["groups"] = list(group_names)
+        if groups["o"] and not groups["g"]:
+            meta["group_keyword"] = "o"
+    if mat_at:
+        face_data["material"] = _assign(mat_at, f_lines)
+        meta["materials"] = list(mat_names)
+    if mtllib:
+        meta["mtllib"] = " ".join(mtllib)
+    return build_mesh(name, vertices, counts, v_idx, corner_data=corner_data, face_data=face_data, meta=meta)
+
+
+_FACE_ERRORS = {
+    1: "the vertex index is not a whole number",
+    2: "the texture index is not a whole number",
+    3: "the normal index is not a whole number",
+    4: "more than two '/'",
+    5: "unexpected characters after the index",
+    6: "an index has more than 18 digits",
+}
+
+
+@kernel
+def _is_space(ch):
+    return ch == 32 or (ch >= 9 and ch <= 13)
+
+
+@kernel
+def _count_tokens(b, counts):
+    """Tokens on each newline-separated line of ``b`` (whitespace as :meth:`bytes.split`)."""
+    line = 0
+    inside = False
+    for i in range(b.size):
+        ch = b[i]
+        if ch == 10:
+            line += 1
+            inside = False
+        elif _is_space(ch):
+            inside = False
+        elif not inside:
+            inside = True
+            if line < counts.size:
+                counts[line] += 1
+
+
+@kernel
+def _scan_int(b, i):
+    """Read ``[+-]digits`` at ``b[i]``: (value, next position, error code or 0)."""
+    n = b.size
+    sign = 1
+    if i < n and (b[i] == 45 or b[i] == 43):
+        if b[i] == 45:
+            sign = -1
+        i += 1
+    value = 0
+    digits = 0
+    while i < n and b[i] >= 48 and b[i] <= 57:
+        if digits == 18:
+            return 0, i, 6
+        value = value * 10 + (b[i] - 48)
+        digits += 1
+        i += 1
+    if digits == 0:
+        return 0, i, 1
+    return sign * value, i, 0
+
+
+@kernel
+def _parse_face_tokens(b, v, vt, has_vt, error):
+    """Parse every ``v``, ``v/vt``, ``v/vt/vn``, ``v//vn`` token of the face block ``b``.
+
+    ``v``, ``vt`` and ``has_vt`` have one slot per token (counted by
+    :func:`_count_tokens`); ``vn`` is checked but not kept.  On a bad token,
+    ``error`` gets (code, byte position of the token, its corner index) and the
+    scan stops.
+    """
+    n = b.size
+    i = 0
+    c = 0
+    while i < n:
+        ch = b[i]
+        if _is_space(ch):
+            i += 1
+            continue
+        if c >= v.size:  # cannot happen when the counts come from the same block
+            error[0] = 5
+            error[1] = i
+            error[2] = v.size - 1
+            return
+        start = i
+        code = 0
+        value, i, err = _scan_int(b, i)
+        if err:
+            code = 6 if err == 6 else 1
+        v[c] = value
+        vt[c] = 0
+        has_vt[c] = False
+        if code == 0 and i < n and b[i] == 47:  # '/'
+            i += 1
+            if i < n and b[i] != 47 and not _is_space(b[i]):
+                value, i, err = _scan_int(b, i)
+                if err:
+                    code = 6 if err == 6 else 2
+                vt[c] = value
+                has_vt[c] = True
+            if code == 0 and i < n and b[i] == 47:
+                i += 1
+                if i < n and not _is_space(b[i]):
+                    value, i, err = _scan_int(b, i)
+                    if err:
+                        code = 6 if err == 6 else 3
+            if code == 0 and i < n and b[i] == 47:
+                code = 4
+        if code == 0 and i < n and not _is_space(b[i]):
+            code = 5
+        if code:
+            error[0] = code
+            error[1] = start
+            error[2] = c
+            return
+        c += 1
+
+
+def _line_bounds(arr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    nl = np.flatnonzero(arr == 10)
+    starts = np.concatenate(([0], nl + 1))
+    ends = np.concatenate((nl, [arr.size]))
+    return starts, ends
+
+
+def _rows(tokens, counts, lines, need, take, what, name, line_of) -> np.ndarray:
+    """The first ``take`` numbers of each line (missing ones after ``need`` are 0) as float64 rows."""
+    n = counts.size
+    short = np.flatnonzero(counts < need)
+    if short.size:
+        i = short[0]
+        raise FormatError(f"{name}, line {line_of(lines[i])}: {what}; got {int(counts[i])} values")
+    if n == 0:
+        return np.zeros((0, take), dtype=np.float64)
+    first = np.cumsum(counts) - counts
+    cols = np.arange(take)
+    have = cols[None, :] < counts[:, None]
+    idx = np.where(have, first[:, None] + cols[None, :], 0)
+    picked = tokens[idx.ravel()]
+    values, bad = to_numbers(picked, np.float64)
+    if values is None:
+        i = bad // take
+        raise FormatError(f"{name}, line {line_of(lines[i])}: cannot read {picked[bad].decode('latin-1')!r} as a number")
+    values = values.reshape(n, take)
+    values[~have] = 0.0
+    return values
+
+
+def _mixed_vt(has_vt, offsets, f_lines, name, line_of):
+    per_face = np.add.reduceat(has_vt.astype(np.int64), offsets[:-1])
+    sizes = np.diff(offsets)
+    partial = np.flatnonzero((per_face > 0) & (per_face < sizes))
+    full = per_face == sizes
+    flip = np.flatnonzero(full != full[0])
+    if partial.size and (not flip.size or partial[0] <= flip[0]):
+        f = partial[0]
+        raise FormatError(
+            f"{name}, line {line_of(f_lines[f])}: the face has texture indices (v/vt) on {int(per_face[f])} "
+            f"of its {int(sizes[f])} corners; every corner of every face needs one, or none does"
+        )
+    f = flip[0]
+    has, lacks = ("has", "lacks") if full[f] else ("lacks", "has")
+    raise FormatError(
+        f"{name}, line {line_of(f_lines[f])}: the face {has} texture indices (v/vt) but the face on "
+        f"line {line_of(f_lines[0])} {lacks} them; either every face carries vt indices or none does"
+    )
+
+
+def _resolve(raw, def_lines, f_lines, counts, n_defined, what, name, corner_line) -> np.ndarray:
+    """1-based and negative (relative) OBJ indices to 0-based ones, checked against the file."""
+    zero = np.flatnonzero(raw == 0)
+    if zero.size:
+        raise FormatError(
+            f"{name}, line {corner_line(zero[0])}: {what} index 0; OBJ indices start at 1 "
+            "(negative ones count back from the last one defined)"
+        )
+    idx = raw - 1
+    neg = raw < 0
+    if neg.any():
+        before = np.repeat(np.searchsorted(def_lines, f_lines), counts)  # defined before each corner's line
+        idx[neg] = before[neg] + raw[neg]
+    bad = np.flatnonzero((idx < 0) | (idx >= n_defined))
+    if bad.size:
+        c = bad[0]
+        kw = "v" if what == "vertex" else "vt"
+        raise MeshError(
+            f"{name}, line {corner_line(c)}: {what} index {int(raw[c])} is out of range; "
+            f"the file has {n_defined} '{kw}' lines ({bad.size} bad indices in all)"
+        )
+    return idx
+
+
+def _assign(statements: list[tuple[int, int]], f_lines: np.ndarray) -> np.ndarray:
+    at = np.asarray([s[0] for s in statements], dtype=np.int64)
+    ids = np.asarray([s[1] for s in statements] + [-1], dtype=np.int32)
+    k = np.searchsorted(at, f_lines, side="right") - 1  # the last statement before each face
+    return ids[k]  # k == -1 picks the trailing -1
+
+
+# ====================================================================== writing
+def write_obj(path, mesh: Mesh) -> None:
+    """Write ``mesh`` as a Wavefront OBJ file, atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    mesh : Mesh
+        ``corner_data["uv"]`` (C, 2) (or else ``vertex_data["uv"]`` (V, 2)) is written
+        as ``vt``; ``face_data["group"]`` / ``["material"]`` with ``meta["groups"]`` /
+        ``["materials"]`` as ``g`` / ``usemtl``; ``meta["mtllib"]`` and
+        ``meta["header"]`` as they were read.
+
+    Raises
+    ------
+    FormatError
+        The file cannot be written; no file is left behind and an existing one is untouched.
+    """
+    path = as_path(path)
+    with atomic_write(path) as f:
+        for chunk in format_obj(mesh):
+            f.write(chunk)
+
+
+def _names(mesh: Mesh, data_key: str, meta_key: str) -> tuple[np.ndarray | None, list[str]]:
+    ids = mesh.face_data.get(data_key)
+    if ids is None:
+        return None, []
+    ids = np.asarray(ids).astype(np.int64).ravel()
+    names = [str(n) for n in mesh.meta.get(meta_key, [])]
+    top = int(ids.max(initial=-1))
+    names += [f"{data_key}{i}" for i in range(len(names), top + 1)]
+    return ids, names
+
+
+def _statement(word: str, name: str) -> str:
+    name = " ".join(name.split())  # no line breaks inside a statement
+    return (f"{word} {name}" if name else word).replace("%", "%%") + "\n"
+
+
+def format_obj(mesh: Mesh):
+    """Yield the OBJ text of ``mesh`` as ``bytes`` chunks (see :func:`write_obj`)."""
+    out = [f"#{line}\n" for line in header_lines(mesh.meta.get("header"))]
+    if mesh.meta.get("mtllib"):
+        out.append(f"mtllib {' '.join(str(mesh.meta['mtllib']).split())}\n")
+    yield "".join(out).encode("utf-8")
+
+    P = mesh.vertices
+    for s in range(0, P.shape[0], _CHUNK):
+        rows = P[s : s + _CHUNK]
+        yield (("v %r %r %r\n" * rows.shape[0]) % tuple(rows.ravel().tolist())).encode()
+
+    fv = mesh.face_vertices
+    vt = None
+    if "uv" in mesh.corner_data and np.ndim(mesh.corner_data["uv"]) == 2:
+        uv = np.ascontiguousarray(mesh.corner_data["uv"][:, :2], dtype=np.float64)
+        keys = uv.view(np.dtype((np.void, 16))).ravel()  # bitwise: -0.0 and 0.0 stay apart
+        _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+        order = np.argsort(first, kind="stable")
+        rank = np.empty_like(order)
+        rank[order] = np.arange(order.size)
+        vt, table = rank[inverse.ravel()], uv[first[order]]
+    elif "uv" in mesh.vertex_data and np.ndim(mesh.vertex_data["uv"]) == 2:
+        table = np.asarray(mesh.vertex_data["uv"][:, :2], dtype=np.float64)
+        vt = fv
+    if vt is not None:
+        for s in range(0, table.shape[0], _CHUNK):
+            rows = table[s : s + _CHUNK]
+            yield (("vt %r %r\n" * rows.shape[0]) % tuple(rows.ravel().tolist())).encode()
+
+    groups, group_names = _names(mesh, "group", "groups")
+    mats, mat_names = _names(mesh, "material", "materials")
+    group_word = "o" if mesh.meta.get("group_keyword") == "o" else "g"
+    sizes = mesh.face_sizes
+    fo = mesh.face_offsets
+    templates: dict[int, str] = {}
+    corner = "%d/%d" if vt is not None else "%d"
+    prev_g = prev_m = -1
+    for s in range(0, mesh.n_faces, _CHUNK):
+        e = min(s + _CHUNK, mesh.n_faces)
+        fmt = []
+        for f, k in enumerate(sizes[s:e].tolist(), start=s):
+            t = templates.get(k)
+            if t is None:
+                t = templates[k] = "f " + " ".join([corner] * k) + "\n"
+            head = ""
+            if groups is not None and groups[f] != prev_g:
+                prev_g = int(groups[f])
+                head += _statement(group_word, group_names[prev_g] if prev_g >= 0 else "")
+            if mats is not None and mats[f] != prev_m:
+                prev_m = int(mats[f])
+                head += _statement("usemtl", mat_names[prev_m] if prev_m >= 0 else "")
+            fmt.append(head + t if head else t)
+        idx = fv[fo[s] : fo[e]] + 1
+        if vt is not None:
+            idx = np.stack([idx, vt[fo[s] : fo[e]] + 1], axis=1)
+        yield ("".join(fmt) % tuple(idx.ravel().tolist())).encode("utf-8")

@@ -1,0 +1,129 @@
+"""The ``meshslide`` command, end to end, in-process and as a real subprocess."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import meshes as Z
+import meshslide as ms
+from meshslide.cli import main
+
+
+@pytest.fixture
+def grid(tmp_path):
+    V, F = Z.plane_grid(20, 20)
+    p = tmp_path / "grid.obj"
+    ms.save(p, ms.Mesh(V, F))
+    return p
+
+
+def run(argv, capsys):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_info(grid, capsys):
+    code, out, err = run(["info", grid, "--json"], capsys)
+    assert code == 0 and err == ""
+    facts = json.loads(out)
+    assert facts["vertices"] == "441" and facts["boundary loops"].startswith("1")
+    code, out, _ = run(["info", grid], capsys)
+    assert "quads" in out
+
+
+def test_slide_with_near_and_sliding_map(grid, tmp_path, capsys):
+    out_mesh = tmp_path / "out.ply"
+    smap = tmp_path / "map.npz"
+    code, out, err = run(["slide", grid, out_mesh, "--near", 0.01, 0.0, 0.0, "-d", 0.05, 0.02, 0.3,
+                          "--radius", 0.3, "--sliding-map", smap, "--falloff", "smooth"], capsys)
+    assert code == 0, err
+    res = ms.load(out_mesh)
+    src = ms.load(grid)
+    m = np.load(smap)
+    assert np.allclose(src.evaluate(m["face"], m["face_coords"]), res.vertices[m["active"]])
+    h = int(np.argmin(np.linalg.norm(src.vertices - [0.01, 0, 0], axis=1)))
+    want = ms.slide(src, h, [0.05, 0.02, 0.3], radius=0.3, falloff="smooth")
+    assert np.array_equal(res.vertices, want.positions)
+
+
+def test_slide_with_weights(grid, tmp_path, capsys):
+    w = np.zeros(441)
+    w[200:240] = 0.5
+    np.save(tmp_path / "w.npy", w)
+    np.savetxt(tmp_path / "w.txt", w)
+    for f in ("w.npy", "w.txt"):
+        code, _, err = run(["slide", grid, tmp_path / f"out_{f}.obj", "--handle", 220, "-d", 0.02, 0, 0,
+                            "--weights", tmp_path / f], capsys)
+        assert code == 0, err
+    a = ms.load(tmp_path / "out_w.npy.obj").vertices
+    assert np.array_equal(a, ms.load(tmp_path / "out_w.txt.obj").vertices)
+    moved = np.flatnonzero(np.any(a != ms.load(grid).vertices, axis=1))
+    assert set(moved) <= set(range(200, 240)) and moved.size > 10
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["slide", "{grid}", "{out}", "--handle", "9999", "-d", "0.1", "0", "0", "--radius", "0.3"], "handle 9999 is out of range"),
+        (["slide", "{grid}", "{out}", "--handle", "3", "-d", "0.1", "0", "0"], "give --radius"),
+        (["slide", "{grid}", "{out}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "-1"], "radius must be"),
+        (["slide", "{grid}", "{out}", "--handle", "3", "-d", "0.1", "0", "--radius", "1"], "expected 3 arguments"),
+        (["slide", "{grid}", "{out}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "1", "--falloff", "x"], "invalid choice"),
+        (["slide", "{grid}", "{out}", "--handle", "3", "-d", "0", "0", "0", "--radius", "1", "--weights", "{grid}"], "cannot read weights"),
+        (["slide", "{missing}", "{out}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "1"], "no such file"),
+        (["slide", "{bad}", "{out}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "1"], "non-manifold edge"),
+        (["slide", "{grid}", "{outbad}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "1"], "unknown mesh format"),
+        (["info"], "the following arguments are required"),
+        (["frobnicate"], "invalid choice"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_no_output(argv, words, grid, tmp_path, capsys):
+    bad = tmp_path / "bad.obj"
+    V, F = Z.nonmanifold_edge()
+    bad.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in V) + "".join(f"f {a+1} {b+1} {c+1}\n" for a, b, c in F))
+    subs = {"{grid}": grid, "{out}": tmp_path / "o.obj", "{missing}": tmp_path / "nope.obj", "{bad}": bad,
+            "{outbad}": tmp_path / "o.xyz"}
+    argv = [str(subs.get(a, a)) for a in argv]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    code, out, err = run(argv, capsys)
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith("meshslide: error: ") and words in err, err
+    assert "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_render(grid, tmp_path, capsys):
+    src = ms.load(grid)
+    res = ms.slide(src, 220, [0.05, 0, 0], radius=0.3)
+    moved = tmp_path / "moved.obj"
+    ms.save(moved, src.with_positions(res.positions))
+    code, _, err = run(["render", moved, tmp_path / "a.png", "--before", grid, "--side-by-side", "--size", 400, 200], capsys)
+    assert code == 0, err
+    from PIL import Image
+
+    assert Image.open(tmp_path / "a.png").size == (400, 200)
+
+
+def test_demo_as_a_real_command(tmp_path):
+    exe = shutil.which("meshslide") or None
+    cmd = [exe, "demo", str(tmp_path / "demo")] if exe else [sys.executable, "-m", "meshslide.cli", "demo", str(tmp_path / "demo")]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    for name in ("ict_face_slid.obj", "ict_face.obj", "sliding_map.npz", "before_after.png"):
+        assert (tmp_path / "demo" / name).stat().st_size > 0
+    a = ms.load(tmp_path / "demo" / "ict_face.obj")
+    b = ms.load(tmp_path / "demo" / "ict_face_slid.obj")
+    m = np.load(tmp_path / "demo" / "sliding_map.npz")
+    assert np.allclose(a.evaluate(m["face"], m["face_coords"]), b.vertices[m["active"]])
+    assert m["active"].size > 500
+    assert "active vertices" in done.stdout
+
+
+def test_quiet_prints_nothing(grid, tmp_path, capsys):
+    code, out, err = run(["-q", "slide", grid, tmp_path / "o.obj", "--handle", 220, "-d", 0.02, 0, 0, "--radius", 0.3], capsys)
+    assert code == 0 and out == "" and err == ""

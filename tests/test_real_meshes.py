@@ -1,0 +1,143 @@
+"""The slide on real meshes (tests/data): the quad Spot, the ICT face (the paper's use
+case), the triangle hand with its open wrist, and Spot's mixed control mesh."""
+
+import numpy as np
+import pytest
+
+from conftest import DATA
+import meshslide as ms
+from meshslide.core.geometry import min_rotate
+
+MESHES = ["spot_quadrangulated.obj", "generic_neutral_mesh.obj", "hand_lowres.obj", "spot_control_mesh.obj"]
+
+
+@pytest.fixture(scope="module", params=MESHES)
+def mesh(request):
+    return request.param, ms.load(DATA / request.param)
+
+
+def _handles(mesh, k, seed=0):
+    rng = np.random.default_rng(seed)
+    ok = np.flatnonzero(np.diff(mesh.topology.vertex_offsets) > 0)
+    if "face" in str(mesh.meta.get("materials", "")) or len(mesh.meta.get("materials", [])) > 1:
+        ok = ok[ok < 9409]  # the ICT head: the face part (the ICT README's topology table)
+    return rng.choice(ok, k, replace=False)
+
+
+def _frame_coherence(mesh, space, h):
+    """Largest falloff-weighted angle (degrees) between neighbours' carried a1', one carried
+    to the other by the minimal rotation between their normals, over the edges whose ends
+    face the handle's way (normals within 60°: a ball region also takes in the far side of
+    a finger or a lip, where "the handle's direction" has no meaning; issue 3's surface
+    region is the remedy)."""
+    t = mesh.topology
+    local = np.full(mesh.n_vertices, -1)
+    local[space.active] = np.arange(space.active.size)
+    N = mesh.vertex_normals
+    facing = N @ N[h] > 0.5
+    a = t.face_vertices
+    b = t.face_vertices[t.next_corner]
+    both = (local[a] >= 0) & (local[b] >= 0) & (a < b) & facing[a] & facing[b]
+    worst = 0.0
+    for p, q in zip(a[both], b[both]):
+        fp = space.frames[local[p], 0]
+        fq = min_rotate(space.frames[local[q], 0], N[q], N[p])
+        ang = np.degrees(np.arccos(np.clip(fp @ fq / np.linalg.norm(fq), -1, 1)))
+        worst = max(worst, ang * max(space.falloff[local[p]], space.falloff[local[q]]))
+    return worst
+
+
+def test_slides_land_on_the_surface_and_the_map_reproduces_them(mesh):
+    name, m = mesh
+    e = m.mean_edge_length
+    for h in _handles(m, 6):
+        n = m.vertex_normals[h]
+        d = np.cross(n, [0.3, 0.9, 0.1])
+        d *= 1.5 * e / np.linalg.norm(d)
+        res = ms.slide(m, int(h), d, radius=8 * e)
+        inactive = np.setdiff1d(np.arange(m.n_vertices), res.active)
+        assert np.array_equal(res.positions[inactive], m.vertices[inactive])
+        assert np.array_equal(m.evaluate(res.face, res.face_coords), res.positions[res.active])
+        # Landed, or stopped on an open boundary; stopping short is rare and only where the
+        # surface folds within a vertex's chart (the coarse control mesh's tight bends).
+        stalled = np.mean(res.status == ms.STATUS_STALLED)
+        assert stalled <= (0.05 if "control" in name else 0.002), (h, np.bincount(res.status))
+        if not m.topology.boundary_vertex.any():
+            assert not np.any(res.status == ms.STATUS_BOUNDARY)
+        # Triangles: on the face's plane.
+        tri = m.face_sizes[res.face] == 3
+        if tri.any():
+            fn = m.face_normals[res.face[tri]]
+            c0 = m.vertices[m.face_vertices[m.face_offsets[res.face[tri]]]]
+            dist = np.abs(np.einsum("ij,ij->i", res.positions[res.active[tri]] - c0, fn))
+            assert dist.max() <= 1e-9 * e
+        # Every landed vertex went about as far as asked (the chart is near-isometric).
+        ok = (res.status == ms.STATUS_OK) & (res.falloff > 0.3)
+        moved = np.linalg.norm(res.positions[res.active[ok]] - m.vertices[res.active[ok]], axis=1)
+        want = np.linalg.norm(res.displacement[ok], axis=1)
+        assert np.median(moved / want) == pytest.approx(1.0, abs=0.05)
+
+
+def test_zero_slide_is_identity_and_rotation_equivariant(mesh):
+    name, m = mesh
+    e = m.mean_edge_length
+    h = int(_handles(m, 1, seed=4)[0])
+    assert np.array_equal(ms.slide(m, h, [0, 0, 0], radius=6 * e).positions, m.vertices)
+    q, _ = np.linalg.qr(np.random.default_rng(1).normal(size=(3, 3)))
+    q *= np.sign(np.linalg.det(q))
+    d = np.cross(m.vertex_normals[h], [1.0, 0.2, 0.3]) * e
+    a = ms.slide(m, h, d, radius=6 * e)
+    b = ms.slide(m.with_positions(m.vertices @ q.T), h, d @ q.T, radius=6 * e)
+    assert np.abs(b.positions - a.positions @ q.T).max() <= 1e-9 * e
+
+
+def test_the_carried_basis_is_coherent_between_neighbours(mesh):
+    name, m = mesh
+    if "control" in name:
+        pytest.skip("188 vertices: a region of 8 edges covers most of the cow")
+    e = m.mean_edge_length
+    for h in _handles(m, 3, seed=2):
+        space = ms.DeformationSpace(m, int(h), 8 * e)
+        assert _frame_coherence(m, space) < 12.0
+        paper = ms.DeformationSpace(m, int(h), 8 * e, transport="paper")
+        assert _frame_coherence(m, paper) < 30.0
+
+
+def test_ict_face_brow_slide_matches_the_demo():
+    m = ms.load(DATA / "generic_neutral_mesh.obj")
+    from meshslide.data import ict_face
+
+    face = ict_face()
+    # The bundled face is the ICT head's first 9,409 vertices and 9,230 faces.
+    assert np.array_equal(face.vertices, m.vertices[:9409])
+    assert np.array_equal(face.face_vertices, m.face_vertices[: m.face_offsets[9230]])
+    h = 4234
+    d = [0.0, 0.8, 0.0]
+    a = ms.slide(face, h, d, radius=4.5)
+    b = ms.slide(m, h, d, radius=4.5)
+    # The head adds vertices inside the ball (eyes, teeth, the back of the head); on the
+    # face the two slides agree.
+    shared = np.isin(b.active, a.active)
+    assert np.allclose(b.positions[b.active[shared]], a.positions[b.active[shared]], atol=1e-9)
+
+
+def test_hand_wrist_boundary_stops_the_slide():
+    m = ms.load(DATA / "hand_lowres.obj")
+    (loop,) = m.boundary_loops()
+    rim = m.vertices[loop]
+    centre = rim.mean(axis=0)
+    # A handle just inside the wrist, pushed out through it.
+    inner = np.setdiff1d(np.arange(m.n_vertices), loop)
+    h = int(inner[np.argmin(np.linalg.norm(m.vertices[inner] - centre, axis=1))])
+    axis = np.linalg.svd(rim - centre)[2][2]
+    away = np.sign((m.vertices.mean(axis=0) - centre) @ axis)
+    d = -away * axis * 0.2
+    res = ms.slide(m, h, d, radius=0.15)
+    stopped = res.status == ms.STATUS_BOUNDARY
+    assert stopped.any()
+    # Stopped vertices lie on a boundary edge: a face coordinate is on the face's rim.
+    t = m.topology
+    for i in np.flatnonzero(stopped):
+        f = res.face[i]
+        corners = np.arange(t.face_offsets[f], t.face_offsets[f + 1])
+        assert np.any(t.twin[corners] < 0)
