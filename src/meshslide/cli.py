@@ -308,7 +308,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--falloff", default="cubic", choices=sorted(FALLOFFS), help="default: cubic")
     s.add_argument("--weights", metavar="FILE", help="per-vertex weights in [0, 1] (.npy, or text: one per vertex)")
     s.add_argument("--chart", default="geodesic", choices=["geodesic", "paper"], help="default: geodesic")
-    s.add_argument("--transport", default="normal-curve", choices=["normal-curve", "paper"],
+    s.add_argument("--transport", default="normal-curve", choices=["normal-curve", "upwind", "paper"],
                    help="default: normal-curve")
     s.add_argument("--sliding-map", metavar="OUT.npz", help="also write the sliding map (active, face, face_coords)")
     s.set_defaults(run=cmd_slide)

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel, prange
-from .geometry import WALK_OK, dot3, norm3, normal_curve, tangent_basis
+from .geometry import WALK_OK, arc_factor, cross3, dot3, norm3, normal_curve, tangent_basis
 
 CHART_PAPER = 0
 CHART_GEODESIC = 1
@@ -67,6 +67,11 @@ def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
     ok = status == WALK_OK
     if not ok:
         L = chord
+        if mode == CHART_GEODESIC:
+            m = cross3(n, d)
+            Lm = norm3(m)
+            if Lm > 0.0:
+                L *= arc_factor(n, N[q], m / Lm)
     Ld = norm3(dirv)
     if Ld == 0.0:
         return 0.0, 0.0, False

@@ -126,6 +126,36 @@ def locate_in_face(n, cx, cy, tx, ty, clamp):
 
 
 @kernel
+def _near_face(n, cx, cy, tx, ty):
+    """Whether the chart point lies within 1e-6 of the face's size of the projected face's
+    polygon (even-odd rule, so concave chart faces count right)."""
+    inside = False
+    size = 0.0
+    for j in range(n):
+        k = (j + 1) % n
+        size = max(size, abs(cx[k] - cx[j]) + abs(cy[k] - cy[j]))
+        if (cy[j] > ty) != (cy[k] > ty):
+            x = cx[j] + (ty - cy[j]) * (cx[k] - cx[j]) / (cy[k] - cy[j])
+            if x > tx:
+                inside = not inside
+    if inside:
+        return True
+    # On the rim: distance to the nearest edge.
+    tol = 1e-6 * size
+    for j in range(n):
+        k = (j + 1) % n
+        ex = cx[k] - cx[j]
+        ey = cy[k] - cy[j]
+        L2 = ex * ex + ey * ey
+        t = 0.0 if L2 == 0.0 else min(max(((tx - cx[j]) * ex + (ty - cy[j]) * ey) / L2, 0.0), 1.0)
+        dx = cx[j] + t * ex - tx
+        dy = cy[j] + t * ey - ty
+        if dx * dx + dy * dy <= tol * tol:
+            return True
+    return False
+
+
+@kernel
 def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv, grow_v, grow_uv, n_grow,
                cx, cy):
@@ -335,7 +365,10 @@ def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, 
                 face_out[i] = f
                 coords_out[i, 0] = u
                 coords_out[i, 1] = v
-                result_status = STATUS_OK if (best_e >= 0 and best_t >= 1.0) or inside else STATUS_STALLED
+                # Inside, or the segment ends before its next exit (so the target is in
+                # this face and only the face coordinates failed to say so exactly).
+                near = inside or (best_e >= 0 and best_t >= 1.0 and _near_face(n, cx, cy, tx, ty))
+                result_status = STATUS_OK if near else STATUS_STALLED
                 break
             tw = twin[best_e]
             if tw < 0:

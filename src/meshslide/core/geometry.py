@@ -156,10 +156,13 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
                 L *= arc_factor(n0, N[t], m)
             _turn(frame, n0, N[t])
             return L, WALK_OK
-    # Otherwise find the face around s that the plane leaves s into, toward t.
-    exit_h = -1
-    X = X0
-    tau_x = 0.0
+    # Otherwise the plane leaves s forward (toward t) into one face of its fan, or into
+    # several where the fan folds over in the tangent plane: walk each such branch and
+    # keep the shortest that arrives.
+    best_len = np.inf
+    best_frame = frame.copy()
+    fail_len = 0.0
+    fail_status = WALK_LOST
     for k in range(vertex_offsets[s], vertex_offsets[s + 1]):
         h = vertex_corners[k]
         e = next_corner[h]
@@ -172,15 +175,27 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
                 tau = sa / (sa - sb)
                 Y = P[a] + tau * (P[b] - P[a])
                 if dot3(Y - X0, w) > 0.0:
-                    exit_h = e
-                    X = Y
-                    tau_x = tau
-                    break
+                    fr = frame.copy()
+                    L, status = _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, twin,
+                                             s, t, arc, fr, max_steps, min(max_length, best_len), X0, n0, m, w,
+                                             e, Y, tau)
+                    if status == WALK_OK and L < best_len:
+                        best_len = L
+                        best_frame[:] = fr
+                    elif status != WALK_OK and best_len == np.inf and (fail_status == WALK_LOST):
+                        fail_len = L
+                        fail_status = status
             e = next_corner[e]
-        if exit_h >= 0:
-            break
-    if exit_h < 0:
-        return 0.0, WALK_LOST
+    if best_len < np.inf:
+        frame[:] = best_frame
+        return best_len, WALK_OK
+    return fail_len, fail_status
+
+
+@kernel
+def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, twin, s, t, arc, frame,
+                 max_steps, max_length, X0, n0, m, w, exit_h, X, tau_x):
+    """The rest of :func:`normal_curve` from its first crossing ``X`` of edge ``exit_h``."""
     nX = lerp_normal(N, face_vertices[exit_h], face_vertices[next_corner[exit_h]], tau_x)
     seg = norm3(X - X0)
     if arc:
@@ -265,6 +280,21 @@ def barycentric(px, py, ax, ay, bx, by, cx, cy):
 
 
 @kernel
+def _u_of_v(v, hx, hy, ex, ey, fx, fy, gx, gy):
+    denx = ex + gx * v
+    deny = ey + gy * v
+    if abs(denx) >= abs(deny):
+        return (hx - fx * v) / denx if denx != 0.0 else np.nan
+    return (hy - fy * v) / deny if deny != 0.0 else np.nan
+
+
+@kernel
+def _outside(u, v):
+    """How far (u, v) lies outside the unit square (0 inside; nan stays nan)."""
+    return max(max(-u, u - 1.0), max(max(-v, v - 1.0), 0.0))
+
+
+@kernel
 def inverse_bilinear(px, py, ax, ay, bx, by, cx, cy, dx, dy):
     """(u, v) with p = (1-u)(1-v) a + u(1-v) b + uv c + (1-u)v d.
 
@@ -290,22 +320,27 @@ def inverse_bilinear(px, py, ax, ay, bx, by, cx, cy, dx, dy):
     if abs(k2) <= 1e-10 * scale:
         if k1 != 0.0:
             v = -k0 / k1
+            u = _u_of_v(v, hx, hy, ex, ey, fx, fy, gx, gy)
     else:
         disc = k1 * k1 - 4.0 * k0 * k2
         if disc >= 0.0:
             sq = math.sqrt(disc)
-            # Numerically stable pair of roots.
+            # Numerically stable pair of roots; keep the one whose (u, v) is nearest the
+            # unit square (in a concave or bow-tie chart quad the other root can be the
+            # one inside).
             q = -0.5 * (k1 + math.copysign(sq, k1))
             v1 = q / k2
             v2 = k0 / q if q != 0.0 else v1
-            v = v1 if abs(v1 - 0.5) <= abs(v2 - 0.5) else v2
-    if v == v:
-        denx = ex + gx * v
-        deny = ey + gy * v
-        if abs(denx) >= abs(deny):
-            u = (hx - fx * v) / denx if denx != 0.0 else np.nan
-        else:
-            u = (hy - fy * v) / deny if deny != 0.0 else np.nan
+            u1 = _u_of_v(v1, hx, hy, ex, ey, fx, fy, gx, gy)
+            u2 = _u_of_v(v2, hx, hy, ex, ey, fx, fy, gx, gy)
+            o1 = _outside(u1, v1)
+            o2 = _outside(u2, v2)
+            if o1 <= o2 or not (o2 == o2):
+                u = u1
+                v = v1
+            else:
+                u = u2
+                v = v2
     if not (u == u and v == v) or abs(u) > 1e6 or abs(v) > 1e6:
         u = 0.5
         v = 0.5

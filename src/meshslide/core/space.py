@@ -97,7 +97,7 @@ class DeformationSpace:
     chart : {"geodesic", "paper"}
         How chart coordinates are computed from normal curves (see
         :mod:`meshslide.core.charts`).
-    transport : {"normal-curve", "paper"}
+    transport : {"normal-curve", "upwind", "paper"}
         How the region basis reaches each active vertex (see
         :mod:`meshslide.core.transport`).
 

@@ -24,9 +24,16 @@ its representation ``{a1', a2'}`` in its own tangent plane, so that one displace
     of distance from the handle, from the frames of its already-settled neighbours
     carried by the minimal rotation between the two vertex normals; a vertex that no
     path reaches (another component) takes the handle's frame projected into its plane.
+``"upwind"``
+    A fast-marching front over the active vertices from the handle, each vertex given
+    the frame of the update that set its marched distance (see ``_upwind_frames``).
+    Smooth by construction, but marched distances are first order, so it strays from
+    parallel transport by up to a few tenths of a degree (``docs/algorithm.md``).
 """
 
 from __future__ import annotations
+
+import heapq
 
 import numpy as np
 
@@ -35,7 +42,8 @@ from .geometry import WALK_OK, cross3, dot3, min_rotate, norm3, normal_curve
 
 TRANSPORT_PAPER = 0
 TRANSPORT_NORMAL_CURVE = 1
-TRANSPORTS = {"paper": TRANSPORT_PAPER, "normal-curve": TRANSPORT_NORMAL_CURVE}
+TRANSPORT_UPWIND = 2
+TRANSPORTS = {"paper": TRANSPORT_PAPER, "normal-curve": TRANSPORT_NORMAL_CURVE, "upwind": TRANSPORT_UPWIND}
 
 
 @kernel
@@ -55,6 +63,7 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
     A = active.size
     out = np.zeros((A, 3))
     ok = np.zeros(A, np.bool_)
+    lengths = np.zeros(A)
     for i in prange(A):
         p = active[i]
         if p == handle:
@@ -71,6 +80,7 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
             f1, _ = _orthonormal_frame(N[p], frame[0])
             out[i] = f1
             ok[i] = norm3(f1) > 0.0
+            lengths[i] = L
             continue
         # Second chance: the normal curve of p towards the handle.  Rotations are
         # orthogonal, so carrying p's own basis (c1, c2) to the handle and reading a1
@@ -88,7 +98,8 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
         f1, _ = _orthonormal_frame(N[p], dot3(a1, back[0]) * c1 + dot3(a1, back[1]) * c2)
         out[i] = f1
         ok[i] = norm3(f1) > 0.0
-    return out, ok
+        lengths[i] = L
+    return out, ok, lengths
 
 
 @kernel
@@ -204,7 +215,123 @@ def _paper_frames(P, N, face_vertices, next_corner, prev_corner, vertex_offsets,
     return out1, out2
 
 
-def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096, stretch=4.0):
+@kernel
+def _characteristic(P, p, q1, q2, d1, d2):
+    """Fast-marching update of ``p`` from the triangle (q1, q2, p) with known distances.
+
+    Unfolds the triangle with q1 at the origin and q2 on the x axis, places the virtual
+    source S at distances d1, d2 on the far side of q1q2, and returns ``(|p - S|, λ)``
+    where the characteristic S -> p crosses q1q2 at ``(1-λ) q1 + λ q2``; ``(inf, 0)`` when
+    it misses the edge (then the edge updates apply).
+    """
+    e = P[q2] - P[q1]
+    L = norm3(e)
+    w = P[p] - P[q1]
+    if L == 0.0:
+        return np.inf, 0.0
+    px = dot3(w, e) / L
+    py2 = dot3(w, w) - px * px
+    if py2 <= 0.0:
+        return np.inf, 0.0
+    py = np.sqrt(py2)
+    sx = (d1 * d1 - d2 * d2 + L * L) / (2.0 * L)
+    sy2 = d1 * d1 - sx * sx
+    if sy2 < 0.0:
+        return np.inf, 0.0
+    sy = -np.sqrt(sy2)
+    xc = sx + (px - sx) * (-sy) / (py - sy)
+    lam = xc / L
+    if lam < 0.0 or lam > 1.0:
+        return np.inf, 0.0
+    return np.sqrt((px - sx) ** 2 + (py - sy) ** 2), lam
+
+
+@kernel
+def _upwind_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                   vertex_offsets, vertex_corners, handle, a1, active, local, seed, seed_frames, seed_dist):
+    """Fast marching over the active vertices from the handle, carrying the frame along the
+    characteristics (the discrete geodesics from the handle).
+
+    Each vertex is settled in order of its marched distance; its frame comes from the
+    update that gave it that distance: across a triangle (two settled corners) it is the
+    two frames met at the crossing point of the characteristic, weighted (1-λ, λ), then
+    carried to the vertex; along an edge it is the neighbour's frame carried across.
+    Carrying is the minimal rotation between the normals.  Vertices the front does not
+    reach inside the region are left unsettled (``ok`` False).
+    """
+    A = active.size
+    dist = np.full(A, np.inf)
+    frames = np.zeros((A, 3))
+    tentative = np.zeros((A, 3))
+    done = np.zeros(A, np.bool_)
+    ih = local[handle]
+    heap = [(0.0, ih)]
+    dist[ih] = 0.0
+    tentative[ih] = a1
+    # Seeds: vertices near the handle whose frames and distances the normal curve gives
+    # exactly; the front starts from them (a point source is where marching is worst).
+    for k in range(seed.size):
+        dist[seed[k]] = seed_dist[k]
+        tentative[seed[k]] = seed_frames[k]
+        heapq.heappush(heap, (seed_dist[k], seed[k]))
+    while len(heap) > 0:
+        dcur, i = heapq.heappop(heap)
+        if done[i] or dcur > dist[i]:
+            continue
+        done[i] = True
+        frames[i] = tentative[i]
+        v = active[i]
+        # Update the unsettled neighbours of v: every corner round v gives the faces in
+        # which v's neighbours sit.
+        for k in range(vertex_offsets[v], vertex_offsets[v + 1]):
+            h = vertex_corners[k]
+            s = face_offsets[corner_face[h]]
+            n = face_offsets[corner_face[h] + 1] - s
+            for jj in range(1, n):
+                c = s + (h - s + jj) % n
+                p = face_vertices[c]
+                ip = local[p]
+                if ip < 0 or done[ip]:
+                    continue
+                best = dist[ip]
+                best_f = tentative[ip]
+                improved = False
+                # Along the edge (only for neighbours joined to v by an edge).
+                if jj == 1 or jj == n - 1:
+                    d = dist[i] + norm3(P[p] - P[v])
+                    if d < best:
+                        best = d
+                        best_f = min_rotate(frames[i], N[v], N[p])
+                        improved = True
+                # Across the fan triangles (p, v, u) of this face with u settled.
+                for step in (-1, 1):
+                    cu = s + (c - s + step) % n
+                    u = face_vertices[cu]
+                    iu = local[u]
+                    if u == v or iu < 0 or not done[iu]:
+                        continue
+                    d, lam = _characteristic(P, p, v, u, dist[i], dist[iu])
+                    if d < best:
+                        nc = (1.0 - lam) * N[v] + lam * N[u]
+                        L = norm3(nc)
+                        if L == 0.0:
+                            continue
+                        nc = nc / L
+                        fc = (1.0 - lam) * min_rotate(frames[i], N[v], nc) + lam * min_rotate(frames[iu], N[u], nc)
+                        best = d
+                        best_f = min_rotate(fc, nc, N[p])
+                        improved = True
+                if improved:
+                    g, _ = _orthonormal_frame(N[p], best_f)
+                    if norm3(g) == 0.0:
+                        continue
+                    dist[ip] = best
+                    tentative[ip] = g
+                    heapq.heappush(heap, (best, ip))
+    return frames, done, dist
+
+
+def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096, stretch=4.0, seed_edges=3.0):
     """The region basis ``{a1', a2'}`` at every active vertex, as (A, 2, 3) float64."""
     t = mesh.topology
     V = mesh.n_vertices
@@ -214,7 +341,31 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
         f1, f2 = _paper_frames(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner,
                                t.vertex_offsets, t.vertex_corners, handle, a1, a2, active, local)
         return np.stack([f1, f2], axis=1), np.zeros(active.size, bool)
-    frames, ok = _normal_curve_frames(mesh.vertices, N, t.face_offsets, t.face_vertices, t.corner_face,
+    if mode == TRANSPORT_UPWIND:
+        P = mesh.vertices
+        near = np.flatnonzero(np.linalg.norm(P[active] - P[handle], axis=1) < seed_edges * mesh.mean_edge_length)
+        f0, ok0, L0 = _normal_curve_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face,
+                                           t.next_corner, t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners,
+                                           handle, a1, active[near], max_steps, stretch)
+        seed = near[ok0]
+        frames, ok, _ = _upwind_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face,
+                                       t.next_corner, t.prev_corner, t.vertex_offsets, t.vertex_corners,
+                                       handle, a1, active, local, seed, f0[ok0], L0[ok0])
+        settled = ~ok
+        if settled.any():
+            # Not reached over the region: the normal curve if it gets there, else the handle's frame.
+            rest = active[settled]
+            f2, ok2, _ = _normal_curve_frames(mesh.vertices, N, t.face_offsets, t.face_vertices, t.corner_face,
+                                           t.next_corner, t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners,
+                                           handle, a1, rest, max_steps, stretch)
+            frames[settled] = f2
+            ok[settled] = ok2
+            if not ok.all():
+                _settle_upwind(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner, t.twin,
+                               t.vertex_offsets, t.vertex_corners, handle, a1, active, local, frames, ok)
+        f2 = np.cross(N[active], frames)
+        return np.stack([frames, f2], axis=1), settled
+    frames, ok, _ = _normal_curve_frames(mesh.vertices, N, t.face_offsets, t.face_vertices, t.corner_face,
                                       t.next_corner, t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners,
                                       handle, a1, active, max_steps, stretch)
     settled = ~ok

@@ -1,10 +1,9 @@
-"""Helpers shared by the format modules: reading bytes, tokenising text, building the mesh.
+"""Helpers shared by the format modules: reading bytes, converting numbers, building the mesh.
 
 The text readers (OBJ, OFF, ASCII PLY) work on whole blocks of lines at once: the
-lines of one kind are cut out of the file as a single ``bytes`` object, split into
-tokens by :meth:`bytes.split` (C speed), counted per line with numpy, and converted
-with one numpy cast.  Python loops only ever run over the few irregular lines, or
-on the error path to find the line to name.
+compiled scanners of :mod:`._scan` find the tokens, and one numpy cast converts them.
+Python loops only ever run over the few irregular lines, or on the error path to
+find the line to name.
 """
 
 from __future__ import annotations
@@ -20,7 +19,6 @@ __all__ = [
     "WS",
     "read_bytes",
     "decode",
-    "tokenize_block",
     "to_numbers",
     "build_mesh",
     "header_lines",
@@ -73,39 +71,6 @@ def header_lines(header) -> list[str]:
     for p in parts:
         out.extend(p.replace("\r\n", "\n").replace("\r", "\n").split("\n"))
     return out
-
-
-def tokenize_block(block: bytes, n_lines: int) -> tuple[np.ndarray, np.ndarray]:
-    """Split a block of ``n_lines`` newline-separated lines into tokens.
-
-    Parameters
-    ----------
-    block : bytes
-        The lines, each ended by ``\\n`` (the last one may not be).
-    n_lines : int
-
-    Returns
-    -------
-    tokens : (T,) bytes array (numpy ``S`` dtype; ``float64`` empty array when T == 0)
-    counts : (n_lines,) int64
-        How many tokens each line has.
-    """
-    b = np.frombuffer(block, dtype=np.uint8)
-    ws = WS[b]
-    start = ~ws
-    start[1:] &= ws[:-1]
-    tok_pos = np.flatnonzero(start)
-    nl = np.flatnonzero(b == 10)
-    line_starts = np.empty(n_lines + 1, dtype=np.int64)
-    line_starts[0] = 0
-    line_starts[1:n_lines] = nl[: n_lines - 1] + 1
-    line_starts[n_lines] = b.size
-    counts = np.diff(np.searchsorted(tok_pos, line_starts))
-    tokens = block.split()
-    if len(tokens) != tok_pos.size:  # pragma: no cover - WS matches bytes.split by construction
-        raise AssertionError("tokeniser disagrees with bytes.split")
-    arr = np.array(tokens) if tokens else np.zeros(0, dtype="S1")
-    return arr, counts
 
 
 def _converts(tokens: np.ndarray, dtype) -> bool:

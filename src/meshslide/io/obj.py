@@ -33,11 +33,11 @@ import re
 
 import numpy as np
 
-from .._jit import kernel
 from ..errors import FormatError, MeshError
 from ..mesh import Mesh
 from ._atomic import atomic_write
-from ._common import WS, as_path, build_mesh, decode, header_lines, read_bytes, to_numbers, tokenize_block
+from ._common import WS, as_path, build_mesh, decode, header_lines, read_bytes
+from ._scan import FACE_ERRORS, copy_lines, count_line_tokens, first_tokens, floats_at, parse_face_tokens
 
 __all__ = ["read_obj", "parse_obj", "write_obj", "format_obj"]
 
@@ -113,19 +113,22 @@ def parse_obj(data: bytes, *, name: str = "<obj>") -> Mesh:
 
     arr = np.frombuffer(data, dtype=np.uint8)
     starts, ends = _line_bounds(arr)
-    padded = np.full(arr.size + 3, 10, dtype=np.uint8)
-    padded[: arr.size] = arr
-    c0, c1 = padded[starts], padded[starts + 1]
+
+    def char(k):
+        """Byte ``k`` of every line, or a newline past its end."""
+        at = starts + k
+        inside = at < ends
+        return np.where(inside, arr[np.minimum(at, max(arr.size - 1, 0))] if arr.size else 10, 10)
+
+    c0, c1 = char(0), char(1)
     blank = (c0 == 10) | ((c0 == 13) & (c1 == 10))
     if np.any(_WS_NOT_NL[c0] & ~blank):  # indented lines: strip them (lines keep their numbers)
         data = b"\n".join(line.lstrip() for line in data.split(b"\n"))
         arr = np.frombuffer(data, dtype=np.uint8)
         starts, ends = _line_bounds(arr)
-        padded = np.full(arr.size + 3, 10, dtype=np.uint8)
-        padded[: arr.size] = arr
-        c0, c1 = padded[starts], padded[starts + 1]
+        c0, c1 = char(0), char(1)
         blank = c0 == 10
-    c2 = padded[starts + 2]
+    c2 = char(2)
     n_lines = starts.size
 
     def line_of(i) -> int:
@@ -149,39 +152,39 @@ def parse_obj(data: bytes, *, name: str = "<obj>") -> Mesh:
     if head:
         meta["header"] = "\n".join(head)
 
-    buf = arr.copy()
+    buf = arr
     # ---- comments after a statement ("f 1 2 3 # a triangle") are blanked out
     hashes = np.flatnonzero(arr == ord("#"))
     if hashes.size:
         hash_line = np.searchsorted(starts, hashes, side="right") - 1
         keep = kind[hash_line] != _COMMENT
-        lines_with, first_hash = np.unique(hash_line[keep], return_index=True)
-        for li, h in zip(lines_with.tolist(), hashes[keep][first_hash].tolist()):
-            buf[h : ends[li]] = 32
-    # ---- blank the keywords so that each block holds only numbers
-    buf[starts[kind == _V]] = 32
-    buf[starts[kind == _VT]] = 32
-    buf[starts[kind == _VT] + 1] = 32
-    buf[starts[kind == _F]] = 32
-    seg = np.diff(np.append(starts, arr.size))
-    byte_kind = np.repeat(kind, seg)
+        if keep.any():
+            buf = arr.copy()
+            lines_with, first_hash = np.unique(hash_line[keep], return_index=True)
+            for li, h in zip(lines_with.tolist(), hashes[keep][first_hash].tolist()):
+                buf[h : ends[li]] = 32
 
-    def block(k):
+    def block(k, keyword):
+        """The lines of kind ``k`` without their keyword, each ended by a newline, as one array."""
         lines = np.flatnonzero(kind == k)
-        tokens, counts = tokenize_block(buf[byte_kind == k].tobytes(), lines.size)
-        return lines, tokens, counts
+        s = starts[lines] + keyword
+        e = np.maximum(ends[lines], s)
+        offsets = np.zeros(lines.size + 1, dtype=np.int64)
+        np.cumsum(e - s + 1, out=offsets[1:])
+        out = np.empty(int(offsets[-1]), dtype=np.uint8)
+        copy_lines(buf, s, e, offsets, out)
+        return lines, out
 
     # ---- v
-    v_lines, tokens, counts = block(_V)
-    vertices = _rows(tokens, counts, v_lines, 3, 3, "a 'v' line needs x y z", name, line_of).astype(np.float64)
+    v_lines, vblock = block(_V, 1)
+    vertices = _rows(vblock, v_lines, 3, 3, "a 'v' line needs x y z", name, line_of)
     # ---- vt
-    vt_lines, tokens, counts = block(_VT)
-    uvs = _rows(tokens, counts, vt_lines, 1, 2, "a 'vt' line needs u [v]", name, line_of)
+    vt_lines, vtblock = block(_VT, 2)
+    uvs = _rows(vtblock, vt_lines, 1, 2, "a 'vt' line needs u [v]", name, line_of)
     # ---- f: one pass of a compiled scanner over the face block
-    f_lines = np.flatnonzero(kind == _F)
-    fblock = np.ascontiguousarray(buf[byte_kind == _F])
+    f_lines, fblock = block(_F, 1)
     counts = np.zeros(f_lines.size, dtype=np.int64)
-    _count_tokens(fblock, counts)
+    count_line_tokens(fblock, counts)
     small = np.flatnonzero(counts < 3)
     if small.size:
         i = small[0]
@@ -193,7 +196,7 @@ def parse_obj(data: bytes, *, name: str = "<obj>") -> Mesh:
     vt_raw = np.empty(n_corners, dtype=np.int64)
     has_vt = np.empty(n_corners, dtype=np.bool_)
     error = np.zeros(3, dtype=np.int64)
-    _parse_face_tokens(fblock, v_raw, vt_raw, has_vt, error)
+    parse_face_tokens(fblock, v_raw, vt_raw, has_vt, error)
 
     def corner_line(c) -> int:
         return line_of(f_lines[np.searchsorted(offsets, c, side="right") - 1])
@@ -205,7 +208,7 @@ def parse_obj(data: bytes, *, name: str = "<obj>") -> Mesh:
             end += 1
         tok = fblock[at:end].tobytes().decode("latin-1")
         raise FormatError(
-            f"{name}, line {corner_line(int(error[2]))}: cannot read face vertex {tok!r}: {_FACE_ERRORS[int(error[0])]} "
+            f"{name}, line {corner_line(int(error[2]))}: cannot read face vertex {tok!r}: {FACE_ERRORS[int(error[0])]} "
             "(expected v, v/vt, v/vt/vn or v//vn with whole-number indices)"
         )
     if has_vt.any() and not has_vt.all():
@@ -258,117 +261,6 @@ def parse_obj(data: bytes, *, name: str = "<obj>") -> Mesh:
     return build_mesh(name, vertices, counts, v_idx, corner_data=corner_data, face_data=face_data, meta=meta)
 
 
-_FACE_ERRORS = {
-    1: "the vertex index is not a whole number",
-    2: "the texture index is not a whole number",
-    3: "the normal index is not a whole number",
-    4: "more than two '/'",
-    5: "unexpected characters after the index",
-    6: "an index has more than 18 digits",
-}
-
-
-@kernel
-def _is_space(ch):
-    return ch == 32 or (ch >= 9 and ch <= 13)
-
-
-@kernel
-def _count_tokens(b, counts):
-    """Tokens on each newline-separated line of ``b`` (whitespace as :meth:`bytes.split`)."""
-    line = 0
-    inside = False
-    for i in range(b.size):
-        ch = b[i]
-        if ch == 10:
-            line += 1
-            inside = False
-        elif _is_space(ch):
-            inside = False
-        elif not inside:
-            inside = True
-            if line < counts.size:
-                counts[line] += 1
-
-
-@kernel
-def _scan_int(b, i):
-    """Read ``[+-]digits`` at ``b[i]``: (value, next position, error code or 0)."""
-    n = b.size
-    sign = 1
-    if i < n and (b[i] == 45 or b[i] == 43):
-        if b[i] == 45:
-            sign = -1
-        i += 1
-    value = 0
-    digits = 0
-    while i < n and b[i] >= 48 and b[i] <= 57:
-        if digits == 18:
-            return 0, i, 6
-        value = value * 10 + (b[i] - 48)
-        digits += 1
-        i += 1
-    if digits == 0:
-        return 0, i, 1
-    return sign * value, i, 0
-
-
-@kernel
-def _parse_face_tokens(b, v, vt, has_vt, error):
-    """Parse every ``v``, ``v/vt``, ``v/vt/vn``, ``v//vn`` token of the face block ``b``.
-
-    ``v``, ``vt`` and ``has_vt`` have one slot per token (counted by
-    :func:`_count_tokens`); ``vn`` is checked but not kept.  On a bad token,
-    ``error`` gets (code, byte position of the token, its corner index) and the
-    scan stops.
-    """
-    n = b.size
-    i = 0
-    c = 0
-    while i < n:
-        ch = b[i]
-        if _is_space(ch):
-            i += 1
-            continue
-        if c >= v.size:  # cannot happen when the counts come from the same block
-            error[0] = 5
-            error[1] = i
-            error[2] = v.size - 1
-            return
-        start = i
-        code = 0
-        value, i, err = _scan_int(b, i)
-        if err:
-            code = 6 if err == 6 else 1
-        v[c] = value
-        vt[c] = 0
-        has_vt[c] = False
-        if code == 0 and i < n and b[i] == 47:  # '/'
-            i += 1
-            if i < n and b[i] != 47 and not _is_space(b[i]):
-                value, i, err = _scan_int(b, i)
-                if err:
-                    code = 6 if err == 6 else 2
-                vt[c] = value
-                has_vt[c] = True
-            if code == 0 and i < n and b[i] == 47:
-                i += 1
-                if i < n and not _is_space(b[i]):
-                    value, i, err = _scan_int(b, i)
-                    if err:
-                        code = 6 if err == 6 else 3
-            if code == 0 and i < n and b[i] == 47:
-                code = 4
-        if code == 0 and i < n and not _is_space(b[i]):
-            code = 5
-        if code:
-            error[0] = code
-            error[1] = start
-            error[2] = c
-            return
-        c += 1
-
-
 def _line_bounds(arr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     nl = np.flatnonzero(arr == 10)
     starts = np.concatenate(([0], nl + 1))
@@ -376,27 +268,23 @@ def _line_bounds(arr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return starts, ends
 
 
-def _rows(tokens, counts, lines, need, take, what, name, line_of) -> np.ndarray:
-    """The first ``take`` numbers of each line (missing ones after ``need`` are 0) as float64 rows."""
-    n = counts.size
+def _rows(block, lines, need, take, what, name, line_of) -> np.ndarray:
+    """The first ``take`` numbers of each line of ``block`` (missing ones after ``need`` are 0), float64 rows."""
+    n = lines.size
+    counts = np.zeros(n, dtype=np.int64)
+    count_line_tokens(block, counts)
     short = np.flatnonzero(counts < need)
     if short.size:
         i = short[0]
         raise FormatError(f"{name}, line {line_of(lines[i])}: {what}; got {int(counts[i])} values")
-    if n == 0:
-        return np.zeros((0, take), dtype=np.float64)
-    first = np.cumsum(counts) - counts
-    cols = np.arange(take)
-    have = cols[None, :] < counts[:, None]
-    idx = np.where(have, first[:, None] + cols[None, :], 0)
-    picked = tokens[idx.ravel()]
-    values, bad = to_numbers(picked, np.float64)
+    start = np.zeros(n * take, dtype=np.int64)
+    length = np.zeros(n * take, dtype=np.int64)
+    first_tokens(block, take, start, length)
+    values, bad = floats_at(block, start, length)
     if values is None:
-        i = bad // take
-        raise FormatError(f"{name}, line {line_of(lines[i])}: cannot read {picked[bad].decode('latin-1')!r} as a number")
-    values = values.reshape(n, take)
-    values[~have] = 0.0
-    return values
+        text = block[start[bad] : start[bad] + length[bad]].tobytes().decode("latin-1")
+        raise FormatError(f"{name}, line {line_of(lines[bad // take])}: cannot read {text!r} as a number")
+    return values.reshape(n, take)
 
 
 def _mixed_vt(has_vt, offsets, f_lines, name, line_of):

@@ -25,7 +25,8 @@ import numpy as np
 from ..errors import FormatError
 from ..mesh import Mesh
 from ._atomic import atomic_write
-from ._common import as_path, build_mesh, decode, header_lines, read_bytes, to_numbers, tokenize_block
+from ._common import as_path, build_mesh, decode, header_lines, read_bytes
+from ._scan import count_line_tokens, floats_at, ints_at, spans
 
 __all__ = ["read_off", "parse_off", "write_off"]
 
@@ -64,95 +65,93 @@ def parse_off(data: bytes, *, name: str = "<off>") -> Mesh:
         raise FormatError(f"{name}, line {line}: NUL byte at byte offset {nul}; binary OFF is not supported")
     if b"\n" not in data and b"\r" in data:
         data = data.replace(b"\r", b"\n")
-    raw_lines = data.split(b"\n")
-    comments: list[tuple[int, str]] = []  # whole-line comments: (line number, text)
-    # The content of each line without its comment, and its 1-based number, for the non-blank ones.
-    content: list[bytes] = []
-    numbers: list[int] = []
-    has_hash = b"#" in data
-    for i, line in enumerate(raw_lines, start=1):
-        if has_hash:
-            h = line.find(b"#")
-            if h >= 0:
-                if len(content) < 2 and not line[:h].strip():
-                    comments.append((i, decode(line[h + 1 :].rstrip(b"\r"))))
-                line = line[:h]
-        if line.strip():
-            content.append(line)
-            numbers.append(i)
-    if not content:
+    arr = np.frombuffer(data, dtype=np.uint8)
+    nl = np.flatnonzero(arr == 10)
+    line_start = np.concatenate(([0], nl + 1))
+    line_end = np.concatenate((nl, [arr.size]))
+    buf = arr
+    hashes = np.flatnonzero(arr == ord("#"))
+    if hashes.size:  # comments run from '#' to the end of the line
+        buf = arr.copy()
+        hash_line = np.searchsorted(line_start, hashes, side="right") - 1
+        lines_with, first = np.unique(hash_line, return_index=True)
+        for li, h in zip(lines_with.tolist(), hashes[first].tolist()):
+            buf[h : line_end[li]] = 32
+    n_lines = line_start.size
+    per_line = np.zeros(n_lines, dtype=np.int64)
+    count_line_tokens(buf, per_line)
+    start, length, line = spans(buf, n_lines)
+    if start.size == 0:
         raise FormatError(f"{name}: empty file; expected an OFF header and counts")
 
-    pos = 0
-    first = content[0].split()
-    m = _KEYWORD.fullmatch(first[0])
+    def text(t: int) -> str:
+        return buf[start[t] : start[t] + length[t]].tobytes().decode("latin-1")
+
+    t = 0
+    m = _KEYWORD.fullmatch(buf[start[0] : start[0] + length[0]].tobytes())
     if m:
         if m.group(2) or m.group(3):
-            raise FormatError(f"{name}, line {numbers[0]}: {first[0].decode('latin-1')!r} (nOFF/4OFF) is not supported; expected OFF")
-        if len(first) > 1 and first[1].upper() == b"BINARY":
-            raise FormatError(f"{name}, line {numbers[0]}: binary OFF is not supported")
-        first = first[1:]
-        if not first:
-            pos = 1
-            if len(content) < 2:
-                raise FormatError(f"{name}: the file ends after {content[0].strip().decode('latin-1')!r}; expected the counts 'V F E'")
-            first = content[1].split()
-    counts_line = numbers[pos]
-    header = [text for i, text in comments if i < counts_line]
-    try:
-        if len(first) < 2:
-            raise ValueError
-        nv, nf = int(first[0]), int(first[1])
-        if nv < 0 or nf < 0:
-            raise ValueError
-    except ValueError:
-        text = b" ".join(first).decode("latin-1")
-        raise FormatError(f"{name}, line {counts_line}: expected the counts 'V F [E]' (whole numbers >= 0); got {text!r}") from None
-    pos += 1
-    avail = len(content) - pos
-    if nv + nf > avail:
-        missing = "vertex" if nv > avail else "face"
+            raise FormatError(f"{name}, line {line[0] + 1}: {text(0)!r} (nOFF/4OFF) is not supported; expected OFF")
+        if start.size > 1 and line[1] == line[0] and text(1).upper() == "BINARY":
+            raise FormatError(f"{name}, line {line[0] + 1}: binary OFF is not supported")
+        t = 1
+        if start.size == 1:
+            raise FormatError(f"{name}: the file ends after {text(0)!r}; expected the counts 'V F E'")
+    counts_line = int(line[t])
+    on_line = [u for u in range(t, min(t + 3, start.size)) if line[u] == counts_line]
+    found = np.zeros(len(on_line), dtype=np.int64)
+    bad = ints_at(buf, start[on_line], length[on_line], found) if on_line else -1
+    if len(on_line) < 2 or (bad >= 0 and bad < 2) or found[0] < 0 or found[1] < 0:
+        got = " ".join(text(u) for u in on_line)
+        raise FormatError(f"{name}, line {counts_line + 1}: expected the counts 'V F [E]' (whole numbers >= 0); got {got!r}")
+    nv, nf = int(found[0]), int(found[1])
+    header = []
+    for i, raw in enumerate(data.split(b"\n", counts_line + 1)[: counts_line + 1]):
+        stripped = raw.strip()
+        if stripped.startswith(b"#"):
+            header.append(decode(raw.lstrip()[1:].rstrip(b"\r")))
+
+    rows = np.flatnonzero(per_line > 0)
+    rows = rows[rows > counts_line]
+    if nv + nf > rows.size:
+        missing = "vertex" if nv > rows.size else "face"
         raise FormatError(
-            f"{name}: truncated OFF: line {counts_line} announces {nv} vertices and {nf} faces, but only {avail} "
-            f"non-blank lines follow (the {missing} lines run out)"
+            f"{name}: truncated OFF: line {counts_line + 1} announces {nv} vertices and {nf} faces, but only "
+            f"{rows.size} non-blank lines follow (the {missing} lines run out)"
         )
-    v_rows = content[pos : pos + nv]
-    f_rows = content[pos + nv : pos + nv + nf]
-    v_num = numbers[pos : pos + nv]
-    f_num = numbers[pos + nv : pos + nv + nf]
+    line_first = np.cumsum(per_line) - per_line  # the first token of each line
+    v_rows, f_rows = rows[:nv], rows[nv : nv + nf]
 
     # ---- vertices: the first three numbers of each line
-    tokens, counts = tokenize_block(b"\n".join(v_rows), nv)
-    short = np.flatnonzero(counts < 3)
+    short = np.flatnonzero(per_line[v_rows] < 3)
     if short.size:
-        i = short[0]
-        raise FormatError(f"{name}, line {v_num[i]}: a vertex line needs x y z; got {int(counts[i])} values")
-    first_tok = np.cumsum(counts) - counts
-    picked = tokens[(first_tok[:, None] + np.arange(3)).ravel()]
-    values, bad = to_numbers(picked, np.float64)
+        r = v_rows[short[0]]
+        raise FormatError(f"{name}, line {r + 1}: a vertex line needs x y z; got {int(per_line[r])} values")
+    tok = (line_first[v_rows][:, None] + np.arange(3)).ravel()
+    values, bad = floats_at(buf, start[tok], length[tok])
     if values is None:
-        raise FormatError(f"{name}, line {v_num[bad // 3]}: cannot read {picked[bad].decode('latin-1')!r} as a number")
+        raise FormatError(f"{name}, line {line[tok[bad]] + 1}: cannot read {text(tok[bad])!r} as a number")
     vertices = values.reshape(nv, 3)
 
     # ---- faces: n, then n indices, then anything (a colour)
-    tokens, counts = tokenize_block(b"\n".join(f_rows), nf)
-    first_tok = np.cumsum(counts) - counts
-    sizes, bad = to_numbers(tokens[first_tok], np.int64) if nf else (np.zeros(0, np.int64), -1)
-    if sizes is None:
-        raise FormatError(f"{name}, line {f_num[bad]}: expected the vertex count of a face; got {tokens[first_tok[bad]].decode('latin-1')!r}")
-    wrong = np.flatnonzero((sizes < 3) | (sizes > counts - 1))
+    head = line_first[f_rows]
+    sizes = np.zeros(nf, dtype=np.int64)
+    bad = ints_at(buf, start[head], length[head], sizes)
+    if bad >= 0:
+        raise FormatError(f"{name}, line {f_rows[bad] + 1}: expected the vertex count of a face; got {text(head[bad])!r}")
+    wrong = np.flatnonzero((sizes < 3) | (sizes > per_line[f_rows] - 1))
     if wrong.size:
         i = wrong[0]
         raise FormatError(
-            f"{name}, line {f_num[i]}: a face line is 'n i0 ... i(n-1)' with n >= 3; "
-            f"got n = {int(sizes[i])} and {int(counts[i]) - 1} numbers after it"
+            f"{name}, line {f_rows[i] + 1}: a face line is 'n i0 ... i(n-1)' with n >= 3; "
+            f"got n = {int(sizes[i])} and {int(per_line[f_rows[i]]) - 1} numbers after it"
         )
-    within = np.arange(int(sizes.sum())) - np.repeat(np.cumsum(sizes) - sizes, sizes)
-    idx_tok = tokens[np.repeat(first_tok + 1, sizes) + within]
-    indices, bad = to_numbers(idx_tok, np.int64)
-    if indices is None:
-        f = int(np.searchsorted(np.cumsum(sizes), bad, side="right"))
-        raise FormatError(f"{name}, line {f_num[f]}: cannot read vertex index {idx_tok[bad].decode('latin-1')!r}")
+    within = np.arange(int(sizes.sum()), dtype=np.int64) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+    tok = np.repeat(head + 1, sizes) + within
+    indices = np.zeros(tok.size, dtype=np.int64)
+    bad = ints_at(buf, start[tok], length[tok], indices)
+    if bad >= 0:
+        raise FormatError(f"{name}, line {line[tok[bad]] + 1}: cannot read vertex index {text(tok[bad])!r}")
     meta = {"header": "\n".join(header)} if header else {}
     return build_mesh(name, vertices, sizes, indices, meta=meta)
 

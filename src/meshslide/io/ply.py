@@ -33,10 +33,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._jit import kernel
 from ..errors import FormatError
 from ..mesh import Mesh
 from ._atomic import atomic_write
-from ._common import WS, as_path, build_mesh, decode, header_lines, read_bytes, to_numbers
+from ._common import WS, as_path, build_mesh, decode, header_lines, read_bytes
+from ._scan import floats_at, spans, walk_tokens
 
 __all__ = ["read_ply", "parse_ply", "write_ply"]
 
@@ -337,42 +339,78 @@ class _BinaryBody:
         return starts, counts
 
     def _walk(self, el: _Element, fixed: int):
-        """Records of different lengths: one Python step per record to find where each starts."""
-        n, pos, size = el.count, self.pos, len(self.data)
+        """Records of different lengths: a compiled walk finds where each starts."""
+        n, pos = el.count, self.pos
+        props = el.props
+        is_list = np.array([p.is_list for p in props], dtype=np.bool_)
+        size = np.array([p.count_dtype.itemsize if p.is_list else p.dtype.itemsize for p in props], dtype=np.int64)
+        item = np.array([p.dtype.itemsize if p.is_list else 0 for p in props], dtype=np.int64)
+        signed = np.array([p.is_list and p.count_dtype.kind == "i" for p in props], dtype=np.bool_)
+        lists = [j for j, p in enumerate(props) if p.is_list]
         starts = np.empty(n, dtype=np.int64)
-        steps = []  # (is_list, size or (count reader, count size, item size))
-        for prop in el.props:
-            if prop.is_list:
-                steps.append((True, self._count_reader(prop.count_dtype), prop.count_dtype.itemsize, prop.dtype.itemsize))
+        counts = np.empty((len(lists), n), dtype=np.int64)
+        buf = np.frombuffer(self.data, dtype=np.uint8)
+        out = np.zeros(4, dtype=np.int64)
+        _walk_records(buf, pos, fixed, is_list, size, item, signed, self.endian == ">", starts, counts, out)
+        end, err, record, value = (int(x) for x in out)
+        if err == 1:
+            self._truncated(el, record, value)
+        if err == 2:
+            raise FormatError(f"{self.name}: element {el.name!r} record {record} has a negative list count {value}")
+        self.pos = end
+        return starts, {j: counts[i] for i, j in enumerate(lists)}
+
+
+@kernel
+def _read_count(b, p, size, big, signed):
+    """The ``size``-byte integer at ``b[p]`` (little or big endian, signed or not)."""
+    value = np.int64(0)
+    for k in range(size):
+        value = (value << 8) | np.int64(b[p + (k if big else size - 1 - k)])  # wraps for uint64: caught as < 0
+    if signed and size < 8 and value >= (np.int64(1) << (8 * size - 1)):
+        value -= np.int64(1) << (8 * size)
+    return value
+
+
+@kernel
+def _walk_records(b, pos, fixed, is_list, size, item, signed, big, starts, counts, out):
+    """Find the start of each of ``starts.size`` records and the length of each list.
+
+    ``out`` gets (end position, error, record, detail): error 1 is a truncation
+    (detail: the byte offset needed), 2 a negative count (detail: the count).
+    """
+    n_bytes = b.size
+    p = pos
+    for k in range(starts.size):
+        if p + fixed > n_bytes:
+            out[1], out[2], out[3] = 1, k, p + fixed
+            return
+        starts[k] = p
+        li = 0
+        for j in range(is_list.size):
+            if is_list[j]:
+                if p + size[j] > n_bytes:
+                    out[1], out[2], out[3] = 1, k, p + size[j]
+                    return
+                c = _read_count(b, p, size[j], big, signed[j])
+                if c < 0 and signed[j]:
+                    out[1], out[2], out[3] = 2, k, c
+                    return
+                if c < 0 or c > n_bytes:  # an unsigned 64-bit count past int64, or plainly too long
+                    out[1], out[2], out[3] = 1, k, n_bytes + 1
+                    return
+                counts[li, k] = c
+                li += 1
+                p += size[j] + c * item[j]
+                if p > n_bytes:
+                    out[1], out[2], out[3] = 1, k, p
+                    return
             else:
-                steps.append((False, None, prop.dtype.itemsize, 0))
-        lists = [j for j, p in enumerate(el.props) if p.is_list]
-        counts = {j: np.empty(n, dtype=np.int64) for j in lists}
-        count_rows = [counts[j] for j in lists]
-        p = pos
-        for k in range(n):
-            if p + fixed > size:
-                self._truncated(el, k, p + fixed)
-            starts[k] = p
-            li = 0
-            for is_list, read, csize, isize in steps:
-                if is_list:
-                    if p + csize > size:
-                        self._truncated(el, k, p + csize)
-                    c = read(p)
-                    if c > size:
-                        self._truncated(el, k, p + csize + c * isize)
-                    if c < 0:
-                        raise FormatError(f"{self.name}: element {el.name!r} record {k} (byte offset {p}) has a negative list count {c}")
-                    count_rows[li][k] = c
-                    li += 1
-                    p += csize + c * isize
-                else:
-                    p += csize
-        if p > size:
-            self._truncated(el, n - 1, p)
-        self.pos = p
-        return starts, counts
+                p += size[j]
+    if p > n_bytes:
+        out[1], out[2], out[3] = 1, starts.size - 1, p
+        return
+    out[0] = p
 
 
 class _AsciiBody:
@@ -383,110 +421,88 @@ class _AsciiBody:
         if nul >= 0:
             line = data.count(b"\n", 0, nul) + 1
             raise FormatError(f"{name}, line {line}: NUL byte at byte offset {nul} in an ASCII PLY file")
-        self.data, self.body, self.name = data, pos, name
-        self.tokens = data[pos:].split()
-        self.array = None
+        self.name = name
+        self.b = np.frombuffer(data, dtype=np.uint8, offset=pos) if pos < len(data) else np.zeros(0, np.uint8)
+        self.first_line = data.count(b"\n", 0, pos) + 1  # the line number of the body's first line
+        self.start, self.length, self.line = spans(self.b)
         self.t = 0
 
     def _line(self, token: int) -> int:
-        """The 1-based line number of token ``token`` (the error path only)."""
-        b = np.frombuffer(self.data, dtype=np.uint8, offset=self.body)
-        ws = WS[b]
-        start = ~ws
-        start[1:] &= ws[:-1]
-        pos = np.flatnonzero(start)
-        at = self.body + (int(pos[token]) if token < pos.size else b.size)
-        return self.data.count(b"\n", 0, at) + 1
+        """The 1-based line number of token ``token`` (the last line when past the end)."""
+        if token < self.line.size:
+            return self.first_line + int(self.line[token])
+        return self.first_line + int(np.count_nonzero(self.b == 10))
 
-    def _values(self, lo: int, hi: int) -> np.ndarray:
-        if self.array is None:
-            self.array = np.array(self.tokens) if self.tokens else np.zeros(0, "S1")
-        return self.array[lo:hi]
-
-    def _convert(self, tokens: np.ndarray, dtype: np.dtype, first: int, el: _Element) -> np.ndarray:
-        values, bad = to_numbers(tokens, np.float64)
-        if values is None:
-            raise FormatError(
-                f"{self.name}, line {self._line(first + bad)}: element {el.name!r}: cannot read "
-                f"{tokens[bad].decode('latin-1')!r} as a number"
-            )
-        if dtype.kind in "iu":
-            wrong = np.flatnonzero(values != np.round(values))
-            if wrong.size:
-                raise FormatError(
-                    f"{self.name}, line {self._line(first + wrong[0])}: element {el.name!r}: expected a whole "
-                    f"number, got {tokens[wrong[0]].decode('latin-1')!r}"
-                )
-            info = np.iinfo(dtype)
-            wrong = np.flatnonzero((values < info.min) | (values > info.max))
-            if wrong.size:
-                raise FormatError(
-                    f"{self.name}, line {self._line(first + wrong[0])}: element {el.name!r}: "
-                    f"{tokens[wrong[0]].decode('latin-1')!r} does not fit the property's type {_NAMES.get(dtype.str[1:], dtype.name)}"
-                )
-        return values.astype(dtype)
+    def _text(self, token: int) -> str:
+        s = int(self.start[token])
+        return self.b[s : s + int(self.length[token])].tobytes().decode("latin-1")
 
     def _short(self, el: _Element, record: int):
         raise FormatError(
-            f"{self.name}, line {self._line(len(self.tokens))}: truncated PLY data: element {el.name!r} "
+            f"{self.name}, line {self._line(self.start.size)}: truncated PLY data: element {el.name!r} "
             f"record {record} of {el.count} is missing values"
         )
 
+    def _convert(self, tokens: np.ndarray, dtype: np.dtype, el: _Element) -> np.ndarray:
+        """The values of the tokens with indices ``tokens`` as ``dtype``."""
+        values, bad = floats_at(self.b, self.start[tokens], self.length[tokens])
+        if values is None:
+            t = int(tokens[bad])
+            raise FormatError(f"{self.name}, line {self._line(t)}: element {el.name!r}: cannot read {self._text(t)!r} as a number")
+        if dtype.kind in "iu":
+            info = np.iinfo(dtype)
+            wrong = np.flatnonzero((values != np.round(values)) | (values < info.min) | (values > info.max))
+            if wrong.size:
+                t = int(tokens[wrong[0]])
+                raise FormatError(
+                    f"{self.name}, line {self._line(t)}: element {el.name!r}: expected a whole number that fits "
+                    f"the property's type {_NAMES.get(dtype.str[1:], dtype.name)}, got {self._text(t)!r}"
+                )
+        return values.astype(dtype)
+
     def element(self, el: _Element, keep: bool):
-        n, t0, total = el.count, self.t, len(self.tokens)
+        n, t0, total = el.count, self.t, self.start.size
         k = len(el.props)
+        if t0 + n * k > total:
+            self._short(el, (total - t0) // max(k, 1))
         if not any(p.is_list for p in el.props):
-            if t0 + n * k > total:
-                self._short(el, (total - t0) // max(k, 1))
             self.t = t0 + n * k
             if not keep:
                 return None
-            block = self._values(t0, t0 + n * k).reshape(n, k)
-            return {p.name: self._convert(np.ascontiguousarray(block[:, j]), p.dtype, t0, el) for j, p in enumerate(el.props)}
-        if t0 + n * k > total:
-            self._short(el, (total - t0) // k)
-        tokens = self.tokens
-        lists = [j for j, p in enumerate(el.props) if p.is_list]
-        starts = {j: np.empty(n, dtype=np.int64) for j in range(k)}
-        counts = {j: np.empty(n, dtype=np.int64) for j in lists}
-        t = t0
-        for r in range(n):
-            for j, p in enumerate(el.props):
-                if t >= total:
-                    self._short(el, r)
-                starts[j][r] = t
-                if p.is_list:
-                    try:
-                        c = int(tokens[t])
-                    except ValueError:
-                        raise FormatError(
-                            f"{self.name}, line {self._line(t)}: element {el.name!r} record {r}: expected a list "
-                            f"count, got {tokens[t].decode('latin-1')!r}"
-                        ) from None
-                    if c < 0:
-                        raise FormatError(f"{self.name}, line {self._line(t)}: element {el.name!r} record {r}: negative list count {c}")
-                    if c > total:
-                        self._short(el, r)
-                    counts[j][r] = c
-                    t += 1 + c
-                else:
-                    t += 1
-        if t > total:
-            self._short(el, n - 1)
-        self.t = t
+            first = t0 + np.arange(n, dtype=np.int64) * k
+            return {p.name: self._convert(first + j, p.dtype, el) for j, p in enumerate(el.props)}
+        is_list = np.array([p.is_list for p in el.props], dtype=np.bool_)
+        starts = np.zeros((k, n), dtype=np.int64)
+        counts = np.zeros((int(is_list.sum()), n), dtype=np.int64)
+        out = np.zeros(4, dtype=np.int64)
+        walk_tokens(self.b, self.start, self.length, t0, is_list, starts, counts, out)
+        end, err, record, token = (int(x) for x in out)
+        if err == 1:
+            self._short(el, record)
+        if err == 2:
+            raise FormatError(
+                f"{self.name}, line {self._line(token)}: element {el.name!r} record {record}: expected a list "
+                f"count, got {self._text(token)!r}"
+            )
+        if err == 3:
+            raise FormatError(
+                f"{self.name}, line {self._line(token)}: element {el.name!r} record {record}: negative list count {self._text(token)}"
+            )
+        self.t = end
         if not keep:
             return None
-        values = self._values(0, total)
-        out = {}
+        result = {}
+        li = 0
         for j, p in enumerate(el.props):
             if p.is_list:
-                c = counts[j]
+                c = counts[li]
+                li += 1
                 first = np.cumsum(c) - c
-                idx = np.repeat(starts[j] + 1, c) + (np.arange(int(c.sum())) - np.repeat(first, c))
-                out[p.name] = (c, self._convert(values[idx], p.dtype, int(idx[0]) if idx.size else t0, el))
+                idx = np.repeat(starts[j] + 1, c) + (np.arange(int(c.sum()), dtype=np.int64) - np.repeat(first, c))
+                result[p.name] = (c, self._convert(idx, p.dtype, el))
             else:
-                out[p.name] = self._convert(values[starts[j]], p.dtype, int(starts[j][0]) if n else t0, el)
-        return out
+                result[p.name] = self._convert(starts[j], p.dtype, el)
+        return result
 
 
 # ====================================================================== writing
