@@ -64,7 +64,7 @@ def naive_obj(path):
     """A slow, obvious OBJ reader for the real files: v, vt, f v[/vt], usemtl, g."""
     V, T, faces, uvs, mats, mat_names = [], [], [], [], [], []
     mat = -1
-    for line in open(path, encoding="utf-8"):
+    for line in path.read_text(encoding="utf-8").splitlines():
         w = line.split()
         if not w or w[0].startswith("#"):
             continue
@@ -110,8 +110,10 @@ def test_round_trip_of_ngons_up_to_large_faces(tmp_path, name, kw):
     same_faces(back, mesh)
 
 
-@pytest.mark.parametrize("name, kw", TEXT_AND_PLY, ids=ids(TEXT_AND_PLY))
+@pytest.mark.parametrize("name, kw", TEXT_AND_PLY + USD, ids=ids(TEXT_AND_PLY + USD))
 def test_round_trip_of_an_empty_mesh_and_of_unreferenced_vertices(tmp_path, name, kw):
+    if ".usd" in name:
+        pytest.importorskip("pxr")
     for mesh in (ms.Mesh(np.zeros((0, 3)), []), ms.Mesh(np.eye(3).tolist() + [[5, 5, 5]], [[0, 1, 2]])):
         save(tmp_path / name, mesh, **kw)
         back = load(tmp_path / name)
@@ -286,6 +288,19 @@ l 1 2
     assert mesh.meta["materials"] == ["red"]
 
 
+def test_obj_writes_o_back_when_the_file_used_o(tmp_path):
+    text = b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\no Cube\nf 1 2 3\no Plane.001\nf 1 3 4\n"
+    save(tmp_path / "o.obj", parse_obj(text))
+    written = (tmp_path / "o.obj").read_bytes()
+    assert b"\no Cube\nf 1 2 3\no Plane.001\nf 1 3 4\n" in written
+    np.testing.assert_array_equal(load(tmp_path / "o.obj").face_data["group"], [0, 1])
+
+
+def test_obj_with_classic_mac_line_ends_and_no_final_newline():
+    mesh = parse_obj(b"v 0 0 0\rv 1 0 0\rv 0 1 0\rf 1 2 3")
+    assert mesh.faces() == [[0, 1, 2]]
+
+
 def test_obj_faces_before_any_group_get_minus_one_and_a_bare_g_ends_a_group(tmp_path):
     text = b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nf 1 2 3\ng a\nf 1 3 4\ng\nf 2 5 3\n"
     mesh = parse_obj(text)
@@ -329,7 +344,7 @@ def test_real_obj_matches_meshio(tmp_path, name):
     # meshio's OBJ reader refuses files with more vt than v lines: hand it the file
     # without its vt lines (its face parser takes the index before the first '/').
     plain = tmp_path / name
-    plain.write_text("".join(line for line in open(path) if not line.startswith("vt ")))
+    plain.write_text("".join(line for line in path.read_text().splitlines(True) if not line.startswith("vt ")))
     ref = meshio.read(plain)
     mesh = load(path)
     assert bits_equal(mesh.vertices, ref.points)
@@ -408,6 +423,24 @@ def test_binary_ply_with_other_elements_lists_and_types(endian):
     np.testing.assert_array_equal(mesh.face_data["flags"], [7, 8])
     np.testing.assert_array_equal(mesh.face_data["area"], [0.5, 0.5])
     assert mesh.meta["header"] == "hello"
+
+
+@pytest.mark.parametrize("ctype, code", [("uchar", "B"), ("char", "b"), ("short", "h"), ("ushort", "H"), ("int", "i"), ("uint", "I"), ("int64", "q"), ("uint64", "Q")])
+@pytest.mark.parametrize("endian", ["<", ">"])
+def test_binary_ply_list_count_types_in_uniform_and_mixed_faces(ctype, code, endian):
+    fmt = "binary_little_endian" if endian == "<" else "binary_big_endian"
+    head = (
+        f"ply\nformat {fmt} 1.0\nelement vertex 5\nproperty double x\nproperty double y\nproperty double z\n"
+        f"element face 2\nproperty list {ctype} uint vertex_indices\nend_header\n"
+    ).encode()
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [-1, 1, 0]], endian + "f8").tobytes()
+    uniform = [[0, 1, 2], [0, 2, 3]]
+    mixed = [[0, 1, 2], [0, 2, 3, 4]]
+    for faces in (uniform, mixed):
+        body = b"".join(struct.pack(endian + code + "I" * len(f), len(f), *f) for f in faces)
+        assert parse_ply(head + V + body).faces() == faces
+        with pytest.raises(FormatError, match="truncated"):
+            parse_ply(head + V + body[:-1])
 
 
 def test_ascii_ply_with_other_elements():
@@ -840,6 +873,7 @@ def test_usd_errors(tmp_path):
         load(tmp_path / "empty.usda")
 
 
-def test_io_module_exports():
+def test_io_module_exports_and_warmup():
     assert set(msio.SUFFIXES) == {".obj", ".ply", ".off", ".usd", ".usda", ".usdc"}
     assert callable(msio.load) and callable(msio.save)
+    msio.warmup()

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel, prange
-from .geometry import WALK_OK, arc_factor, cross3, dot3, norm3, normal_curve, tangent_basis
+from .geometry import WALK_OK, dot3, norm3, normal_curve, row, tangent_basis, tarc_factor, tcross, tscale, tsub
 
 CHART_PAPER = 0
 CHART_GEODESIC = 1
@@ -51,16 +51,17 @@ def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
     """
     if q == p:
         return 0.0, 0.0, True
-    n = N[p]
-    d = P[q] - P[p]
+    n = row(N, p)
+    Nq = row(N, q)
+    d = tsub(row(P, q), row(P, p))
     h = dot3(d, n)
-    dirv = d - h * n
+    dirv = tsub(d, tscale(h, n))
     if mode == CHART_GEODESIC:
-        dn = N[q] - n
-        dn = dn - dot3(dn, n) * n
-        dirv = dirv - (h / 3.0) * dn
+        dn = tsub(Nq, n)
+        dn = tsub(dn, tscale(dot3(dn, n), n))
+        dirv = tsub(dirv, tscale(h / 3.0, dn))
     chord = norm3(d)
-    frame = np.zeros((0, 3))
+    frame = np.empty((0, 3))
     L, status = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                              vertex_offsets, vertex_corners, p, q, mode == CHART_GEODESIC, frame,
                              MAX_CURVE_STEPS, MAX_CURVE_STRETCH * chord)
@@ -68,10 +69,10 @@ def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
     if not ok:
         L = chord
         if mode == CHART_GEODESIC:
-            m = cross3(n, d)
+            m = tcross(n, d)
             Lm = norm3(m)
             if Lm > 0.0:
-                L *= arc_factor(n, N[q], m / Lm)
+                L *= tarc_factor(n, Nq, tscale(1.0 / Lm, m))
     Ld = norm3(dirv)
     if Ld == 0.0:
         return 0.0, 0.0, False

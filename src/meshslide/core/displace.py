@@ -158,7 +158,7 @@ def _near_face(n, cx, cy, tx, ty):
 @kernel
 def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv, grow_v, grow_uv, n_grow,
-               cx, cy):
+               cx, cy, fresh, failed):
     """Chart coordinates of the corners of face ``f`` into ``cx, cy``; returns the new ``n_grow``.
 
     A corner new to the chart gets its coordinates from its normal curve.  Where that
@@ -171,8 +171,8 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
     s = face_offsets[f]
     n = face_offsets[f + 1] - s
     # Corners computed here: their grow-table slot (-2 when the table is full), -1 otherwise.
-    fresh = np.full(n, -1, np.int64)
-    failed = np.zeros(n, np.bool_)
+    fresh[:n] = -1
+    failed[:n] = False
     for j in range(n):
         q = face_vertices[s + j]
         found = False
@@ -255,133 +255,138 @@ def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, 
     coords_out = np.empty((A, 2))
     status = np.zeros(A, np.int8)
     walked = np.zeros(A, np.int32)
-    for i in prange(A):
-        p = active[i]
-        tx = targets[i, 0]
-        ty = targets[i, 1]
-        ring_v = chart_vertex[chart_offsets[i] : chart_offsets[i + 1]]
-        ring_uv = chart_uv[chart_offsets[i] : chart_offsets[i + 1]]
-        b1 = basis[i, 0]
-        b2 = basis[i, 1]
-        h0 = vertex_corners[vertex_offsets[p]]
-        if tx == 0.0 and ty == 0.0:
-            f = corner_face[h0]
-            u, v = corner_coords(face_offsets[f + 1] - face_offsets[f], h0 - face_offsets[f])
-            face_out[i] = f
-            coords_out[i, 0] = u
-            coords_out[i, 1] = v
-            continue
+    # Scratch arrays per chunk of vertices, not per vertex (an allocation each).
+    n_chunks = min(A, 256)
+    for chunk in prange(n_chunks):
         cx = np.empty(max_face_size)
         cy = np.empty(max_face_size)
+        fresh = np.empty(max_face_size, np.int64)
+        failed = np.empty(max_face_size, np.bool_)
         grow_v = np.empty(GROW_CAPACITY, np.int64)
         grow_uv = np.empty((GROW_CAPACITY, 2))
-        n_grow = 0
-        # 1. The faces around P.  Also note the one whose sector holds the target's direction.
-        done = False
-        start_f = -1
-        for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
-            h = vertex_corners[k]
-            f = corner_face[h]
-            s = face_offsets[f]
-            n = face_offsets[f + 1] - s
-            n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                vertex_offsets, vertex_corners, p, b1, b2, mode, f, -1, ring_v, ring_uv,
-                                grow_v, grow_uv, n_grow, cx, cy)
-            u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
-            if inside:
-                face_out[i] = f
-                coords_out[i, 0] = u
-                coords_out[i, 1] = v
-                done = True
-                break
-            if start_f < 0:
-                j = h - s
-                ja = (j + 1) % n
-                jb = (j + n - 1) % n
-                ca = cross2(cx[ja], cy[ja], tx, ty)
-                cb = cross2(tx, ty, cx[jb], cy[jb])
-                if cross2(cx[ja], cy[ja], cx[jb], cy[jb]) >= 0.0:
-                    in_sector = ca >= 0.0 and cb >= 0.0
-                else:
-                    in_sector = ca >= 0.0 or cb >= 0.0
-                if in_sector:
-                    start_f = f
-        if done:
-            continue
-        if start_f < 0:
-            if twin[h0] < 0:
-                # A boundary vertex whose displacement points off the surface: it stays
-                # where it is, on the boundary.
+        for i in range(chunk * A // n_chunks, (chunk + 1) * A // n_chunks):
+            p = active[i]
+            tx = targets[i, 0]
+            ty = targets[i, 1]
+            ring_v = chart_vertex[chart_offsets[i] : chart_offsets[i + 1]]
+            ring_uv = chart_uv[chart_offsets[i] : chart_offsets[i + 1]]
+            b1 = basis[i, 0]
+            b2 = basis[i, 1]
+            h0 = vertex_corners[vertex_offsets[p]]
+            if tx == 0.0 and ty == 0.0:
                 f = corner_face[h0]
                 u, v = corner_coords(face_offsets[f + 1] - face_offsets[f], h0 - face_offsets[f])
                 face_out[i] = f
                 coords_out[i, 0] = u
                 coords_out[i, 1] = v
-                status[i] = STATUS_BOUNDARY
                 continue
-            start_f = corner_face[h0]
-        # 2. Walk the segment 0 -> T through projected faces, growing the chart.
-        f = start_f
-        entry = -1
-        t_entry = 0.0
-        result_status = STATUS_STALLED
-        steps = 0
-        while True:
-            s = face_offsets[f]
-            n = face_offsets[f + 1] - s
-            n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv,
-                                grow_v, grow_uv, n_grow, cx, cy)
-            if entry >= 0:
+            n_grow = 0
+            # 1. The faces around P.  Also note the one whose sector holds the target's direction.
+            done = False
+            start_f = -1
+            for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
+                h = vertex_corners[k]
+                f = corner_face[h]
+                s = face_offsets[f]
+                n = face_offsets[f + 1] - s
+                n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                                    vertex_offsets, vertex_corners, p, b1, b2, mode, f, -1, ring_v, ring_uv,
+                                    grow_v, grow_uv, n_grow, cx, cy, fresh, failed)
                 u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
                 if inside:
                     face_out[i] = f
                     coords_out[i, 0] = u
                     coords_out[i, 1] = v
-                    result_status = STATUS_OK
+                    done = True
                     break
-            # The exit: the edge the line 0 -> T crosses first beyond the entry.
-            best_e = -1
-            best_t = np.inf
-            for j in range(n):
-                e = s + j
-                if e == entry:
+                if start_f < 0:
+                    j = h - s
+                    ja = (j + 1) % n
+                    jb = (j + n - 1) % n
+                    ca = cross2(cx[ja], cy[ja], tx, ty)
+                    cb = cross2(tx, ty, cx[jb], cy[jb])
+                    if cross2(cx[ja], cy[ja], cx[jb], cy[jb]) >= 0.0:
+                        in_sector = ca >= 0.0 and cb >= 0.0
+                    else:
+                        in_sector = ca >= 0.0 or cb >= 0.0
+                    if in_sector:
+                        start_f = f
+            if done:
+                continue
+            if start_f < 0:
+                if twin[h0] < 0:
+                    # A boundary vertex whose displacement points off the surface: it stays
+                    # where it is, on the boundary.
+                    f = corner_face[h0]
+                    u, v = corner_coords(face_offsets[f + 1] - face_offsets[f], h0 - face_offsets[f])
+                    face_out[i] = f
+                    coords_out[i, 0] = u
+                    coords_out[i, 1] = v
+                    status[i] = STATUS_BOUNDARY
                     continue
-                j2 = (j + 1) % n
-                sa = cross2(tx, ty, cx[j], cy[j])
-                sb = cross2(tx, ty, cx[j2], cy[j2])
-                if (sa >= 0.0) == (sb >= 0.0):
-                    continue
-                tau = sa / (sa - sb)
-                X = cx[j] + tau * (cx[j2] - cx[j])
-                Y = cy[j] + tau * (cy[j2] - cy[j])
-                t = (X * tx + Y * ty) / (tx * tx + ty * ty)
-                if t > t_entry - 1e-12 * (entry >= 0) and t < best_t and not (entry < 0 and t <= 0.0):
-                    best_e = e
-                    best_t = t
-            if best_e < 0 or best_t >= 1.0 or steps >= max_faces:
-                # Numerically the target is here (or no way on): put it on this face.
-                u, v, inside = locate_in_face(n, cx, cy, tx, ty, True)
-                face_out[i] = f
-                coords_out[i, 0] = u
-                coords_out[i, 1] = v
-                # Inside, or the segment ends before its next exit (so the target is in
-                # this face and only the face coordinates failed to say so exactly).
-                near = inside or (best_e >= 0 and best_t >= 1.0 and _near_face(n, cx, cy, tx, ty))
-                result_status = STATUS_OK if near else STATUS_STALLED
-                break
-            tw = twin[best_e]
-            if tw < 0:
-                u, v, inside = locate_in_face(n, cx, cy, best_t * tx, best_t * ty, True)
-                face_out[i] = f
-                coords_out[i, 0] = u
-                coords_out[i, 1] = v
-                result_status = STATUS_BOUNDARY
-                break
-            f = corner_face[tw]
-            entry = tw
-            t_entry = best_t
-            steps += 1
-        status[i] = result_status
-        walked[i] = steps
+                start_f = corner_face[h0]
+            # 2. Walk the segment 0 -> T through projected faces, growing the chart.
+            f = start_f
+            entry = -1
+            t_entry = 0.0
+            result_status = STATUS_STALLED
+            steps = 0
+            while True:
+                s = face_offsets[f]
+                n = face_offsets[f + 1] - s
+                n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                                    vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv,
+                                    grow_v, grow_uv, n_grow, cx, cy, fresh, failed)
+                if entry >= 0:
+                    u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
+                    if inside:
+                        face_out[i] = f
+                        coords_out[i, 0] = u
+                        coords_out[i, 1] = v
+                        result_status = STATUS_OK
+                        break
+                # The exit: the edge the line 0 -> T crosses first beyond the entry.
+                best_e = -1
+                best_t = np.inf
+                for j in range(n):
+                    e = s + j
+                    if e == entry:
+                        continue
+                    j2 = (j + 1) % n
+                    sa = cross2(tx, ty, cx[j], cy[j])
+                    sb = cross2(tx, ty, cx[j2], cy[j2])
+                    if (sa >= 0.0) == (sb >= 0.0):
+                        continue
+                    tau = sa / (sa - sb)
+                    X = cx[j] + tau * (cx[j2] - cx[j])
+                    Y = cy[j] + tau * (cy[j2] - cy[j])
+                    t = (X * tx + Y * ty) / (tx * tx + ty * ty)
+                    if t > t_entry - 1e-12 * (entry >= 0) and t < best_t and not (entry < 0 and t <= 0.0):
+                        best_e = e
+                        best_t = t
+                if best_e < 0 or best_t >= 1.0 or steps >= max_faces:
+                    # Numerically the target is here (or no way on): put it on this face.
+                    u, v, inside = locate_in_face(n, cx, cy, tx, ty, True)
+                    face_out[i] = f
+                    coords_out[i, 0] = u
+                    coords_out[i, 1] = v
+                    # Inside, or the segment ends before its next exit (so the target is in
+                    # this face and only the face coordinates failed to say so exactly).
+                    near = inside or (best_e >= 0 and best_t >= 1.0 and _near_face(n, cx, cy, tx, ty))
+                    result_status = STATUS_OK if near else STATUS_STALLED
+                    break
+                tw = twin[best_e]
+                if tw < 0:
+                    u, v, inside = locate_in_face(n, cx, cy, best_t * tx, best_t * ty, True)
+                    face_out[i] = f
+                    coords_out[i, 0] = u
+                    coords_out[i, 1] = v
+                    result_status = STATUS_BOUNDARY
+                    break
+                f = corner_face[tw]
+                entry = tw
+                t_entry = best_t
+                steps += 1
+            status[i] = result_status
+            walked[i] = steps
     return face_out, coords_out, status, walked

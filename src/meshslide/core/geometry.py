@@ -75,20 +75,6 @@ def tangent_basis(n, e):
 
 
 @kernel
-def arc_factor(n1, n2, m):
-    """Arc length over chord length of a circle arc whose end normals, seen in the
-    plane with unit normal ``m``, are ``n1`` and ``n2``: ``(φ/2) / sin(φ/2)``."""
-    a = n1 - dot3(n1, m) * m
-    b = n2 - dot3(n2, m) * m
-    c = cross3(a, b)
-    phi = math.atan2(norm3(c), dot3(a, b))
-    h = 0.5 * phi
-    if h < 1e-4:
-        return 1.0 + h * h / 6.0
-    return h / math.sin(h)
-
-
-@kernel
 def face_has_vertex(face_offsets, face_vertices, f, v):
     for k in range(face_offsets[f], face_offsets[f + 1]):
         if face_vertices[k] == v:
@@ -96,20 +82,81 @@ def face_has_vertex(face_offsets, face_vertices, f, v):
     return False
 
 
+# Tuple forms of the vector algebra for the walks: numba keeps 3-tuples in registers,
+# where every small numpy array is a heap allocation (measured: the normal-curve walk
+# ran about 10x slower with arrays).
+
+
 @kernel
-def lerp_normal(N, a, b, tau):
-    n = (1.0 - tau) * N[a] + tau * N[b]
-    L = norm3(n)
+def row(A, i):
+    return (A[i, 0], A[i, 1], A[i, 2])
+
+
+@kernel
+def tsub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+@kernel
+def tadd(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@kernel
+def tscale(k, a):
+    return (k * a[0], k * a[1], k * a[2])
+
+
+@kernel
+def tcross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@kernel
+def tlerp(a, b, t):
+    return ((1.0 - t) * a[0] + t * b[0], (1.0 - t) * a[1] + t * b[1], (1.0 - t) * a[2] + t * b[2])
+
+
+@kernel
+def tunit(a):
+    L = norm3(a)
     if L > 0.0:
-        n = n / L
-    return n
+        return (a[0] / L, a[1] / L, a[2] / L)
+    return a
+
+
+@kernel
+def tarc_factor(n1, n2, m):
+    """:func:`arc_factor` on tuples."""
+    k1 = dot3(n1, m)
+    k2 = dot3(n2, m)
+    a = (n1[0] - k1 * m[0], n1[1] - k1 * m[1], n1[2] - k1 * m[2])
+    b = (n2[0] - k2 * m[0], n2[1] - k2 * m[1], n2[2] - k2 * m[2])
+    phi = math.atan2(norm3(tcross(a, b)), dot3(a, b))
+    h = 0.5 * phi
+    if h < 1e-4:
+        return 1.0 + h * h / 6.0
+    return h / math.sin(h)
 
 
 @kernel
 def _turn(frame, n1, n2):
+    """Turn each row of ``frame`` by the minimal rotation taking ``n1`` to ``n2`` (tuples)."""
+    c = dot3(n1, n2)
+    if c <= -1.0 + 1e-12:
+        return
+    s0 = n1[0] + n2[0]
+    s1 = n1[1] + n2[1]
+    s2 = n1[2] + n2[2]
     for k in range(frame.shape[0]):
-        tmp = min_rotate(frame[k], n1, n2)
-        frame[k] = tmp
+        v0 = frame[k, 0]
+        v1 = frame[k, 1]
+        v2 = frame[k, 2]
+        a = 2.0 * (n1[0] * v0 + n1[1] * v1 + n1[2] * v2)
+        b = (s0 * v0 + s1 * v1 + s2 * v2) / (1.0 + c)
+        frame[k, 0] = v0 + a * n2[0] - b * s0
+        frame[k, 1] = v1 + a * n2[1] - b * s1
+        frame[k, 2] = v2 + a * n2[2] - b * s2
 
 
 @kernel
@@ -124,13 +171,16 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
     its end normals (vertex normals interpolated along the crossed edges) bound, which
     makes the sum exact on spheres and cylinders up to the normals' own error.
 
-    ``frame`` ((k, 3) vectors, updated in place; k may be 0) is carried along: at every crossing it is
-    turned by the minimal rotation between consecutive normals, ending in ``t``'s
-    tangent plane.  On a sphere those normals all lie in the cutting plane, so this is
-    parallel transport along the great circle; on a developable surface it is exact.
+    ``frame`` ((k, 3) vectors, updated in place; k may be 0) is carried along: at every
+    crossing it is turned by the minimal rotation between consecutive normals, ending in
+    ``t``'s tangent plane.  On a sphere those normals all lie in the cutting plane, so
+    this is parallel transport along the great circle; on a developable surface it is
+    exact.
 
     A vertex exactly on the plane counts as lying on its positive side (symbolic
     perturbation), so a curve through a vertex crosses one of its edges at an end.
+    Where the plane leaves ``s`` forward into several faces (a fan that folds over in
+    the tangent plane) every branch is walked and the shortest that arrives is kept.
 
     Returns
     -------
@@ -138,23 +188,23 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         ``status`` is one of ``WALK_OK``, ``WALK_BOUNDARY``, ``WALK_LOST``,
         ``WALK_DEGENERATE``; the length is then the part walked.
     """
-    X0 = P[s].copy()
-    n0 = N[s]
-    d = P[t] - X0
-    m = cross3(n0, d)
+    X0 = row(P, s)
+    n0 = row(N, s)
+    d = tsub(row(P, t), X0)
+    m = tcross(n0, d)
     Lm = norm3(m)
     if Lm <= 1e-14 * norm3(d) or norm3(n0) == 0.0:
         return 0.0, WALK_DEGENERATE
-    m = m / Lm
-    w = d - dot3(d, n0) * n0
+    m = tscale(1.0 / Lm, m)
+    w = tsub(d, tscale(dot3(d, n0), n0))
     # The target in a face around s: the curve is the straight cut from s to t.
     for k in range(vertex_offsets[s], vertex_offsets[s + 1]):
         f = corner_face[vertex_corners[k]]
         if face_has_vertex(face_offsets, face_vertices, f, t):
             L = norm3(d)
             if arc:
-                L *= arc_factor(n0, N[t], m)
-            _turn(frame, n0, N[t])
+                L *= tarc_factor(n0, row(N, t), m)
+            _turn(frame, n0, row(N, t))
             return L, WALK_OK
     # Otherwise the plane leaves s forward (toward t) into one face of its fan, or into
     # several where the fan folds over in the tangent plane: walk each such branch and
@@ -169,12 +219,14 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         while next_corner[e] != h:
             a = face_vertices[e]
             b = face_vertices[next_corner[e]]
-            sa = dot3(m, P[a] - X0)
-            sb = dot3(m, P[b] - X0)
+            Pa = row(P, a)
+            Pb = row(P, b)
+            sa = dot3(m, tsub(Pa, X0))
+            sb = dot3(m, tsub(Pb, X0))
             if (sa >= 0.0) != (sb >= 0.0):
                 tau = sa / (sa - sb)
-                Y = P[a] + tau * (P[b] - P[a])
-                if dot3(Y - X0, w) > 0.0:
+                Y = tlerp(Pa, Pb, tau)
+                if dot3(tsub(Y, X0), w) > 0.0:
                     fr = frame.copy()
                     L, status = _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, twin,
                                              s, t, arc, fr, max_steps, min(max_length, best_len), X0, n0, m, w,
@@ -182,7 +234,7 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
                     if status == WALK_OK and L < best_len:
                         best_len = L
                         best_frame[:] = fr
-                    elif status != WALK_OK and best_len == np.inf and (fail_status == WALK_LOST):
+                    elif status != WALK_OK and best_len == np.inf and fail_status == WALK_LOST:
                         fail_len = L
                         fail_status = status
             e = next_corner[e]
@@ -196,13 +248,13 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
 def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, twin, s, t, arc, frame,
                  max_steps, max_length, X0, n0, m, w, exit_h, X, tau_x):
     """The rest of :func:`normal_curve` from its first crossing ``X`` of edge ``exit_h``."""
-    nX = lerp_normal(N, face_vertices[exit_h], face_vertices[next_corner[exit_h]], tau_x)
-    seg = norm3(X - X0)
+    nX = tunit(tlerp(row(N, face_vertices[exit_h]), row(N, face_vertices[next_corner[exit_h]]), tau_x))
+    seg = norm3(tsub(X, X0))
     if arc:
-        seg *= arc_factor(n0, nX, m)
+        seg *= tarc_factor(n0, nX, m)
     length = seg
     _turn(frame, n0, nX)
-    u = X - X0  # the direction of travel, kept from the last segment of non-zero length
+    u = tsub(X, X0)  # the direction of travel, kept from the last segment of non-zero length
     if norm3(u) == 0.0:
         u = w
     for step in range(max_steps):
@@ -215,11 +267,12 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, tw
             # on another branch of it.
             return length, WALK_LOST
         if face_has_vertex(face_offsets, face_vertices, f, t):
-            seg = norm3(P[t] - X)
+            Nt = row(N, t)
+            seg = norm3(tsub(row(P, t), X))
             if arc:
-                seg *= arc_factor(nX, N[t], m)
+                seg *= tarc_factor(nX, Nt, m)
             length += seg
-            _turn(frame, nX, N[t])
+            _turn(frame, nX, Nt)
             return length, WALK_OK
         # The exit: another edge of f that the plane crosses, the nearest one ahead.
         best = -1
@@ -230,12 +283,14 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, tw
         while e != tw:
             a = face_vertices[e]
             b = face_vertices[next_corner[e]]
-            sa = dot3(m, P[a] - X0)
-            sb = dot3(m, P[b] - X0)
+            Pa = row(P, a)
+            Pb = row(P, b)
+            sa = dot3(m, tsub(Pa, X0))
+            sb = dot3(m, tsub(Pb, X0))
             if (sa >= 0.0) != (sb >= 0.0):
                 tau = sa / (sa - sb)
-                Y = P[a] + tau * (P[b] - P[a])
-                ahead = dot3(Y - X, u)
+                Y = tlerp(Pa, Pb, tau)
+                ahead = dot3(tsub(Y, X), u)
                 if best < 0 or (ahead > 0.0 and (best_ahead <= 0.0 or ahead < best_ahead)):
                     best = e
                     best_ahead = ahead
@@ -244,14 +299,15 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, tw
             e = next_corner[e]
         if best < 0:
             return length, WALK_LOST
-        n_new = lerp_normal(N, face_vertices[best], face_vertices[next_corner[best]], best_tau)
-        seg = norm3(bestY - X)
+        n_new = tunit(tlerp(row(N, face_vertices[best]), row(N, face_vertices[next_corner[best]]), best_tau))
+        step_v = tsub(bestY, X)
+        seg = norm3(step_v)
         if arc:
-            seg *= arc_factor(nX, n_new, m)
+            seg *= tarc_factor(nX, n_new, m)
         length += seg
         _turn(frame, nX, n_new)
-        if norm3(bestY - X) > 0.0:
-            u = bestY - X
+        if norm3(step_v) > 0.0:
+            u = step_v
         X = bestY
         nX = n_new
         exit_h = best

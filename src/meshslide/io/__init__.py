@@ -16,14 +16,30 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 from ..errors import FormatError
 from ..mesh import Mesh
 from ._common import as_path
 from .obj import read_obj, write_obj
 from .off import read_off, write_off
 from .ply import read_ply, write_ply
+from .usd import read_usd, write_usd  # imports pxr only when called
 
-__all__ = ["load", "save", "SUFFIXES", "read_obj", "write_obj", "read_ply", "write_ply", "read_off", "write_off"]
+__all__ = [
+    "load",
+    "save",
+    "SUFFIXES",
+    "read_obj",
+    "write_obj",
+    "read_ply",
+    "write_ply",
+    "read_off",
+    "write_off",
+    "read_usd",
+    "write_usd",
+    "warmup",
+]
 
 #: The suffixes :func:`load` and :func:`save` understand, and the format each means.
 SUFFIXES = {".obj": "obj", ".ply": "ply", ".off": "off", ".usd": "usd", ".usda": "usd", ".usdc": "usd"}
@@ -81,8 +97,6 @@ def load(path, *, format: str | None = None, prim_path: str | None = None, time:
         return read_ply(path)
     if fmt == "off":
         return read_off(path)
-    from .usd import read_usd
-
     return read_usd(path, prim_path=prim_path, time=time)
 
 
@@ -123,6 +137,26 @@ def save(path, mesh: Mesh, *, format: str | None = None, ascii: bool | None = No
     elif fmt == "ply":
         write_ply(path, mesh, ascii=bool(ascii), byte_order=byte_order)
     else:
-        from .usd import write_usd
-
         write_usd(path, mesh, ascii=ascii)
+
+
+def warmup() -> None:
+    """Compile (or load from numba's cache) the readers' kernels by parsing tiny files.
+
+    The first read of each text format in a fresh install compiles its scanners
+    (a few seconds, once); later processes load them from the cache.  Call this at
+    start-up to move that cost out of the first ``load``.
+    """
+    from .obj import parse_obj
+    from .off import parse_off
+    from .ply import parse_ply
+
+    parse_obj(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1\n")
+    parse_off(b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    head = b"ply\nformat %s 1.0\nelement vertex 5\nproperty float x\nproperty float y\nproperty float z\n"
+    head += b"element face 2\nproperty list uchar int vertex_indices\nend_header\n"
+    xyz = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [-1, 1, 0]]
+    parse_ply(head % b"ascii" + b"0 0 0\n1 0 0\n1 1 0\n0 1 0\n-1 1 0\n3 0 1 2\n4 0 2 3 4\n")
+    # a triangle and a quad: records of different lengths take the compiled walk
+    faces = bytes([3]) + np.array([0, 1, 2], "<i4").tobytes() + bytes([4]) + np.array([0, 2, 3, 4], "<i4").tobytes()
+    parse_ply(head % b"binary_little_endian" + np.array(xyz, "<f4").tobytes() + faces)

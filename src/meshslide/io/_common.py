@@ -31,9 +31,9 @@ WS[[9, 10, 11, 12, 13, 32]] = True
 
 
 def as_path(path) -> str:
-    """``path`` as a ``str`` (``str`` or :class:`os.PathLike`), or a :class:`FormatError`."""
+    """``path`` (``str``, ``bytes`` or :class:`os.PathLike`) as a ``str``, or a :class:`FormatError`."""
     try:
-        return os.fspath(path)
+        return os.fsdecode(os.fspath(path))
     except TypeError:
         raise FormatError(f"a file path must be a str or os.PathLike; got {type(path).__name__}") from None
 

@@ -28,7 +28,6 @@ read back bit-exact.
 from __future__ import annotations
 
 import re
-import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -261,6 +260,8 @@ class _BinaryBody:
     def element(self, el: _Element, keep: bool):
         data, pos, n = self.data, self.pos, el.count
         size = len(data)
+        if not el.props:  # nothing to read, whatever the count
+            return {} if keep else None
         if not any(p.is_list for p in el.props):
             dt = np.dtype([(p.name, p.dtype.newbyteorder(self.endian)) for p in el.props])
             end = pos + dt.itemsize * n
@@ -269,7 +270,7 @@ class _BinaryBody:
             self.pos = end
             if not keep:
                 return None
-            rec = np.frombuffer(data, dtype=dt, count=n, offset=pos) if n and dt.itemsize else np.zeros(n, dt)
+            rec = np.frombuffer(data, dtype=dt, count=n, offset=pos) if n else np.zeros(0, dt)
             return {p.name: _native(rec[p.name]) for p in el.props}
 
         # Record layout: each property is at a fixed offset from the record start,
@@ -297,14 +298,6 @@ class _BinaryBody:
                 offset = offset + p.dtype.itemsize
         return out
 
-    def _count_reader(self, dtype: np.dtype):
-        if dtype.itemsize == 1 and dtype.kind == "u":
-            data = self.data
-            return data.__getitem__
-        s = struct.Struct(self.endian + dtype.char)
-        data = self.data
-        return lambda p: s.unpack_from(data, p)[0]
-
     def _walk_uniform(self, el: _Element, fixed: int):
         """Every record as long as the first one: one strided check, no Python loop."""
         n, pos, size = el.count, self.pos, len(self.data)
@@ -318,7 +311,7 @@ class _BinaryBody:
             if prop.is_list:
                 if p + prop.count_dtype.itemsize > size:
                     self._truncated(el, 0, p + prop.count_dtype.itemsize)
-                c = int(self._count_reader(prop.count_dtype)(p))
+                c = int(self._view(prop.count_dtype, np.array([p], dtype=np.int64))[0])
                 if c < 0:
                     return None, None
                 first[j], at[j] = c, p - pos
@@ -463,6 +456,8 @@ class _AsciiBody:
     def element(self, el: _Element, keep: bool):
         n, t0, total = el.count, self.t, self.start.size
         k = len(el.props)
+        if k == 0:  # nothing to read, whatever the count
+            return {} if keep else None
         if t0 + n * k > total:
             self._short(el, (total - t0) // max(k, 1))
         if not any(p.is_list for p in el.props):

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import os
 import re
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -49,14 +50,13 @@ from ._common import as_path, build_mesh, header_lines
 __all__ = ["read_usd", "write_usd"]
 
 
-def _pxr():
+def _pxr() -> SimpleNamespace:
+    """The ``pxr`` modules used here, imported on first use."""
     try:
-        from pxr import Gf, Sdf, Tf, Usd, UsdGeom, Vt  # noqa: F401
+        from pxr import Sdf, Tf, Usd, UsdGeom, Vt
     except ImportError:
         raise FormatError('reading and writing USD files needs usd-core: pip install "meshslide[usd]"') from None
-    import pxr
-
-    return pxr
+    return SimpleNamespace(Sdf=Sdf, Tf=Tf, Usd=Usd, UsdGeom=UsdGeom, Vt=Vt)
 
 
 def _usd_message(exc: Exception) -> str:
