@@ -112,8 +112,8 @@ def measure(name, *, chart="geodesic", transport="normal-curve", exact_transport
     mesh = ms.Mesh(V, F)
     space = ms.DeformationSpace(mesh, h, r, chart=chart, transport=transport)
     if exact_transport:
-        space.frames = exact_frames(name, V, h, space.region_basis[0], space.active, mesh.vertex_normals)
-        space._frames2d = np.einsum("akx,abx->akb", space.frames, space.basis)
+        exact = exact_frames(name, V, h, space.region_basis[0], space.active, mesh.vertex_normals)
+        space._frames2d = np.einsum("akx,abx->akb", exact, space.basis)[None]
     res = space.displace(d)
     f = res.falloff
     keep = f > 0.1

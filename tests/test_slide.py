@@ -127,7 +127,11 @@ def test_flat_grid_slide_is_the_weighted_planar_translation():
         for falloff in ("cubic", "linear", "smooth", "gaussian", "constant"):
             res = ms.slide(m, h, d, radius=0.3, falloff=falloff)
             want = V[res.active] + res.falloff[:, None] * np.array([0.04, -0.03, 0.0])
-            assert np.abs(res.positions[res.active] - want).max() < 1e-12
+            inner = ~m.topology.boundary_vertex[res.active]
+            assert np.abs(res.positions[res.active[inner]] - want[inner]).max() < 1e-12
+            # Boundary vertices (the constant falloff reaches the rim) move along the rim only.
+            rim = res.positions[res.active[~inner]]
+            assert np.all(np.isclose(np.abs(rim[:, :2]), 0.5).any(axis=1))
 
 
 def test_falloff_values_and_callables():

@@ -2,7 +2,7 @@
 (§3.2), displace (§3.3), and the deformation space that ties them together."""
 
 from .falloff import FALLOFFS, evaluate_falloff
-from .space import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, DeformationSpace, SlideResult, slide
+from .space import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, DeformationSpace, Handle, SlideResult, slide
 
-__all__ = ["DeformationSpace", "SlideResult", "slide", "FALLOFFS", "evaluate_falloff",
+__all__ = ["DeformationSpace", "Handle", "SlideResult", "slide", "FALLOFFS", "evaluate_falloff",
            "STATUS_OK", "STATUS_BOUNDARY", "STATUS_STALLED"]

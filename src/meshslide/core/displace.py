@@ -11,9 +11,11 @@ intrinsic coordinates in that projected face (barycentric on a triangle, inverse
 bilinear on a quad, the centroid fan on an n-gon, see :mod:`meshslide.mesh.evaluate`)
 are then the sliding map ``(face, face_coords)`` and give the 3D point on the face.
 
-A segment that leaves the mesh through an open boundary edge stops on it
-(``STATUS_BOUNDARY``); one that does not arrive within its face budget stops where it
-is (``STATUS_STALLED``).
+A segment that leaves the mesh through an open boundary edge stops on it, or slides
+on along the boundary by what is left of it projected on the boundary edge
+(``boundary="slide"``); a vertex on the boundary moves along it (``STATUS_BOUNDARY``
+for both).  One that does not arrive within its face budget stops where it is
+(``STATUS_STALLED``).
 """
 
 from __future__ import annotations
@@ -236,11 +238,76 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
     return n_grow
 
 
+@kernel
+def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                    vertex_offsets, vertex_corners, p, b1, b2, mode, ring_v, ring_uv, grow_v, grow_uv, n_grow,
+                    cx, cy, fresh, failed, e, xx, xy, rem, max_faces):
+    """Slide along the open boundary from the chart point ``(xx, xy)`` on boundary halfedge
+    ``e`` by the signed length ``rem`` (positive: the halfedge's own direction, the loop's
+    order; negative: against it), crossing from boundary edge to boundary edge.
+
+    Returns ``(face, u, v, n_grow)``: where it ends, on a boundary edge.
+    """
+    steps = 0
+    while True:
+        f = corner_face[e]
+        s = face_offsets[f]
+        n = face_offsets[f + 1] - s
+        n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                            vertex_offsets, vertex_corners, p, b1, b2, mode, f, -1, ring_v, ring_uv,
+                            grow_v, grow_uv, n_grow, cx, cy, fresh, failed)
+        ja = e - s
+        jb = (ja + 1) % n
+        ax = cx[ja]
+        ay = cy[ja]
+        bx = cx[jb]
+        by = cy[jb]
+        ex = bx - ax
+        ey = by - ay
+        L = np.sqrt(ex * ex + ey * ey)
+        if L == 0.0:
+            break
+        ex /= L
+        ey /= L
+        if rem >= 0.0:
+            left = np.sqrt((bx - xx) ** 2 + (by - xy) ** 2)
+            if rem <= left or steps >= max_faces:
+                xx += min(rem, left) * ex
+                xy += min(rem, left) * ey
+                break
+            rem -= left
+            xx = bx
+            xy = by
+            b = face_vertices[s + jb]
+            e = vertex_corners[vertex_offsets[b]]  # the boundary halfedge leaving b
+        else:
+            left = np.sqrt((xx - ax) ** 2 + (xy - ay) ** 2)
+            if -rem <= left or steps >= max_faces:
+                xx -= min(-rem, left) * ex
+                xy -= min(-rem, left) * ey
+                break
+            rem += left
+            xx = ax
+            xy = ay
+            a = face_vertices[s + ja]
+            e = prev_corner[vertex_corners[vertex_offsets[a + 1] - 1]]  # the boundary halfedge into a
+        steps += 1
+    f = corner_face[e]
+    n = face_offsets[f + 1] - face_offsets[f]
+    u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
+    return f, u, v, n_grow
+
+
 @kernel(parallel=True)
 def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                    vertex_offsets, vertex_corners, max_face_size, active, basis,
-                   chart_offsets, chart_vertex, chart_uv, targets, mode, max_faces):
+                   chart_offsets, chart_vertex, chart_uv, targets, mode, max_faces, boundary_slide):
     """Locate every active vertex's target ``targets[i]`` (chart coordinates) on the mesh.
+
+    A vertex on an open boundary moves along the boundary by its target's component
+    along the boundary's tangent (so the outline stays an outline).  A target beyond
+    the boundary stops on it, or with ``boundary_slide`` goes on along it by what is
+    left of the segment, projected on the boundary edge it met.
 
     Returns
     -------
@@ -281,6 +348,39 @@ def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, 
                 coords_out[i, 1] = v
                 continue
             n_grow = 0
+            if twin[h0] < 0:
+                # A boundary vertex: along the boundary, by the target's part along its
+                # tangent (the bisector of its two boundary edges in the chart).
+                a = face_vertices[next_corner[h0]]
+                h_in = prev_corner[vertex_corners[vertex_offsets[p + 1] - 1]]
+                c = face_vertices[h_in]
+                ax = 0.0
+                ay = 0.0
+                qx = 0.0
+                qy = 0.0
+                for k in range(ring_v.size):
+                    if ring_v[k] == a:
+                        ax = ring_uv[k, 0]
+                        ay = ring_uv[k, 1]
+                    if ring_v[k] == c:
+                        qx = ring_uv[k, 0]
+                        qy = ring_uv[k, 1]
+                la = np.sqrt(ax * ax + ay * ay)
+                lc = np.sqrt(qx * qx + qy * qy)
+                gx = (ax / la if la > 0.0 else 0.0) - (qx / lc if lc > 0.0 else 0.0)
+                gy = (ay / la if la > 0.0 else 0.0) - (qy / lc if lc > 0.0 else 0.0)
+                lg = np.sqrt(gx * gx + gy * gy)
+                rem = (tx * gx + ty * gy) / lg if lg > 0.0 else 0.0
+                e0 = h0 if rem >= 0.0 else h_in
+                f, u, v, n_grow = _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
+                                                  prev_corner, twin, vertex_offsets, vertex_corners, p, b1, b2, mode,
+                                                  ring_v, ring_uv, grow_v, grow_uv, n_grow, cx, cy, fresh, failed,
+                                                  e0, 0.0, 0.0, rem, max_faces)
+                face_out[i] = f
+                coords_out[i, 0] = u
+                coords_out[i, 1] = v
+                status[i] = STATUS_BOUNDARY
+                continue
             # 1. The faces around P.  Also note the one whose sector holds the target's direction.
             done = False
             start_f = -1
@@ -314,16 +414,6 @@ def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, 
             if done:
                 continue
             if start_f < 0:
-                if twin[h0] < 0:
-                    # A boundary vertex whose displacement points off the surface: it stays
-                    # where it is, on the boundary.
-                    f = corner_face[h0]
-                    u, v = corner_coords(face_offsets[f + 1] - face_offsets[f], h0 - face_offsets[f])
-                    face_out[i] = f
-                    coords_out[i, 0] = u
-                    coords_out[i, 1] = v
-                    status[i] = STATUS_BOUNDARY
-                    continue
                 start_f = corner_face[h0]
             # 2. Walk the segment 0 -> T through projected faces, growing the chart.
             f = start_f
@@ -377,7 +467,23 @@ def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, 
                     break
                 tw = twin[best_e]
                 if tw < 0:
-                    u, v, inside = locate_in_face(n, cx, cy, best_t * tx, best_t * ty, True)
+                    xx = best_t * tx
+                    xy = best_t * ty
+                    if boundary_slide:
+                        # What is left of the segment, projected on the boundary edge.
+                        j = best_e - s
+                        j2 = (j + 1) % n
+                        ex = cx[j2] - cx[j]
+                        ey = cy[j2] - cy[j]
+                        le = np.sqrt(ex * ex + ey * ey)
+                        rem = ((tx - xx) * ex + (ty - xy) * ey) / le if le > 0.0 else 0.0
+                        f, u, v, n_grow = _along_boundary(P, N, face_offsets, face_vertices, corner_face,
+                                                          next_corner, prev_corner, twin, vertex_offsets,
+                                                          vertex_corners, p, b1, b2, mode, ring_v, ring_uv,
+                                                          grow_v, grow_uv, n_grow, cx, cy, fresh, failed,
+                                                          best_e, xx, xy, rem, max_faces)
+                    else:
+                        u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
                     face_out[i] = f
                     coords_out[i, 0] = u
                     coords_out[i, 1] = v

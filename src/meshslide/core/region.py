@@ -2,12 +2,101 @@
 
 from __future__ import annotations
 
+import heapq
+
 import numpy as np
 
+from .._jit import kernel
 from ..errors import SlideError, first_ids
 from .falloff import Falloff, evaluate_falloff
+from .geometry import characteristic, norm3
 
-__all__ = ["check_handle", "support_region"]
+__all__ = ["check_handle", "support_region", "surface_distances", "REGIONS"]
+
+REGIONS = ("ball", "surface")
+
+
+@kernel
+def surface_distances(P, face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners, handle, radius):
+    """Distances over the surface from the handle to every vertex closer than ``radius``.
+
+    A fast-marching front (triangle updates across each face's fan from the updated
+    vertex, edge updates along the polygon edges) that stops at ``radius``: its cost
+    follows the vertices it reaches, never the mesh.  Returns ``(ids, dist)`` in the
+    order the front settled them.
+    """
+    # Vertices met so far get a slot; slots grow by doubling.
+    cap = 1024
+    ids = np.empty(cap, np.int64)
+    dist = np.empty(cap)
+    done = np.empty(cap, np.bool_)
+    slot = dict()
+    slot[handle] = 0
+    ids[0] = handle
+    dist[0] = 0.0
+    done[0] = False
+    n = 1
+    order = np.empty(cap, np.int64)
+    n_done = 0
+    heap = [(0.0, 0)]
+    while len(heap) > 0:
+        d0, i = heapq.heappop(heap)
+        if done[i] or d0 > dist[i]:
+            continue
+        done[i] = True
+        if n_done == order.size:
+            order = np.concatenate((order, np.empty(order.size, np.int64)))
+        order[n_done] = i
+        n_done += 1
+        v = ids[i]
+        for k in range(vertex_offsets[v], vertex_offsets[v + 1]):
+            h = vertex_corners[k]
+            s = face_offsets[corner_face[h]]
+            m = face_offsets[corner_face[h] + 1] - s
+            for jj in range(1, m):
+                c = s + (h - s + jj) % m
+                q = face_vertices[c]
+                if q in slot:
+                    iq = slot[q]
+                    if done[iq]:
+                        continue
+                    best = dist[iq]
+                else:
+                    iq = -1
+                    best = np.inf
+                if jj == 1 or jj == m - 1:
+                    best = min(best, dist[i] + norm3((P[q, 0] - P[v, 0], P[q, 1] - P[v, 1], P[q, 2] - P[v, 2])))
+                for step in (-1, 1):
+                    u = face_vertices[s + (c - s + step) % m]
+                    if u == v or u not in slot:
+                        continue
+                    iu = slot[u]
+                    if not done[iu]:
+                        continue
+                    dd, lam = characteristic(P, q, v, u, dist[i], dist[iu])
+                    best = min(best, dd)
+                if best >= radius:
+                    continue
+                if iq < 0:
+                    if n == ids.size:
+                        ids = np.concatenate((ids, np.empty(ids.size, np.int64)))
+                        dist = np.concatenate((dist, np.empty(dist.size)))
+                        done = np.concatenate((done, np.empty(done.size, np.bool_)))
+                    iq = n
+                    slot[q] = iq
+                    ids[iq] = q
+                    dist[iq] = np.inf
+                    done[iq] = False
+                    n += 1
+                if best < dist[iq]:
+                    dist[iq] = best
+                    heapq.heappush(heap, (best, iq))
+    out_ids = np.empty(n_done, np.int64)
+    out_d = np.empty(n_done)
+    for k in range(n_done):
+        out_ids[k] = ids[order[k]]
+        out_d[k] = dist[order[k]]
+    return out_ids, out_d
 
 
 def check_handle(mesh, handle) -> int:
@@ -24,16 +113,21 @@ def check_handle(mesh, handle) -> int:
     return h
 
 
-def support_region(mesh, handle: int, radius, falloff: Falloff, weights):
-    """Active vertex ids (A,) and their falloff values (A,).
+def support_region(mesh, handle: int, radius, falloff: Falloff, weights, region: str = "ball"):
+    """Active vertex ids (A,) sorted, and their falloff values (A,).
 
-    The active set is every vertex with ``|P - P0| < radius`` (the paper's "region
-    radius in 3D"), the falloff taken of ``|P - P0| / radius``; given ``weights`` (the
-    paper's painted envelope) replace the falloff and the active set is every vertex
-    whose weight is > 0.  Unreferenced vertices are never active.
+    ``region="ball"`` (the paper's "region radius in 3D", the default): every vertex
+    with ``|P - P0| < radius``, the falloff taken of ``|P - P0| / radius``.
+    ``region="surface"``: every vertex whose distance from the handle *over the surface*
+    is below ``radius`` (a fast-marching front from the handle, so the far side of a
+    fold or a nostril is not taken in), the falloff taken of that distance.  Given
+    ``weights`` (the paper's painted envelope) replace the falloff and the active set
+    is every vertex whose weight is > 0.  Unreferenced vertices are never active.
     """
     V = mesh.n_vertices
     t = mesh.topology
+    if region not in REGIONS:
+        raise SlideError(f"unknown region {region!r}; expected one of {list(REGIONS)}")
     referenced = np.diff(t.vertex_offsets) > 0
     if weights is not None:
         w = np.asarray(weights, dtype=np.float64)
@@ -53,6 +147,12 @@ def support_region(mesh, handle: int, radius, falloff: Falloff, weights):
     if not np.isfinite(r) or r <= 0:
         raise SlideError(f"radius must be a finite number > 0; got {radius!r}")
     P = mesh.vertices
+    if region == "surface":
+        ids, dist = surface_distances(P, t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets,
+                                      t.vertex_corners, handle, r)
+        order = np.argsort(ids)
+        active = ids[order]
+        return active, evaluate_falloff(falloff, dist[order] / r)
     dist = np.linalg.norm(P - P[handle], axis=1)
     active = np.flatnonzero((dist < r) & referenced).astype(np.int64)
     f = evaluate_falloff(falloff, dist[active] / r)

@@ -6,28 +6,45 @@ vertex's chart (§3.1, :mod:`~meshslide.core.charts`) and its representation of 
 region basis (§3.2, :mod:`~meshslide.core.transport`).  :meth:`DeformationSpace.displace`
 is then only §3.3 (:mod:`~meshslide.core.displace`): cheap, and each call independent
 of the ones before.  :func:`slide` is the one-off of both.
+
+Several handles (:class:`Handle`, ``DeformationSpace.from_handles``) share one set of
+charts: each carries its own region basis and falloff, and their displacement fields
+add in each vertex's chart before the sum is located, so overlapping regions compose
+into one slide rather than one slide after another.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
 from ..errors import SlideError, first_ids
 from ..mesh import Mesh
 from ..mesh.evaluate import evaluate_points
-from .charts import CHARTS, build_ring_charts
+from .charts import CHARTS, build_ring_charts, chart_point
 from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, locate_targets
 from .falloff import Falloff
 from .geometry import tangent_basis
-from .region import check_handle, support_region
+from .region import REGIONS, check_handle, support_region
 from .transport import TRANSPORTS, carry_region_basis
 
-__all__ = ["DeformationSpace", "SlideResult", "slide", "STATUS_OK", "STATUS_BOUNDARY", "STATUS_STALLED"]
+__all__ = ["DeformationSpace", "Handle", "SlideResult", "slide", "STATUS_OK", "STATUS_BOUNDARY", "STATUS_STALLED",
+           "BOUNDARY_MODES"]
 
 # Faces a single located point may cross beyond its 1-ring before it stops.
 MAX_WALK_FACES = 4096
+BOUNDARY_MODES = ("stop", "slide")
+
+
+class Handle(NamedTuple):
+    """One handle of a multi-handle slide: its vertex, region and falloff (or weights)."""
+
+    vertex: int
+    radius: float | None = None
+    falloff: Falloff = "cubic"
+    weights: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,21 +56,25 @@ class SlideResult:
     positions : (V, 3) float64
         Every vertex; inactive ones bit-identical to the input.
     active : (A,) int64
-        The active vertex ids.
+        The active vertex ids (sorted).
     face : (A,) int64
     face_coords : (A, 2) float64
         The sliding map: where on the input mesh each active vertex now lies
         (``mesh.evaluate(face, face_coords) == positions[active]``).
     falloff : (A,) float64
-        The falloff (or weight) of each active vertex.
+        The falloff (or weight) of each active vertex; with several handles, the sum of
+        theirs.
     displacement : (A, 3) float64
         Each active vertex's own displacement ``d_p`` (equation 7) in 3D, tangent at the vertex.
     status : (A,) int8
         ``STATUS_OK`` (0): landed where its displacement reached; ``STATUS_BOUNDARY`` (1):
-        stopped on an open boundary edge; ``STATUS_STALLED`` (2): stopped short after
-        the face budget (a fold or a very long slide).
+        stopped on, or slid along, an open boundary (a boundary vertex always moves along
+        its boundary); ``STATUS_STALLED`` (2): stopped short after the face budget or
+        where the surface folds within the vertex's chart.
     walked : (A,) int32
         Faces crossed beyond the vertex's 1-ring to reach the landing face.
+    mesh : Mesh
+        The input mesh (the surface the sliding map refers to).
     """
 
     positions: np.ndarray
@@ -64,22 +85,83 @@ class SlideResult:
     displacement: np.ndarray
     status: np.ndarray
     walked: np.ndarray
+    mesh: Mesh
+
+    def quality(self) -> dict:
+        """How well the slide kept the shape: a report.
+
+        Returns
+        -------
+        dict
+            ``surface_distance``: the largest distance of a moved vertex from the face of
+            the input mesh it is mapped to (rounding only: every moved vertex is
+            evaluated on an input face); ``flipped_faces``: (k,) ids of faces whose
+            orientation turned over (a fold: the slid face's normal points against the
+            input face's); ``stalled`` / ``on_boundary``: counts of those statuses.
+        """
+        m = self.mesh
+        on_face = m.evaluate(self.face, self.face_coords)
+        dist = np.linalg.norm(on_face - self.positions[self.active], axis=1).max(initial=0.0)
+        touched = np.zeros(m.n_vertices, bool)
+        touched[self.active] = True
+        t = m.topology
+        faces = np.unique(t.corner_face[touched[t.face_vertices]])
+        after = m.with_positions(self.positions).face_vector_areas[faces]
+        before = m.face_vector_areas[faces]
+        flipped = faces[np.einsum("ij,ij->i", after, before) <= 0.0]
+        return {
+            "surface_distance": float(dist),
+            "flipped_faces": flipped,
+            "stalled": int(np.sum(self.status == STATUS_STALLED)),
+            "on_boundary": int(np.sum(self.status == STATUS_BOUNDARY)),
+        }
+
+    def apply_to(self, posed) -> np.ndarray:
+        """The sliding map evaluated on another pose of the same mesh: (V, 3) positions.
+
+        ``posed`` is a :class:`Mesh` (or (V, 3) positions) with the input's topology; the
+        active vertices go to their faces and face coordinates on it, the others keep
+        the posed positions.  This is how a slide computed on a rest pose follows an
+        animation.
+        """
+        P = posed.vertices if isinstance(posed, Mesh) else np.asarray(posed, dtype=np.float64)
+        if P.shape != self.mesh.vertices.shape:
+            raise SlideError(f"the posed mesh has positions of shape {P.shape}; the slide's mesh has {self.mesh.vertices.shape}")
+        target = posed if isinstance(posed, Mesh) and posed.topology is self.mesh.topology else self.mesh.with_positions(P)
+        out = target.vertices.copy()
+        out[self.active] = target.evaluate(self.face, self.face_coords)
+        return out
 
 
-def _check_displacement(displacement) -> np.ndarray:
+def _check_displacements(displacement, n_handles: int) -> np.ndarray:
     try:
         d = np.asarray(displacement, dtype=np.float64)
     except (TypeError, ValueError):
         raise SlideError(f"displacement must be a 3-vector of numbers; got {displacement!r}") from None
-    if d.shape != (3,):
-        raise SlideError(f"displacement must be a 3-vector, shape (3,); got shape {d.shape}")
+    if n_handles == 1 and d.shape == (3,):
+        d = d[None]
+    if d.shape != (n_handles, 3):
+        want = "a 3-vector, shape (3,)" if n_handles == 1 else f"one 3-vector per handle, shape ({n_handles}, 3)"
+        raise SlideError(f"displacement must be {want}; got shape {d.shape}")
     if not np.all(np.isfinite(d)):
         raise SlideError(f"displacement must be finite; got {d.tolist()}")
     return d
 
 
+def _check_amounts(amount, n_handles: int) -> np.ndarray:
+    try:
+        a = np.asarray(amount, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise SlideError(f"amount must be a number; got {amount!r}") from None
+    if a.size == 1:
+        a = np.repeat(a, n_handles)
+    if a.size != n_handles or not np.all(np.isfinite(a)):
+        raise SlideError(f"amount must be a finite number (or one per handle, {n_handles}); got {amount!r}")
+    return a
+
+
 class DeformationSpace:
-    """The deformation space of one handle: charts and carried basis, built once.
+    """The deformation space of a handle: charts and carried basis, built once.
 
     Parameters
     ----------
@@ -87,11 +169,12 @@ class DeformationSpace:
     handle : int
         The handle vertex ``P0``.
     radius : float, optional
-        The region radius ``r`` in 3D: active vertices have ``|P - P0| < r``.  May be
-        omitted when ``weights`` are given.
+        The region radius ``r``: active vertices are closer than ``r`` to the handle (in
+        3D, or over the surface with ``region="surface"``).  May be omitted when
+        ``weights`` are given.
     falloff : str or callable
         ``"cubic"`` (default), ``"linear"``, ``"smooth"``, ``"gaussian"``, ``"constant"``,
-        or a vectorised callable of ``x = |P - P0| / r``.
+        or a vectorised callable of ``x = distance / r``.
     weights : (V,) array_like, optional
         A painted weight map in ``[0, 1]``: replaces the falloff; active = weight > 0.
     chart : {"geodesic", "paper"}
@@ -100,14 +183,18 @@ class DeformationSpace:
     transport : {"normal-curve", "upwind", "paper"}
         How the region basis reaches each active vertex (see
         :mod:`meshslide.core.transport`).
+    region : {"ball", "surface"}
+        The paper's ball in 3D (default), or distance over the surface.
+    boundary : {"stop", "slide"}
+        What a vertex does when its slide reaches an open boundary: stop on it, or go on
+        along it with what is left of its displacement.  Boundary vertices always stay
+        on their boundary.
 
     Raises
     ------
     SlideError
         A bad handle, radius, falloff, weights or option, or an active vertex with no
         normal (all its faces degenerate).
-    MeshError
-        ``mesh`` is not a :class:`Mesh`.
 
     Notes
     -----
@@ -116,76 +203,201 @@ class DeformationSpace:
     """
 
     def __init__(self, mesh: Mesh, handle, radius=None, falloff: Falloff = "cubic", weights=None, *,
-                 chart: str = "geodesic", transport: str = "normal-curve"):
+                 chart: str = "geodesic", transport: str = "normal-curve", region: str = "ball",
+                 boundary: str = "stop"):
+        self._build(mesh, [Handle(handle, radius, falloff, weights)], chart, transport, region, boundary)
+
+    @classmethod
+    def from_handles(cls, mesh: Mesh, handles: Sequence[Handle], **options) -> "DeformationSpace":
+        """A space for several handles at once; :meth:`displace` then takes one vector each.
+
+        Parameters
+        ----------
+        handles : sequence of Handle (or of (vertex, radius[, falloff[, weights]]) tuples)
+        **options
+            ``chart``, ``transport``, ``region``, ``boundary`` as for the constructor.
+        """
+        hs = []
+        for k, h in enumerate(handles):
+            if isinstance(h, Handle):
+                hs.append(h)
+            elif isinstance(h, (tuple, list)) and 1 <= len(h) <= 4:
+                hs.append(Handle(*h))
+            else:
+                raise SlideError(f"handle {k} must be a meshslide.Handle or a (vertex, radius, falloff, weights) tuple; got {h!r}")
+        if not hs:
+            raise SlideError("from_handles needs at least one handle")
+        self = cls.__new__(cls)
+        self._build(mesh, hs, options.pop("chart", "geodesic"), options.pop("transport", "normal-curve"),
+                    options.pop("region", "ball"), options.pop("boundary", "stop"))
+        if options:
+            raise SlideError(f"unknown options {sorted(options)}; expected chart, transport, region, boundary")
+        return self
+
+    def _build(self, mesh, handles, chart, transport, region, boundary):
         if not isinstance(mesh, Mesh):
             raise SlideError(f"mesh must be a meshslide.Mesh; got {type(mesh).__name__}")
         if chart not in CHARTS:
             raise SlideError(f"unknown chart {chart!r}; expected one of {sorted(CHARTS)}")
         if transport not in TRANSPORTS:
             raise SlideError(f"unknown transport {transport!r}; expected one of {sorted(TRANSPORTS)}")
+        if region not in REGIONS:
+            raise SlideError(f"unknown region {region!r}; expected one of {list(REGIONS)}")
+        if boundary not in BOUNDARY_MODES:
+            raise SlideError(f"unknown boundary mode {boundary!r}; expected one of {list(BOUNDARY_MODES)}")
         self.mesh = mesh
-        self.handle = check_handle(mesh, handle)
-        self.chart = chart
-        self.transport = transport
-        self.active, self.falloff = support_region(mesh, self.handle, radius, falloff, weights)
-        self.radius = None if weights is not None or radius is None else float(radius)
-        self.active.setflags(write=False)
-        self.falloff.setflags(write=False)
+        self.chart, self.transport, self.region, self.boundary = chart, transport, region, boundary
         N = mesh.vertex_normals
-        t = mesh.topology
-        zero = self.active[np.linalg.norm(N[self.active], axis=1) == 0]
-        if zero.size or not np.any(N[self.handle]):
-            bad = zero if zero.size else np.array([self.handle])
-            raise SlideError(f"vertices {first_ids(bad)} have no normal (all their faces are degenerate); cannot slide them")
         P = mesh.vertices
-        h0 = t.vertex_corners[t.vertex_offsets[self.handle]]
-        a1, a2 = tangent_basis(N[self.handle], P[t.face_vertices[t.next_corner[h0]]] - P[self.handle])
-        #: The region basis ``{a1, a2}``: the handle's tangent basis.
-        self.region_basis = np.stack([a1, a2])
+        t = mesh.topology
+        regions = []
+        for h in handles:
+            v = check_handle(mesh, h.vertex)
+            active, f = support_region(mesh, v, h.radius, h.falloff, h.weights, region)
+            regions.append((v, active, f))
+        self.handles = tuple(r[0] for r in regions)
+        self.active = np.unique(np.concatenate([r[1] for r in regions])).astype(np.int64)
+        zero = self.active[np.linalg.norm(N[self.active], axis=1) == 0]
+        no_normal = [v for v in self.handles if not np.any(N[v])]
+        if zero.size or no_normal:
+            bad = zero if zero.size else np.array(no_normal)
+            raise SlideError(f"vertices {first_ids(bad)} have no normal (all their faces are degenerate); cannot slide them")
+        A, H = self.active.size, len(handles)
         self._mode = CHARTS[chart]
         self._max_face = int(t.face_sizes.max()) if t.n_faces else 3
         self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self.chart_ok = build_ring_charts(
             P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner, t.twin,
             t.vertex_offsets, t.vertex_corners, self.active, self._mode)
-        #: (A, 2, 3): the region basis carried to each active vertex, ``{a1', a2'}``.
-        self.frames, self.frames_settled = carry_region_basis(mesh, N, self.handle, a1, a2, self.active,
-                                                              TRANSPORTS[transport])
-        # The carried basis in each vertex's chart coordinates: (A, 2, 2).
-        self._frames2d = np.einsum("akx,abx->akb", self.frames, self.basis)
+        self.falloffs = np.zeros((H, A))
+        self.frame_sets = np.zeros((H, A, 2, 3))
+        self.region_bases = np.zeros((H, 2, 3))
+        self._settled = np.zeros((H, A), bool)
+        for k, (v, act, f) in enumerate(regions):
+            h0 = t.vertex_corners[t.vertex_offsets[v]]
+            a1, a2 = tangent_basis(N[v], P[t.face_vertices[t.next_corner[h0]]] - P[v])
+            self.region_bases[k] = (a1, a2)
+            idx = np.searchsorted(self.active, act)
+            self.falloffs[k, idx] = f
+            frames, settled = carry_region_basis(mesh, N, v, a1, a2, act, TRANSPORTS[transport])
+            self.frame_sets[k, idx] = frames
+            self._settled[k, idx] = settled
+        # Each handle's carried basis in each vertex's chart coordinates: (H, A, 2, 2).
+        self._frames2d = np.einsum("hakx,abx->hakb", self.frame_sets, self.basis)
+        self._radial = None
+        for a in (self.active, self.falloffs, self.frame_sets, self.region_bases):
+            a.setflags(write=False)
+
+    # ------------------------------------------------------------------ single-handle views
+    @property
+    def handle(self) -> int:
+        """The (first) handle vertex."""
+        return self.handles[0]
+
+    @property
+    def falloff(self) -> np.ndarray:
+        """(A,): the falloff of each active vertex (the sum over the handles)."""
+        return self.falloffs[0] if len(self.handles) == 1 else self.falloffs.sum(axis=0)
+
+    @property
+    def frames(self) -> np.ndarray:
+        """(A, 2, 3): the (first) handle's region basis carried to each active vertex, ``{a1', a2'}``."""
+        return self.frame_sets[0]
+
+    @property
+    def region_basis(self) -> np.ndarray:
+        """(2, 3): the (first) handle's tangent basis ``{a1, a2}``."""
+        return self.region_bases[0]
+
+    @property
+    def frames_settled(self) -> np.ndarray:
+        """(A,) bool: where the (first) handle's basis came from the fallback settle, not a normal curve."""
+        return self._settled[0]
 
     @property
     def n_active(self) -> int:
         return int(self.active.size)
 
+    # ------------------------------------------------------------------ §3.3
     def displace(self, displacement) -> SlideResult:
         """Slide the region by the handle displacement ``d`` (§3.3).
 
         Parameters
         ----------
-        displacement : (3,) array_like
-            The handle's displacement; only its part in the handle's tangent plane counts.
+        displacement : (3,) array_like, or (H, 3) with several handles
+            Each handle's displacement; only its part in the handle's tangent plane counts.
 
         Returns
         -------
         SlideResult
         """
-        d = _check_displacement(displacement)
-        s = float(d @ self.region_basis[0])  # equation 5
-        t_ = float(d @ self.region_basis[1])  # equation 6
-        f = self.falloff
-        # Equation 7, in chart coordinates and in 3D.
-        targets = f[:, None] * (s * self._frames2d[:, 0] + t_ * self._frames2d[:, 1])
-        dp = f[:, None] * (s * self.frames[:, 0] + t_ * self.frames[:, 1])
+        d = _check_displacements(displacement, len(self.handles))
+        st = np.einsum("hx,hkx->hk", d, self.region_bases)  # equations 5 and 6, per handle
+        # Equation 7, summed over the handles, in chart coordinates and in 3D.
+        w = self.falloffs[:, :, None]
+        targets = (w * (st[:, None, 0, None] * self._frames2d[:, :, 0] + st[:, None, 1, None] * self._frames2d[:, :, 1])).sum(axis=0)
+        dp = (w * (st[:, None, 0, None] * self.frame_sets[:, :, 0] + st[:, None, 1, None] * self.frame_sets[:, :, 1])).sum(axis=0)
+        return self._locate(targets, dp)
+
+    def displace_radial(self, amount) -> SlideResult:
+        """Gather (``amount`` > 0) or spread (``amount`` < 0) the vertices round the handle.
+
+        Each active vertex slides toward the handle (or away from it) by ``amount``
+        times its falloff, along the direction to the handle in its own chart — the
+        paper's §1 use: more resolution near the handle, or less, with the shape kept.
+        A vertex never passes the handle: the move toward it is capped at its distance.
+
+        Parameters
+        ----------
+        amount : float, or (H,) with several handles
+            A length, in the mesh's units.
+        """
+        a = _check_amounts(amount, len(self.handles))
+        if self._radial is None:
+            self._radial = self._radial_directions()
+        unit2d, dist, unit3d = self._radial
+        step = self.falloffs * a[:, None]
+        step = np.where(step > 0, np.minimum(step, dist), step)
+        targets = (step[:, :, None] * unit2d).sum(axis=0)
+        dp = (step[:, :, None] * unit3d).sum(axis=0)
+        return self._locate(targets, dp)
+
+    def _radial_directions(self):
+        """Unit direction to each handle in each active vertex's chart, (H, A, 2), the
+        distance along it (H, A), and the same direction in 3D (H, A, 3)."""
+        m = self.mesh
+        t = m.topology
+        P, N = m.vertices, m.vertex_normals
+        H, A = len(self.handles), self.active.size
+        u2 = np.zeros((H, A, 2))
+        u3 = np.zeros((H, A, 3))
+        dist = np.zeros((H, A))
+        for k, h in enumerate(self.handles):
+            for i in np.flatnonzero(self.falloffs[k] > 0):
+                p = int(self.active[i])
+                if p == h:
+                    continue
+                x, y, ok = chart_point(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
+                                       t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, p, h,
+                                       self.basis[i, 0], self.basis[i, 1], self._mode)
+                L = np.hypot(x, y)
+                if L == 0:
+                    continue
+                u2[k, i] = (x / L, y / L)
+                u3[k, i] = (x * self.basis[i, 0] + y * self.basis[i, 1]) / L
+                dist[k, i] = L
+        return u2, dist, u3
+
+    def _locate(self, targets, dp) -> SlideResult:
         m = self.mesh
         tp = m.topology
         face, coords, status, walked = locate_targets(
             m.vertices, m.vertex_normals, tp.face_offsets, tp.face_vertices, tp.corner_face, tp.next_corner,
             tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, self._max_face, self.active,
             self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, np.ascontiguousarray(targets),
-            self._mode, MAX_WALK_FACES)
+            self._mode, MAX_WALK_FACES, self.boundary == "slide")
         positions = m.vertices.copy()
         positions[self.active] = evaluate_points(m.vertices, tp.face_offsets, tp.face_vertices, face, coords)
-        return SlideResult(positions, self.active, face, coords, f, dp, status, walked)
+        return SlideResult(positions, self.active, face, coords, self.falloff, dp, status, walked, m)
 
 
 def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, **options) -> SlideResult:
