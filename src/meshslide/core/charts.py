@@ -38,6 +38,87 @@ CHARTS = {"paper": CHART_PAPER, "geodesic": CHART_GEODESIC}
 # A normal curve gives up after this many faces, or this many times the chord.
 MAX_CURVE_STEPS = 256
 MAX_CURVE_STRETCH = 4.0
+# A vertex is on a crease when one of its faces' normals is more than this far from its
+# vertex normal (a cube edge: 45 degrees); a walk crosses a crease where two faces'
+# normals differ by more than twice it.
+SHARP_COS = 0.9063077870366499  # cos 25 degrees
+CREASE_COS = 0.6427876096865394  # cos 50 degrees
+
+
+@kernel
+def is_sharp(N, face_normals, vertex_offsets, vertex_corners, corner_face, p):
+    """Whether vertex ``p`` sits on a crease (see ``SHARP_COS``)."""
+    for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
+        n = face_normals[corner_face[vertex_corners[k]]]
+        if n[0] * N[p, 0] + n[1] * N[p, 1] + n[2] * N[p, 2] < SHARP_COS:
+            return True
+    return False
+
+
+@kernel
+def _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offsets, vertex_corners, p,
+                chart_vertex, chart_uv, chart_ok, s):
+    """The 1-ring of a crease vertex unfolded by its corner angles: returns the slots used.
+
+    Where the surface folds sharply the tangent plane is a poor picture of the ring (a
+    cube edge vertex's faces are foreshortened by cos 45°), so the ring is laid out
+    intrinsically instead: each face keeps its own angles and edge lengths, the faces
+    follow each other round the fan, and an interior vertex's angles are scaled to sum
+    to 2π (exact on a developable crease, whose angles already do; the discrete
+    exponential map of Schmidt et al. at a cone point).  Angle 0 is the first fan edge,
+    the direction the tangent basis ``b1`` takes.
+    """
+    k0 = vertex_offsets[p]
+    k1 = vertex_offsets[p + 1]
+    total = 0.0
+    for k in range(k0, k1):
+        h = vertex_corners[k]
+        f = corner_face[h]
+        st = face_offsets[f]
+        n = face_offsets[f + 1] - st
+        a = face_vertices[st + (h - st + 1) % n]
+        b = face_vertices[st + (h - st + n - 1) % n]
+        ea = tsub(row(P, a), row(P, p))
+        eb = tsub(row(P, b), row(P, p))
+        total += np.arctan2(norm3(tcross(ea, eb)), dot3(ea, eb))
+    scale = 1.0
+    if twin[vertex_corners[k0]] >= 0 and total > 0.0:
+        scale = 2.0 * np.pi / total
+    chart_vertex[s] = p
+    chart_uv[s, 0] = 0.0
+    chart_uv[s, 1] = 0.0
+    used = 1
+    phi = 0.0
+    for k in range(k0, k1):
+        h = vertex_corners[k]
+        f = corner_face[h]
+        st = face_offsets[f]
+        n = face_offsets[f + 1] - st
+        a = face_vertices[st + (h - st + 1) % n]
+        ea = tsub(row(P, a), row(P, p))
+        theta = 0.0
+        for jj in range(1, n):
+            q = face_vertices[st + (h - st + jj) % n]
+            eq = tsub(row(P, q), row(P, p))
+            alpha = np.arctan2(norm3(tcross(ea, eq)), dot3(ea, eq))
+            if jj == n - 1:
+                theta = alpha
+            seen = False
+            for j in range(s, s + used):
+                if chart_vertex[j] == q:
+                    seen = True
+                    break
+            if seen:
+                continue
+            L = norm3(eq)
+            ang = phi + alpha * scale
+            chart_vertex[s + used] = q
+            chart_uv[s + used, 0] = L * np.cos(ang)
+            chart_uv[s + used, 1] = L * np.sin(ang)
+            chart_ok[s + used] = True
+            used += 1
+        phi += theta * scale
+    return used
 
 
 @kernel
@@ -72,7 +153,7 @@ def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
             m = tcross(n, d)
             Lm = norm3(m)
             if Lm > 0.0:
-                L *= tarc_factor(n, Nq, tscale(1.0 / Lm, m))
+                L *= tarc_factor(n, Nq, tscale(1.0 / Lm, m), d)
     Ld = norm3(dirv)
     if Ld == 0.0:
         return 0.0, 0.0, False
@@ -80,7 +161,7 @@ def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
 
 
 @kernel(parallel=True)
-def build_ring_charts(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                       vertex_offsets, vertex_corners, active, mode):
     """The 1-ring charts of the active vertices.
 
@@ -124,6 +205,10 @@ def build_ring_charts(P, N, face_offsets, face_vertices, corner_face, next_corne
         b1, b2 = tangent_basis(N[p], e)
         basis[i, 0] = b1
         basis[i, 1] = b2
+        if is_sharp(N, face_normals, vertex_offsets, vertex_corners, corner_face, p):
+            n_used[i] = _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offsets,
+                                    vertex_corners, p, chart_vertex, chart_uv, chart_ok, s)
+            continue
         chart_vertex[s] = p
         used = 1
         for k in range(vertex_offsets[p], vertex_offsets[p + 1]):

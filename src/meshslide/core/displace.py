@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel, prange
-from .charts import chart_point
+from .charts import CREASE_COS, chart_point
 from .geometry import barycentric, cross2, inverse_bilinear
 
 STATUS_OK = 0
@@ -160,15 +160,17 @@ def _near_face(n, cx, cy, tx, ty):
 @kernel
 def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv, grow_v, grow_uv, n_grow,
-               cx, cy, fresh, failed):
+               cx, cy, fresh, failed, unfold):
     """Chart coordinates of the corners of face ``f`` into ``cx, cy``; returns the new ``n_grow``.
 
     A corner new to the chart gets its coordinates from its normal curve.  Where that
     curve fails, or lands on the wrong side of the edge ``entry`` the walk came in by
     (the tangent-plane projection folds where the surface turns by more than a right
-    angle within the chart: a coarse mesh at a tight bend), the face is unfolded
-    across that edge instead: the corner keeps its 3D distances to the edge's ends,
-    scaled to the chart's edge length.
+    angle within the chart: a coarse mesh at a tight bend), or the walk has crossed a
+    crease (``unfold``: beyond a sharp edge the straight line on the unfolded faces is
+    the geodesic, and a normal curve from the vertex would bend there), the face is
+    unfolded across that edge instead: the corner keeps its 3D distances to the edge's
+    ends, scaled to the chart's edge length.
     """
     s = face_offsets[f]
     n = face_offsets[f + 1] - s
@@ -221,7 +223,7 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
     for j in range(n):
         if fresh[j] == -1 or j == ja or j == jb:
             continue
-        if not failed[j] and cross2(ex, ey, cx[j] - ax, cy[j] - ay) > 0.0:
+        if not unfold and not failed[j] and cross2(ex, ey, cx[j] - ax, cy[j] - ay) > 0.0:
             continue
         w = P[face_vertices[s + j]] - P[a]
         x = (w[0] * e3[0] + w[1] * e3[1] + w[2] * e3[2]) / L3
@@ -255,7 +257,7 @@ def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
         n = face_offsets[f + 1] - s
         n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                             vertex_offsets, vertex_corners, p, b1, b2, mode, f, -1, ring_v, ring_uv,
-                            grow_v, grow_uv, n_grow, cx, cy, fresh, failed)
+                            grow_v, grow_uv, n_grow, cx, cy, fresh, failed, False)
         ja = e - s
         jb = (ja + 1) % n
         ax = cx[ja]
@@ -299,7 +301,7 @@ def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
 
 
 @kernel(parallel=True)
-def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                    vertex_offsets, vertex_corners, max_face_size, active, basis,
                    chart_offsets, chart_vertex, chart_uv, targets, mode, max_faces, boundary_slide):
     """Locate every active vertex's target ``targets[i]`` (chart coordinates) on the mesh.
@@ -391,7 +393,7 @@ def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, 
                 n = face_offsets[f + 1] - s
                 n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                                     vertex_offsets, vertex_corners, p, b1, b2, mode, f, -1, ring_v, ring_uv,
-                                    grow_v, grow_uv, n_grow, cx, cy, fresh, failed)
+                                    grow_v, grow_uv, n_grow, cx, cy, fresh, failed, False)
                 u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
                 if inside:
                     face_out[i] = f
@@ -419,6 +421,7 @@ def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, 
             f = start_f
             entry = -1
             t_entry = 0.0
+            creased = False
             result_status = STATUS_STALLED
             steps = 0
             while True:
@@ -426,7 +429,7 @@ def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, 
                 n = face_offsets[f + 1] - s
                 n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                                     vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv,
-                                    grow_v, grow_uv, n_grow, cx, cy, fresh, failed)
+                                    grow_v, grow_uv, n_grow, cx, cy, fresh, failed, creased)
                 if entry >= 0:
                     u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
                     if inside:
@@ -489,7 +492,11 @@ def locate_targets(P, N, face_offsets, face_vertices, corner_face, next_corner, 
                     coords_out[i, 1] = v
                     result_status = STATUS_BOUNDARY
                     break
-                f = corner_face[tw]
+                g = corner_face[tw]
+                if (face_normals[f, 0] * face_normals[g, 0] + face_normals[f, 1] * face_normals[g, 1]
+                        + face_normals[f, 2] * face_normals[g, 2]) < CREASE_COS:
+                    creased = True
+                f = g
                 entry = tw
                 t_entry = best_t
                 steps += 1

@@ -126,13 +126,29 @@ def tunit(a):
 
 
 @kernel
-def tarc_factor(n1, n2, m):
-    """:func:`arc_factor` on tuples."""
+def tarc_factor(n1, n2, m, d):
+    """Arc length over chord length of the circle arc with chord ``d`` whose end normals,
+    seen in the plane with unit normal ``m``, are ``n1`` and ``n2``: ``(φ/2) / sin(φ/2)``.
+
+    On a circle the arc turns by φ between the end normals, and the chord makes the
+    angle φ/2 with the tangent at each end.  All three estimates of φ agree on a smooth
+    surface; at a crease they do not (a flat face meets a vertex whose normal averages
+    two faces), and the smallest is taken, so a chord on a flat face is never
+    lengthened.
+    """
     k1 = dot3(n1, m)
     k2 = dot3(n2, m)
     a = (n1[0] - k1 * m[0], n1[1] - k1 * m[1], n1[2] - k1 * m[2])
     b = (n2[0] - k2 * m[0], n2[1] - k2 * m[1], n2[2] - k2 * m[2])
     phi = math.atan2(norm3(tcross(a, b)), dot3(a, b))
+    L = norm3(d)
+    if L > 0.0:
+        la = norm3(a)
+        lb = norm3(b)
+        if la > 0.0:
+            phi = min(phi, 2.0 * math.asin(min(abs(dot3(d, a)) / (L * la), 1.0)))
+        if lb > 0.0:
+            phi = min(phi, 2.0 * math.asin(min(abs(dot3(d, b)) / (L * lb), 1.0)))
     h = 0.5 * phi
     if h < 1e-4:
         return 1.0 + h * h / 6.0
@@ -203,7 +219,7 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         if face_has_vertex(face_offsets, face_vertices, f, t):
             L = norm3(d)
             if arc:
-                L *= tarc_factor(n0, row(N, t), m)
+                L *= tarc_factor(n0, row(N, t), m, d)
             _turn(frame, n0, row(N, t))
             return L, WALK_OK
     # Otherwise the plane leaves s forward (toward t) into one face of its fan, or into
@@ -251,7 +267,7 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, tw
     nX = tunit(tlerp(row(N, face_vertices[exit_h]), row(N, face_vertices[next_corner[exit_h]]), tau_x))
     seg = norm3(tsub(X, X0))
     if arc:
-        seg *= tarc_factor(n0, nX, m)
+        seg *= tarc_factor(n0, nX, m, tsub(X, X0))
     length = seg
     _turn(frame, n0, nX)
     u = tsub(X, X0)  # the direction of travel, kept from the last segment of non-zero length
@@ -270,7 +286,7 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, tw
             Nt = row(N, t)
             seg = norm3(tsub(row(P, t), X))
             if arc:
-                seg *= tarc_factor(nX, Nt, m)
+                seg *= tarc_factor(nX, Nt, m, tsub(row(P, t), X))
             length += seg
             _turn(frame, nX, Nt)
             return length, WALK_OK
@@ -303,7 +319,7 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, tw
         step_v = tsub(bestY, X)
         seg = norm3(step_v)
         if arc:
-            seg *= tarc_factor(nX, n_new, m)
+            seg *= tarc_factor(nX, n_new, m, step_v)
         length += seg
         _turn(frame, nX, n_new)
         if norm3(step_v) > 0.0:

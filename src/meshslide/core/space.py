@@ -97,7 +97,8 @@ class SlideResult:
             the input mesh it is mapped to (rounding only: every moved vertex is
             evaluated on an input face); ``flipped_faces``: (k,) ids of faces whose
             orientation turned over (a fold: the slid face's normal points against the
-            input face's); ``stalled`` / ``on_boundary``: counts of those statuses.
+            surface where its corners now lie); ``stalled`` / ``on_boundary``: counts of
+            those statuses.
         """
         m = self.mesh
         on_face = m.evaluate(self.face, self.face_coords)
@@ -107,8 +108,12 @@ class SlideResult:
         t = m.topology
         faces = np.unique(t.corner_face[touched[t.face_vertices]])
         after = m.with_positions(self.positions).face_vector_areas[faces]
-        before = m.face_vector_areas[faces]
-        flipped = faces[np.einsum("ij,ij->i", after, before) <= 0.0]
+        # The surface's normal where each corner now lies: its landing face's, or its own.
+        landing = m.vertex_normals.copy()
+        landing[self.active] = m.face_normals[self.face]
+        corner_n = landing[t.face_vertices]
+        sums = np.add.reduceat(corner_n, t.face_offsets[:-1], axis=0)[faces] if faces.size else np.zeros((0, 3))
+        flipped = faces[np.einsum("ij,ij->i", after, sums) <= 0.0]
         return {
             "surface_distance": float(dist),
             "flipped_faces": flipped,
@@ -266,7 +271,7 @@ class DeformationSpace:
         self._mode = CHARTS[chart]
         self._max_face = int(t.face_sizes.max()) if t.n_faces else 3
         self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self.chart_ok = build_ring_charts(
-            P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner, t.twin,
+            P, N, mesh.face_normals, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner, t.twin,
             t.vertex_offsets, t.vertex_corners, self.active, self._mode)
         self.falloffs = np.zeros((H, A))
         self.frame_sets = np.zeros((H, A, 2, 3))
@@ -341,22 +346,27 @@ class DeformationSpace:
     def displace_radial(self, amount) -> SlideResult:
         """Gather (``amount`` > 0) or spread (``amount`` < 0) the vertices round the handle.
 
-        Each active vertex slides toward the handle (or away from it) by ``amount``
-        times its falloff, along the direction to the handle in its own chart — the
-        paper's §1 use: more resolution near the handle, or less, with the shape kept.
-        A vertex never passes the handle: the move toward it is capped at its distance.
+        Each active vertex slides toward the handle (or away from it) along the
+        direction to the handle in its own chart, by ``amount × falloff`` of its
+        distance to the handle over the surface — the paper's §1 use: more resolution
+        near the handle, or less, with the shape kept.  Like a sculpting tool's pinch,
+        the move is a fraction of the distance, so the handle stays put and nothing
+        passes it: a ring at distance ``ρ`` goes to ``ρ (1 - amount f(ρ/r))``, which keeps
+        its order (no fold) for ``-1.45 < amount < 1`` with the cubic falloff.
 
         Parameters
         ----------
         amount : float, or (H,) with several handles
-            A length, in the mesh's units.
+            A fraction in ``(-inf, 1)``: 0.5 halves the distance of the vertices next to
+            the handle.
         """
         a = _check_amounts(amount, len(self.handles))
+        if np.any(a >= 1.0):
+            raise SlideError(f"a gather amount must be below 1 (1 would collapse the vertices onto the handle); got {amount!r}")
         if self._radial is None:
             self._radial = self._radial_directions()
         unit2d, dist, unit3d = self._radial
-        step = self.falloffs * a[:, None]
-        step = np.where(step > 0, np.minimum(step, dist), step)
+        step = self.falloffs * a[:, None] * dist
         targets = (step[:, :, None] * unit2d).sum(axis=0)
         dp = (step[:, :, None] * unit3d).sum(axis=0)
         return self._locate(targets, dp)
@@ -391,7 +401,7 @@ class DeformationSpace:
         m = self.mesh
         tp = m.topology
         face, coords, status, walked = locate_targets(
-            m.vertices, m.vertex_normals, tp.face_offsets, tp.face_vertices, tp.corner_face, tp.next_corner,
+            m.vertices, m.vertex_normals, m.face_normals, tp.face_offsets, tp.face_vertices, tp.corner_face, tp.next_corner,
             tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, self._max_face, self.active,
             self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, np.ascontiguousarray(targets),
             self._mode, MAX_WALK_FACES, self.boundary == "slide")

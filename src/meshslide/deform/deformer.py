@@ -1,0 +1,238 @@
+"""The sliding deformer (§4): a rig evaluated on a base animation, one frame at a time.
+
+At a frame ``t`` each slider's displacement is ``d(t) = end(t) - start(t)``, its two
+locators read at ``t`` in the mesh's space.  Then, by the rig's ``mode``:
+
+``"per-frame"`` (the paper's deformer)
+    a :class:`~meshslide.DeformationSpace` is built on the frame's own surface, the
+    base animation's points at ``t``, with every slider as one handle, and displaced
+    by all the ``d(t)`` at once (their fields add in each vertex's chart).
+``"rest"``
+    one space is built on the rest pose, once; at each frame each ``d(t)`` is taken in
+    the handle's tangent basis *on that frame* (``s = d·a1(t)``, ``t = d·a2(t)``, the
+    same construction as the space's region basis), the rest space is displaced by
+    ``s a1 + t a2`` in the rest pose's basis, and the sliding map (face and face
+    coordinates) is evaluated on the frame's surface (:meth:`SlideResult.apply_to`).
+    Under a rigid base motion the two modes agree; in general rest mode keeps the
+    skin's sliding independent of how the base deformation stretches it, at the cost
+    of the slid points following the base surface only through the map.
+
+Frames are independent: :meth:`Deformer.frame` reads everything it needs at ``t``
+and nothing from other frames, so frames can be computed in any order, on any
+process.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from time import perf_counter
+
+import numpy as np
+
+from ..core.geometry import tangent_basis
+from ..core.space import DeformationSpace, Handle, SlideResult
+from ..errors import MeshslideError
+from .rig import Rig, RigError
+from .stage import Animation
+
+__all__ = ["Deformer", "FrameResult", "read_weights_file"]
+
+
+@dataclass(frozen=True, eq=False)
+class FrameResult:
+    """One evaluated frame.
+
+    Attributes
+    ----------
+    time : float
+    positions : (V, 3) float64
+        Every vertex: the slid points, the others the base animation's at ``time``.
+    base : (V, 3) float32
+        The base animation's points at ``time``, as stored.
+    displacements : (H, 3) float64
+        Each slider's ``d(t)`` in the mesh's space.
+    slide : SlideResult
+        The engine's result (on the frame's surface in per-frame mode, on the rest pose
+        in rest mode).
+    read_seconds : float
+        The time it took to read the frame's points and locators from the stage.
+    """
+
+    time: float
+    positions: np.ndarray
+    base: np.ndarray
+    displacements: np.ndarray
+    slide: SlideResult
+    read_seconds: float = 0.0
+
+    @property
+    def moved(self) -> np.ndarray:
+        """(A,) int64: the vertex ids whose points the slide sets (the active set)."""
+        return self.slide.active
+
+    def points32(self) -> np.ndarray:
+        """(V, 3) float32: what a bake writes for this frame (inactive vertices bit-identical to the base)."""
+        out = self.base.copy()
+        out[self.moved] = self.positions[self.moved].astype(np.float32)
+        return out
+
+
+def read_weights_file(path, n_vertices: int, field: str = "weights.file") -> np.ndarray:
+    """(V,) float64 weights from a ``.npy`` array or a text file of one number per vertex (``.csv``: commas)."""
+    p = Path(path)
+    if not p.exists():
+        raise RigError(field, f"{path}: no such weights file")
+    try:
+        if p.suffix.lower() == ".npy":
+            w = np.load(p, allow_pickle=False)
+        else:
+            w = np.loadtxt(p, dtype=np.float64, ndmin=1, delimiter="," if p.suffix.lower() == ".csv" else None)
+        w = np.asarray(w, dtype=np.float64).ravel()
+    except (ValueError, OSError, TypeError) as exc:
+        raise RigError(field, f"{path}: cannot read weights ({exc}); expected a .npy array or a text file of one number "
+                              "per vertex") from None
+    if w.size != n_vertices:
+        raise RigError(field, f"{path}: {w.size} weights for a mesh of {n_vertices} vertices")
+    return w
+
+
+def _handle_basis(mesh, N, v) -> np.ndarray:
+    """(2, 3): the handle's tangent basis, built exactly as :class:`DeformationSpace` builds its region basis."""
+    t = mesh.topology
+    h0 = t.vertex_corners[t.vertex_offsets[v]]
+    P = mesh.vertices
+    a1, a2 = tangent_basis(N[v], P[t.face_vertices[t.next_corner[h0]]] - P[v])
+    return np.array([a1, a2])
+
+
+class Deformer:
+    """A rig bound to a base animation.
+
+    Parameters
+    ----------
+    rig : Rig
+    animation : Animation or str
+        The stage, or its path (by default the rig's ``stage``).
+
+    Raises
+    ------
+    RigError
+        A field that does not fit the stage: a handle out of range, a missing primvar,
+        prim or weights file, weights outside ``[0, 1]`` (each naming its field).
+    """
+
+    def __init__(self, rig: Rig, animation: Animation | str | None = None):
+        if animation is None:
+            if rig.stage is None:
+                raise RigError("stage", "missing: the rig names no stage and none was given", rig.path)
+            animation = rig.stage
+        try:
+            self.animation = animation if isinstance(animation, Animation) else Animation(animation, rig.mesh)
+            self.rig = rig
+            mesh = self.animation.mesh
+            V = mesh.n_vertices
+            handles = []
+            for k, s in enumerate(rig.sliders):
+                where = f"slider[{k}]"
+                if s.handle >= V:
+                    raise RigError(f"{where}.handle", f"{s.handle} is out of range: the mesh has {V} vertices (0 to {V - 1})")
+                if mesh.topology.vertex_offsets[s.handle + 1] == mesh.topology.vertex_offsets[s.handle]:
+                    raise RigError(f"{where}.handle", f"vertex {s.handle} is used by no face, so it has no surface to slide on")
+                w = None
+                if s.weights_primvar is not None:
+                    w = self.animation.primvar(s.weights_primvar, f"{where}.weights.primvar")
+                elif s.weights_file is not None:
+                    w = read_weights_file(s.weights_file, V, f"{where}.weights.file")
+                if w is not None:
+                    bad = np.flatnonzero(~np.isfinite(w) | (w < 0) | (w > 1))
+                    if bad.size:
+                        raise RigError(f"{where}.weights", f"weights must be in [0, 1]; vertex {int(bad[0])} has {w[bad[0]]!r} "
+                                                           f"({bad.size} outside in all)")
+                    if not np.any(w > 0):
+                        raise RigError(f"{where}.weights", "every weight is 0: the slider would move nothing")
+                for end in ("start", "end"):
+                    loc = getattr(s, end)
+                    if loc.prim is not None:
+                        self.animation.locator(loc.prim, None, f"{where}.{end}")
+                handles.append(Handle(s.handle, s.radius, s.falloff, w))
+        except RigError as exc:
+            if exc.path is None and rig.path is not None:
+                raise RigError(exc.field, exc.message, rig.path) from None
+            raise
+        self.handles = tuple(handles)
+        self._rest_space = None
+        self._rest_basis = None
+
+    # ------------------------------------------------------------------ inputs at a frame
+    @property
+    def mesh(self):
+        """The topology (a :class:`Mesh` at the stage's default points)."""
+        return self.animation.mesh
+
+    def times(self) -> list[float]:
+        """The frames a bake takes by default (see :meth:`Animation.times`)."""
+        return self.animation.times()
+
+    def displacements(self, time) -> np.ndarray:
+        """(H, 3): each slider's ``end - start`` at ``time``, in the mesh's space."""
+        out = np.zeros((len(self.rig.sliders), 3))
+        for k, s in enumerate(self.rig.sliders):
+            ends = []
+            for loc in (s.start, s.end):
+                ends.append(self.animation.locator(loc.prim, time) if loc.prim is not None else loc.at(float(time)))
+            out[k] = ends[1] - ends[0]
+        return out
+
+    def _space(self, mesh) -> DeformationSpace:
+        return DeformationSpace.from_handles(mesh, self.handles, **self.rig.space)
+
+    def rest_space(self) -> DeformationSpace:
+        """Rest mode's deformation space, on the rest pose (built on first use)."""
+        if self._rest_space is None:
+            rest = self.rig.rest
+            a = self.animation
+            if rest == "default":
+                P = a.points(None)  # the default value, or the earliest sample
+            else:
+                P = a.points(float(rest))
+            mesh = self.mesh.with_positions(P)
+            self._rest_space = self._space(mesh)
+            N = mesh.vertex_normals
+            self._rest_basis = np.array([_handle_basis(mesh, N, v) for v in self._rest_space.handles])
+        return self._rest_space
+
+    # ------------------------------------------------------------------ one frame
+    def frame(self, time) -> FrameResult:
+        """Evaluate the deformer at ``time``: the base points there, the locators there, the slide.
+
+        Raises
+        ------
+        MeshslideError
+            From the engine (e.g. an active vertex with no normal on this frame), with
+            the frame named.
+        """
+        time = float(time)
+        t0 = perf_counter()
+        base = self.animation.points32(time)
+        D = self.displacements(time)
+        t_read = perf_counter() - t0
+        posed = self.mesh.with_positions(base.astype(np.float64))
+        try:
+            if self.rig.mode == "per-frame":
+                res = self._space(posed).displace(D)
+                positions = res.positions
+            else:
+                space = self.rest_space()
+                N = posed.vertex_normals
+                D_rest = np.zeros_like(D)
+                for k, v in enumerate(space.handles):
+                    B = _handle_basis(posed, N, v)  # the handle's basis on this frame
+                    D_rest[k] = (B @ D[k]) @ self._rest_basis[k]
+                res = space.displace(D_rest)
+                positions = res.apply_to(posed)
+        except RigError:
+            raise
+        except MeshslideError as exc:
+            raise type(exc)(f"frame {time:g}: {exc}") from None
+        return FrameResult(time, positions, base, D, res, t_read)

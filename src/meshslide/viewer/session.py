@@ -1,0 +1,307 @@
+"""The brush without a browser: pick, press, drag, release, undo, redo, save.
+
+:class:`BrushSession` is the modeling tool of the paper's §4 as plain Python calls, so
+that every rule of the brush is tested without a browser and the web page is only a
+way of making these calls:
+
+* the brush size is the region radius ``r``; a click ray picks the handle, the vertex
+  nearest the brush centre (:mod:`~meshslide.viewer.picking`);
+* :meth:`BrushSession.press` is the mouse-down: it builds the
+  :class:`~meshslide.DeformationSpace` once, on the current (committed) surface;
+* :meth:`BrushSession.drag` is the mouse drag: only ``displace`` (or the radial
+  gather/spread), with ``d`` = current pointer - pointer at mouse-down;
+* :meth:`BrushSession.release` commits the last drag; :meth:`undo` and :meth:`redo`
+  restore the exact position arrays kept on their stacks.
+
+The session is not thread-safe: the viewer gives it to one worker thread
+(:mod:`~meshslide.viewer.worker`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core import FALLOFFS, DeformationSpace, SlideResult
+from ..errors import MeshslideError
+from ..mesh import Mesh
+from .picking import Pick, fan_triangles, pick_handle
+
+__all__ = ["BrushSession", "DragUpdate", "MODES", "mode_available", "ModeUnavailable", "_apply"]
+
+#: The brush modes: slide along the drag, gather toward the handle, spread away from it.
+MODES = ("slide", "gather", "spread")
+
+
+class ModeUnavailable(MeshslideError):
+    """The engine in use has no implementation of this brush mode."""
+
+
+def mode_available(mode: str) -> bool:
+    """Whether the installed engine can do ``mode`` (gather and spread need ``DeformationSpace.displace_radial``)."""
+    if mode == "slide":
+        return True
+    if mode in ("gather", "spread"):
+        return callable(getattr(DeformationSpace, "displace_radial", None))
+    return False
+
+
+def _apply(space: DeformationSpace, d, mode: str) -> SlideResult:
+    """One drag of the brush in ``mode``: the only engine call a drag makes.
+
+    Parameters
+    ----------
+    space : DeformationSpace
+        Built at mouse-down.
+    d : (3,) array_like
+        Pointer now minus pointer at mouse-down, in the mesh's coordinates.
+    mode : {"slide", "gather", "spread"}
+        ``slide``: ``space.displace(d)`` (§3.3).  ``gather`` / ``spread``: the vertices
+        slide toward / away from the handle by the length of ``d``'s part in the
+        handle's tangent plane, times their falloff (``space.displace_radial``).
+
+    Raises
+    ------
+    ModeUnavailable
+        ``gather`` or ``spread`` with an engine that has no ``displace_radial``.
+    MeshslideError
+        An unknown mode, or what the engine raises.
+    """
+    if mode == "slide":
+        return space.displace(d)
+    if mode not in MODES:
+        raise MeshslideError(f"unknown brush mode {mode!r}; expected one of {list(MODES)}")
+    radial = getattr(space, "displace_radial", None)
+    if radial is None:
+        raise ModeUnavailable(f"brush mode {mode!r} needs DeformationSpace.displace_radial, which this meshslide lacks")
+    d = np.asarray(d, dtype=np.float64)
+    n = space.mesh.vertex_normals[space.handle]
+    amount = float(np.linalg.norm(d - (d @ n) * n))
+    return radial(amount if mode == "gather" else -amount)
+
+
+@dataclass(frozen=True)
+class DragUpdate:
+    """What one drag produced.
+
+    Attributes
+    ----------
+    positions : (V, 3) float64
+        Every vertex (the preview; committed by :meth:`BrushSession.release`).
+    result : SlideResult
+        The engine's result: active ids, sliding map, status.
+    seconds : float
+        Wall time of the engine call.
+    """
+
+    positions: np.ndarray
+    result: SlideResult
+    seconds: float
+
+
+def default_radius(mesh: Mesh) -> float:
+    """A first brush size: 8 mean edge lengths, at most a fifth of the bounding-box diagonal."""
+    P = mesh.vertices
+    diag = float(np.linalg.norm(P.max(axis=0) - P.min(axis=0))) if P.size else 1.0
+    edge = mesh.mean_edge_length or diag / 100 or 1.0
+    return float(min(8.0 * edge, 0.2 * diag)) or 1.0
+
+
+class BrushSession:
+    """The sliding brush on one mesh, as plain calls (see the module notes).
+
+    Parameters
+    ----------
+    mesh : Mesh
+        The mesh as loaded; its positions are the first state on the undo stack.
+    radius : float, optional
+        The brush size, the region radius in 3D; default :func:`default_radius`.
+    falloff : str
+        A name from ``meshslide.FALLOFFS``; default ``"cubic"`` (the paper's).
+    mode : {"slide", "gather", "spread"}
+    history : int
+        How many commits undo can take back.
+
+    Raises
+    ------
+    MeshslideError
+        A bad radius, falloff or mode.
+    """
+
+    def __init__(self, mesh: Mesh, *, radius: float | None = None, falloff: str = "cubic", mode: str = "slide",
+                 history: int = 200):
+        if not isinstance(mesh, Mesh):
+            raise MeshslideError(f"BrushSession needs a meshslide.Mesh; got {type(mesh).__name__}")
+        self.original = mesh
+        self.mesh = mesh  # the committed state
+        self.triangles, self.triangle_face = fan_triangles(mesh.face_offsets, mesh.face_vertices)
+        self._referenced = np.flatnonzero(np.diff(mesh.topology.vertex_offsets) > 0)
+        self.radius = default_radius(mesh) if radius is None else self._check_radius(radius)
+        self.falloff = self._check_falloff(falloff)
+        self.mode = self._check_mode(mode)
+        self.history = int(history)
+        self._undo: list[np.ndarray] = []
+        self._redo: list[np.ndarray] = []
+        self.space: DeformationSpace | None = None
+        self.pick: Pick | None = None
+        self.last: DragUpdate | None = None
+        self.space_seconds = 0.0
+
+    # ------------------------------------------------------------------ settings
+    @staticmethod
+    def _check_radius(radius) -> float:
+        try:
+            r = float(radius)
+        except (TypeError, ValueError):
+            raise MeshslideError(f"brush radius must be a number; got {radius!r}") from None
+        if not np.isfinite(r) or r <= 0:
+            raise MeshslideError(f"brush radius must be a finite length > 0; got {radius!r}")
+        return r
+
+    @staticmethod
+    def _check_falloff(falloff) -> str:
+        if falloff not in FALLOFFS:
+            raise MeshslideError(f"unknown falloff {falloff!r}; expected one of {sorted(FALLOFFS)}")
+        return falloff
+
+    @staticmethod
+    def _check_mode(mode) -> str:
+        if mode not in MODES:
+            raise MeshslideError(f"unknown brush mode {mode!r}; expected one of {list(MODES)}")
+        return mode
+
+    def set_radius(self, radius) -> None:
+        """A new brush size; takes effect at the next press."""
+        self.radius = self._check_radius(radius)
+
+    def set_falloff(self, falloff) -> None:
+        """A new falloff; takes effect at the next press."""
+        self.falloff = self._check_falloff(falloff)
+
+    def set_mode(self, mode) -> None:
+        """Slide, gather or spread; takes effect at the next drag."""
+        self.mode = self._check_mode(mode)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def positions(self) -> np.ndarray:
+        """(V, 3): what is on screen: the drag's preview while pressed, else the committed positions."""
+        if self.space is not None and self.last is not None:
+            return self.last.positions
+        return self.mesh.vertices
+
+    @property
+    def pressed(self) -> bool:
+        return self.space is not None
+
+    @property
+    def can_undo(self) -> bool:
+        return bool(self._undo)
+
+    @property
+    def can_redo(self) -> bool:
+        return bool(self._redo)
+
+    # ------------------------------------------------------------------ the brush
+    def cast(self, origin, direction) -> Pick | None:
+        """Where a ray meets the committed surface, and the handle there (no side effects)."""
+        return pick_handle(self.mesh, self.mesh.vertices, self.triangles, self.triangle_face, origin, direction)
+
+    def nearest(self, point) -> Pick | None:
+        """The vertex (one with faces) nearest a point, as a pick."""
+        p = np.asarray(point, dtype=np.float64).reshape(3)
+        used = self._referenced
+        if used.size == 0:
+            return None
+        P = self.mesh.vertices
+        v = int(used[np.argmin(np.linalg.norm(P[used] - p, axis=1))])
+        return Pick(v, p.copy(), -1, 0.0)
+
+    def press(self, origin, direction, near=None) -> Pick | None:
+        """Mouse-down: pick the handle under the ray and build the deformation space once.
+
+        ``near``, a point, is the fallback when the ray misses (the point the browser's
+        own renderer hit).  Returns the pick, or None (and nothing changes) when there is
+        nothing to pick.
+        """
+        pick = self.cast(origin, direction)
+        if pick is None and near is not None:
+            pick = self.nearest(near)
+        if pick is None:
+            return None
+        self.press_vertex(pick.vertex, pick)
+        return pick
+
+    def press_vertex(self, handle: int, pick: Pick | None = None) -> DeformationSpace:
+        """Mouse-down on a known handle vertex."""
+        self.cancel()
+        t0 = time.perf_counter()
+        space = DeformationSpace(self.mesh, int(handle), self.radius, self.falloff)
+        self.space_seconds = time.perf_counter() - t0
+        if pick is None:
+            P = self.mesh.vertices[int(handle)]
+            pick = Pick(int(handle), P.copy(), -1, 0.0)
+        self.space, self.pick = space, pick
+        return space
+
+    def drag(self, d) -> DragUpdate:
+        """Mouse drag: the handle displacement ``d`` = pointer now - pointer at mouse-down.
+
+        Only the engine's cheap call runs (:func:`_apply`).  A failed drag raises and
+        leaves the previous preview in place.
+        """
+        if self.space is None:
+            raise MeshslideError("drag before press: click on the mesh first")
+        t0 = time.perf_counter()
+        res = _apply(self.space, d, self.mode)
+        self.last = DragUpdate(res.positions, res, time.perf_counter() - t0)
+        return self.last
+
+    def release(self) -> bool:
+        """Mouse-up: commit the last drag.  Returns whether anything moved."""
+        space, last = self.space, self.last
+        self.space, self.pick, self.last = None, None, None
+        if space is None or last is None or np.array_equal(last.positions, self.mesh.vertices):
+            return False
+        self._push(self._undo, self.mesh.vertices)
+        self._redo.clear()
+        self.mesh = self.mesh.with_positions(last.positions)
+        return True
+
+    def cancel(self) -> None:
+        """Drop the current press and its preview without committing."""
+        self.space, self.pick, self.last = None, None, None
+
+    def _push(self, stack: list, positions: np.ndarray) -> None:
+        stack.append(positions)  # Mesh positions are read-only: no copy needed
+        if len(stack) > self.history:
+            del stack[0]
+
+    def undo(self) -> bool:
+        """Restore the positions before the last commit, exactly.  Returns False when there is none."""
+        self.cancel()
+        if not self._undo:
+            return False
+        self._redo.append(self.mesh.vertices)
+        self.mesh = self.mesh.with_positions(self._undo.pop())
+        return True
+
+    def redo(self) -> bool:
+        """Re-apply the last undone commit, exactly.  Returns False when there is none."""
+        self.cancel()
+        if not self._redo:
+            return False
+        self._undo.append(self.mesh.vertices)
+        self.mesh = self.mesh.with_positions(self._redo.pop())
+        return True
+
+    def save(self, path) -> Path:
+        """Write the committed mesh (any format ``meshslide.save`` knows), atomically."""
+        from ..io import save
+
+        p = Path(path).expanduser()
+        save(p, self.mesh)
+        return p
