@@ -115,11 +115,19 @@ def rotate_minimal(v, n1, n2):
     return v * math.cos(theta) + cross(k, v) * math.sin(theta) + k * dot(k, v) * (1.0 - math.cos(theta))
 
 
-def arc_over_chord(n1, n2, m):
-    """``(phi/2)/sin(phi/2)``, ``phi`` the angle between ``n1`` and ``n2`` seen in the plane of normal ``m``."""
+def arc_over_chord(n1, n2, m, chord):
+    """``(phi/2)/sin(phi/2)`` for the circle arc over ``chord`` with end normals ``n1``, ``n2``
+    seen in the plane of normal ``m``.  A circle turns by ``phi`` between its end normals
+    and its chord meets each end's tangent at ``phi/2``; the smallest of those three
+    estimates of ``phi`` is used (a flat face next to a crease vertex gets no stretch)."""
     a = project_out(n1, m)
     b = project_out(n2, m)
-    phi = math.atan2(norm(cross(a, b)), dot(a, b))
+    estimates = [math.atan2(norm(cross(a, b)), dot(a, b))]
+    L = norm(chord)
+    for n in (a, b):
+        if L > 0 and norm(n) > 0:
+            estimates.append(2.0 * math.asin(min(abs(dot(chord, n)) / (L * norm(n)), 1.0)))
+    phi = min(estimates)
     if phi == 0.0:
         return 1.0
     return (phi / 2.0) / math.sin(phi / 2.0)
@@ -200,7 +208,7 @@ class MeshData:
 
         def seg_length(X, Y, n1, n2):
             L = norm(Y - X)
-            return L * arc_over_chord(n1, n2, m) if arc else L
+            return L * arc_over_chord(n1, n2, m, Y - X) if arc else L
 
         # T on a face of S: the chord.
         if any(T in self.faces[f] for f in self.vertex_faces[S]):

@@ -127,3 +127,46 @@ def test_demo_as_a_real_command(tmp_path):
 def test_quiet_prints_nothing(grid, tmp_path, capsys):
     code, out, err = run(["-q", "slide", grid, tmp_path / "o.obj", "--handle", 220, "-d", 0.02, 0, 0, "--radius", 0.3], capsys)
     assert code == 0 and out == "" and err == ""
+
+
+def test_several_handles_from_a_json_file(grid, tmp_path, capsys):
+    spec = [{"vertex": 150, "displacement": [0.03, 0, 0], "radius": 0.25},
+            {"near": [0.2, 0.2, 0.0], "displacement": [0, -0.02, 0], "radius": 0.2, "falloff": "smooth"}]
+    (tmp_path / "h.json").write_text(json.dumps(spec))
+    code, _, err = run(["slide", grid, tmp_path / "o.obj", "--handles", tmp_path / "h.json", "--boundary", "slide"], capsys)
+    assert code == 0, err
+    src = ms.load(grid)
+    h2 = int(np.argmin(np.linalg.norm(src.vertices - [0.2, 0.2, 0], axis=1)))
+    space = ms.DeformationSpace.from_handles(src, [ms.Handle(150, 0.25), ms.Handle(h2, 0.2, "smooth")], boundary="slide")
+    want = space.displace([[0.03, 0, 0], [0, -0.02, 0]]).positions
+    assert np.array_equal(ms.load(tmp_path / "o.obj").vertices, want)
+
+
+@pytest.mark.parametrize("spec, words", [
+    ("[]", "non-empty list"),
+    ("{", "not valid JSON"),
+    ('[{"vertex": 1}]', "handle 0: 'displacement' must be 3 numbers"),
+    ('[{"vertex": 1, "displacement": [0, 0, 0]}]', "handle 0: give 'radius' or 'weights'"),
+    ('[{"vertex": 1, "displacement": [0, 0, 0], "radius": 1}, {"vertex": "x", "displacement": [0, 0, 0]}]',
+     "handle 1: 'vertex' must be an integer"),
+    ('[{"vertex": 1, "near": [0, 0, 0], "displacement": [0, 0, 0], "radius": 1}]', "exactly one of 'vertex' or 'near'"),
+    ('[{"vertex": 1, "displacement": [0, 0, 0], "radius": 1, "size": 3}]', "unknown field(s) ['size']"),
+    ('[{"vertex": 1, "displacement": [0, 0, 0], "radius": 1, "falloff": "quartic"}]', "'falloff' must be one of"),
+])
+def test_bad_handles_files_name_the_field(spec, words, grid, tmp_path, capsys):
+    (tmp_path / "h.json").write_text(spec)
+    code, _, err = run(["slide", grid, tmp_path / "o.obj", "--handles", tmp_path / "h.json"], capsys)
+    assert code == 2 and words in err and err.count("\n") == 1, err
+    assert not (tmp_path / "o.obj").exists()
+
+
+def test_gather_spread_and_the_surface_region(grid, tmp_path, capsys):
+    src = ms.load(grid)
+    for cmd, sign in (("gather", 1), ("spread", -1)):
+        code, _, err = run([cmd, grid, tmp_path / f"{cmd}.obj", "--handle", 220, "--radius", 0.3, "--amount", 0.4,
+                            "--region", "surface"], capsys)
+        assert code == 0, err
+        want = ms.DeformationSpace(src, 220, 0.3, region="surface").displace_radial(sign * 0.4).positions
+        assert np.array_equal(ms.load(tmp_path / f"{cmd}.obj").vertices, want)
+    code, _, err = run(["gather", grid, tmp_path / "x.obj", "--handle", 220, "--radius", 0.3, "--amount", 1.5], capsys)
+    assert code == 2 and "below 1" in err

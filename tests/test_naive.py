@@ -27,7 +27,7 @@ import naive  # noqa: E402
 
 import meshslide as ms  # noqa: E402
 
-SPOT = pathlib.Path("/work/shared/meshes/spot_control_mesh.obj")
+SPOT = pathlib.Path(__file__).parent / "data" / "spot_quadrangulated.obj"
 
 POS_TOL = 1e-9  # times the mean edge length
 FRAME_TOL = 1e-9
@@ -110,13 +110,32 @@ def build(name):
     if name == "spot":
         V, F = load_obj(SPOT)
         mesh = ms.Mesh(V, F)
-        r = 0.4 * float(np.linalg.norm(V.max(0) - V.min(0)))
-        return mesh, [(h, r, tangent_ds(mesh, h)) for h in (0, 57, 123)]
+        r = 5 * mesh.mean_edge_length
+        return mesh, [(h, r, tangent_ds(mesh, h)) for h in (0, 900, 2500)]
     raise KeyError(name)
 
 
 CASES = ["quad_sphere6", "quad_sphere8", "latlong", "cylinder", "plane_mixed", "ngon_plane", "spot"]
 CHARTS = ["geodesic", "paper"]
+
+
+def _near_creases(mesh, rings=2):
+    """Vertices within ``rings`` of a crease vertex: there the engine lays its charts out
+    intrinsically and unfolds across sharp edges (tested against the exact unfolding on
+    the cube in test_beyond.py), which this naive version does not model."""
+    from meshslide.core.charts import is_sharp
+
+    t = mesh.topology
+    N, FN = mesh.vertex_normals, mesh.face_normals
+    mask = np.array([bool(is_sharp(N, FN, t.vertex_offsets, t.vertex_corners, t.corner_face, v))
+                     if t.vertex_offsets[v + 1] > t.vertex_offsets[v] else False for v in range(mesh.n_vertices)])
+    a, b = t.face_vertices, t.face_vertices[t.next_corner]
+    for _ in range(rings):
+        grow = mask.copy()
+        grow[a[mask[b]]] = True
+        grow[b[mask[a]]] = True
+        mask = grow
+    return mask
 
 
 def compare(name, chart):
@@ -127,10 +146,12 @@ def compare(name, chart):
     left its start by the one crossing ahead, crossed no face cut more than twice), and
     every face holding its target gives the same point.  Elsewhere (folded fans, twisted
     quads and failed curves on a coarse mesh) the two implementations make different,
-    documented choices; those vertices are counted, not compared.
+    documented choices, and within two rings of a crease the engine's intrinsic charts
+    take over; those vertices are counted, not compared.
     """
     mesh, runs = build(name)
     e = mesh.mean_edge_length
+    near_crease = _near_creases(mesh)
     rec = {"pos": 0.0, "frame": 0.0, "coords": 0.0, "vertices": 0, "compared": 0, "ties": 0,
            "frames": 0, "frames_compared": 0, "problems": [], "curves": 0, "failed_curves": 0,
            "pos_other": 0.0, "frame_other": 0.0}  # *_other: the largest gaps where not compared
@@ -160,7 +181,7 @@ def compare(name, chart):
                     rec["problems"].append(f"{where}: the naive search found no face holding the target")
                     continue
                 spread = max(np.linalg.norm(hit[2] - hits[0][2]) for hit in hits) / e
-                if not nr.simple[i] or spread > POS_TOL:
+                if not nr.simple[i] or spread > POS_TOL or near_crease[p]:
                     # Ambiguous by definition: counted, not compared.
                     gap = float(np.linalg.norm(res.positions[p] - nr.positions[p]) / e)
                     rec["pos_other"] = max(rec["pos_other"], gap)
@@ -197,6 +218,8 @@ def test_engine_matches_naive(name, chart):
     if name != "spot":
         # The smooth test surfaces leave no choice anywhere: every vertex is compared.
         assert rec["compared"] == rec["vertices"] and rec["frames_compared"] == rec["frames"]
+    else:
+        assert rec["compared"] >= 0.5 * rec["vertices"], rec
     assert rec["frame"] <= FRAME_TOL, f"carried frames differ by {rec['frame']:.3g}"
     assert rec["pos"] <= POS_TOL, f"positions differ by {rec['pos']:.3g} mean edge lengths"
     assert rec["coords"] <= COORD_TOL, f"face coordinates differ by {rec['coords']:.3g}"
@@ -230,7 +253,7 @@ def test_engine_finds_the_quad_preimage_inside_the_square():
     A chart quad need not be convex (the tangent-plane image of a twisted quad is often
     concave or a bow tie).  Wherever the target has exactly one preimage in the unit
     square the face holds it, and the engine must say so and return that preimage.
-    The first quad is the chart of face 165 around vertex 182 of spot_control_mesh.obj
+    The first quad is the chart of face 165 around vertex 182 of spot_control_mesh.obj (tests/data)
     (handle 0, see ``compare("spot", ...)``).
     """
     locate_in_face = pytest.importorskip("meshslide.core.displace").locate_in_face
@@ -263,7 +286,10 @@ def test_naive_primitives():
     assert np.allclose(naive.rotate_minimal(np.array([0.0, 1.0, 0.0]), n1, n2), [0, 1, 0], atol=1e-15)
     # Arc over chord of a quarter circle: (pi/4) / sin(pi/4).
     m = np.array([0.0, 1.0, 0.0])
-    assert abs(naive.arc_over_chord(n1, np.array([1.0, 0.0, 0.0]), m) - (np.pi / 4) / np.sin(np.pi / 4)) < 1e-15
+    quarter = naive.arc_over_chord(n1, np.array([1.0, 0.0, 0.0]), m, np.array([1.0, 0.0, -1.0]))
+    assert abs(quarter - (np.pi / 4) / np.sin(np.pi / 4)) < 1e-15
+    # A chord on a flat face (perpendicular to its start normal) is never lengthened.
+    assert naive.arc_over_chord(n1, np.array([1.0, 0.0, 0.0]), m, np.array([1.0, 0.0, 0.0])) == 1.0
     # Inverse bilinear on a skewed quad; centroid fan on a hexagon.
     quad = [np.array(c, float) for c in ([0, 0], [2, 0.2], [1.7, 1.5], [-0.1, 1.1])]
     u, v = 0.3, 0.8

@@ -17,7 +17,7 @@ import meshslide as ms  # noqa: E402
 from meshslide import render  # noqa: E402
 from meshslide.errors import MeshslideError  # noqa: E402
 
-ICT = Path("/work/shared/meshes/generic_neutral_mesh.obj")
+ICT = Path(__file__).parent / "data" / "generic_neutral_mesh.obj"
 BG = 255  # the background is white
 SIZE = (480, 360)
 

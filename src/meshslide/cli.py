@@ -176,26 +176,125 @@ def cmd_info(args, out: _Out) -> int:
     return 0
 
 
-def cmd_slide(args, out: _Out) -> int:
-    from . import DeformationSpace
-    from .io import save
+def _read_handles(path, mesh, need_displacement=True):
+    """The --handles file: a JSON list (or {"handles": [...]}) of objects with ``vertex``
+    (or ``near``: [x, y, z]), ``displacement`` [dx, dy, dz], and ``radius``, ``falloff``
+    or ``weights`` (a file path) each."""
+    from . import FALLOFFS, Handle
 
-    mesh = _load(args.input)
+    p = Path(path)
+    if not p.exists():
+        raise MeshslideError(f"{path}: no such handles file")
+    try:
+        doc = json.loads(p.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise MeshslideError(f"{path}: not valid JSON ({exc})") from None
+    items = doc.get("handles") if isinstance(doc, dict) else doc
+    if not isinstance(items, list) or not items:
+        raise MeshslideError(f"{path}: expected a non-empty list of handles (or {{\"handles\": [...]}})")
+    handles, ds = [], []
+    for k, it in enumerate(items):
+        where = f"{path}: handle {k}"
+        if not isinstance(it, dict):
+            raise MeshslideError(f"{where}: expected an object with 'vertex' and 'displacement'")
+        unknown = set(it) - {"vertex", "near", "displacement", "radius", "falloff", "weights", "amount"}
+        if unknown:
+            raise MeshslideError(f"{where}: unknown field(s) {sorted(unknown)}")
+        if ("vertex" in it) == ("near" in it):
+            raise MeshslideError(f"{where}: give exactly one of 'vertex' or 'near'")
+        if "near" in it:
+            near = it["near"]
+            if not (isinstance(near, list) and len(near) == 3 and all(isinstance(x, (int, float)) for x in near)):
+                raise MeshslideError(f"{where}: 'near' must be 3 numbers")
+            vertex = _handle(mesh, argparse.Namespace(near=near, handle=None))
+        else:
+            vertex = it["vertex"]
+            if isinstance(vertex, bool) or not isinstance(vertex, int):
+                raise MeshslideError(f"{where}: 'vertex' must be an integer; got {vertex!r}")
+        if need_displacement:
+            disp = it.get("displacement")
+            if not (isinstance(disp, list) and len(disp) == 3 and all(isinstance(x, (int, float)) for x in disp)):
+                raise MeshslideError(f"{where}: 'displacement' must be 3 numbers; got {disp!r}")
+            ds.append(disp)
+        else:
+            amount = it.get("amount")
+            if amount is not None and (isinstance(amount, bool) or not isinstance(amount, (int, float))):
+                raise MeshslideError(f"{where}: 'amount' must be a number; got {amount!r}")
+            ds.append(amount)
+        falloff = it.get("falloff", "cubic")
+        if falloff not in FALLOFFS:
+            raise MeshslideError(f"{where}: 'falloff' must be one of {sorted(FALLOFFS)}; got {falloff!r}")
+        radius = it.get("radius")
+        if radius is not None and (isinstance(radius, bool) or not isinstance(radius, (int, float))):
+            raise MeshslideError(f"{where}: 'radius' must be a number; got {radius!r}")
+        weights = _weights(it["weights"], mesh) if "weights" in it else None
+        if weights is None and radius is None:
+            raise MeshslideError(f"{where}: give 'radius' or 'weights'")
+        handles.append(Handle(vertex, radius, falloff, weights))
+    return handles, ds
+
+
+def _space(mesh, args, handles=None):
+    from . import DeformationSpace
+
+    opts = dict(chart=args.chart, transport=args.transport, region=args.region, boundary=args.boundary)
+    if handles is not None:
+        return DeformationSpace.from_handles(mesh, handles, **opts)
     handle = _handle(mesh, args)
     weights = _weights(args.weights, mesh)
     if weights is None and args.radius is None:
         raise MeshslideError("give --radius (or --weights, which set the region themselves)")
-    with out.status("deformation space"):
+    return DeformationSpace(mesh, handle, args.radius, args.falloff, weights, **opts)
+
+
+def cmd_slide(args, out: _Out) -> int:
+    from .io import save
+
+    mesh = _load(args.input)
+    handles = ds = None
+    if args.handles:
+        if args.handle is not None or args.near is not None or args.displacement is not None:
+            raise MeshslideError("--handles gives the handles and their displacements; drop --handle/--near/--displacement")
+        handles, ds = _read_handles(args.handles, mesh)
+    elif args.displacement is None or (args.handle is None and args.near is None):
+        raise MeshslideError("give --handle ID (or --near X Y Z) and --displacement DX DY DZ, or --handles FILE.json")
+    with out.status("deformation space and slide"):
         t0 = time.perf_counter()
-        space = DeformationSpace(mesh, handle, args.radius, args.falloff, weights, chart=args.chart,
-                                 transport=args.transport)
-        res = space.displace(args.displacement)
+        space = _space(mesh, args, handles)
+        res = space.displace(np.array(ds, float) if handles else args.displacement)
         seconds = time.perf_counter() - t0
     slid = mesh.with_positions(res.positions)
     save(args.output, slid)
     if args.sliding_map:
         _save_sliding_map(args.sliding_map, res)
-    out.table(f"slid {args.input} -> {args.output} (handle {handle})", _summary(res, mesh, seconds))
+    out.table(f"slid {args.input} -> {args.output} (handles {', '.join(map(str, space.handles))})",
+              _summary(res, mesh, seconds))
+    return 0
+
+
+def cmd_radial(args, out: _Out) -> int:
+    """gather / spread: vertices slide toward or away from the handle (§1 of the paper)."""
+    from .io import save
+
+    mesh = _load(args.input)
+    sign = 1.0 if args.command == "gather" else -1.0
+    handles = None
+    if args.handles:
+        handles, amounts = _read_handles(args.handles, mesh, need_displacement=False)
+        amount = [sign * (args.amount if a is None else a) for a in amounts]
+    else:
+        if args.handle is None and args.near is None:
+            raise MeshslideError("give --handle ID (or --near X Y Z), or --handles FILE.json")
+        amount = sign * args.amount
+    with out.status(args.command):
+        t0 = time.perf_counter()
+        space = _space(mesh, args, handles)
+        res = space.displace_radial(amount)
+        seconds = time.perf_counter() - t0
+    save(args.output, mesh.with_positions(res.positions))
+    if args.sliding_map:
+        _save_sliding_map(args.sliding_map, res)
+    out.table(f"{args.command} {args.input} -> {args.output}", _summary(res, mesh, seconds))
     return 0
 
 
@@ -296,22 +395,41 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print the facts as one JSON object")
     s.set_defaults(run=cmd_info)
 
+    def region_options(s, displacement=True):
+        g = s.add_mutually_exclusive_group()
+        g.add_argument("--handle", type=int, metavar="ID", help="the handle vertex")
+        g.add_argument("--near", type=float, nargs=3, metavar=("X", "Y", "Z"), help="take the vertex nearest this point")
+        g.add_argument("--handles", metavar="FILE.json",
+                       help="several handles: a JSON list of {vertex|near, " + ("displacement, " if displacement else "amount, ")
+                       + "radius|weights, falloff}")
+        s.add_argument("--radius", "-r", type=float, help="region radius (may be omitted with --weights)")
+        s.add_argument("--falloff", default="cubic", choices=sorted(FALLOFFS), help="default: cubic")
+        s.add_argument("--weights", metavar="FILE", help="per-vertex weights in [0, 1] (.npy, or text: one per vertex)")
+        s.add_argument("--region", default="ball", choices=["ball", "surface"],
+                       help="ball: within the radius in 3D (the paper's; default); surface: over the surface")
+        s.add_argument("--boundary", default="stop", choices=["stop", "slide"],
+                       help="at an open boundary: stop on it (default) or slide along it")
+        s.add_argument("--chart", default="geodesic", choices=["geodesic", "paper"], help="default: geodesic")
+        s.add_argument("--transport", default="normal-curve", choices=["normal-curve", "upwind", "paper"],
+                       help="default: normal-curve")
+        s.add_argument("--sliding-map", metavar="OUT.npz", help="also write the sliding map (active, face, face_coords)")
+
     s = sub.add_parser("slide", help="slide the vertices around a handle by a displacement")
     s.add_argument("input", help="the mesh to slide")
     s.add_argument("output", help="where to write the slid mesh (any supported format)")
-    g = s.add_mutually_exclusive_group(required=True)
-    g.add_argument("--handle", type=int, metavar="ID", help="the handle vertex")
-    g.add_argument("--near", type=float, nargs=3, metavar=("X", "Y", "Z"), help="take the vertex nearest this point")
-    s.add_argument("--displacement", "-d", type=float, nargs=3, required=True, metavar=("DX", "DY", "DZ"),
+    s.add_argument("--displacement", "-d", type=float, nargs=3, metavar=("DX", "DY", "DZ"),
                    help="the handle's displacement (its part along the normal is dropped)")
-    s.add_argument("--radius", "-r", type=float, help="region radius in 3D (may be omitted with --weights)")
-    s.add_argument("--falloff", default="cubic", choices=sorted(FALLOFFS), help="default: cubic")
-    s.add_argument("--weights", metavar="FILE", help="per-vertex weights in [0, 1] (.npy, or text: one per vertex)")
-    s.add_argument("--chart", default="geodesic", choices=["geodesic", "paper"], help="default: geodesic")
-    s.add_argument("--transport", default="normal-curve", choices=["normal-curve", "upwind", "paper"],
-                   help="default: normal-curve")
-    s.add_argument("--sliding-map", metavar="OUT.npz", help="also write the sliding map (active, face, face_coords)")
+    region_options(s)
     s.set_defaults(run=cmd_slide)
+
+    for name, what in (("gather", "toward"), ("spread", "away from")):
+        s = sub.add_parser(name, help=f"slide the vertices {what} the handle: more (or less) resolution there, same shape")
+        s.add_argument("input")
+        s.add_argument("output")
+        s.add_argument("--amount", "-a", type=float, default=0.5,
+                       help="the fraction of each vertex's distance to the handle it moves, times the falloff (default 0.5)")
+        region_options(s, displacement=False)
+        s.set_defaults(run=cmd_radial)
 
     s = sub.add_parser("render", help="a picture of a mesh; with --before, moved vertices coloured by distance")
     s.add_argument("input")

@@ -38,10 +38,10 @@ CHARTS = {"paper": CHART_PAPER, "geodesic": CHART_GEODESIC}
 # A normal curve gives up after this many faces, or this many times the chord.
 MAX_CURVE_STEPS = 256
 MAX_CURVE_STRETCH = 4.0
-# A vertex is on a crease when one of its faces' normals is more than this far from its
-# vertex normal (a cube edge: 45 degrees); a walk crosses a crease where two faces'
-# normals differ by more than twice it.
-SHARP_COS = 0.9063077870366499  # cos 25 degrees
+# A vertex is on a crease when one of its faces' normals is more than 40 degrees from its
+# vertex normal (a cube edge: 45; a cube corner: 55); a walk crosses a crease where two
+# adjacent faces' normals differ by more than 50 degrees.
+SHARP_COS = 0.766044443118978  # cos 40 degrees
 CREASE_COS = 0.6427876096865394  # cos 50 degrees
 
 
