@@ -289,3 +289,30 @@ def test_folds_are_reported_when_the_falloff_slope_times_d_exceeds_the_radius(fr
     q = res.quality()
     assert q["surface_distance"] == 0.0
     assert (q["flipped_faces"].size > 0) == folds
+
+
+def test_uvs_carried_by_the_sliding_map_stay_on_the_surface():
+    m = ms.load(DATA / "spot_quadrangulated.obj")
+    uv = m.corner_data["uv"]
+    islands = m.corner_islands(uv)
+    assert np.unique(islands).size > 1  # Spot's texture has seams
+    h = 1000
+    d = np.cross(m.vertex_normals[h], [0, 0, 1.0]) * 0.05
+    res = ms.slide(m, h, d, radius=0.2)
+    new, kept = res.carry(uv)
+    # Each carried corner holds the texture coordinate of the surface point its vertex
+    # landed on, interpolated in the landing face.
+    from meshslide.mesh.evaluate import corner_weights
+
+    t = m.topology
+    w, ids = corner_weights(t.face_offsets, res.face, res.face_coords, 4)
+    landed = np.einsum("nj,njk->nk", w, uv[ids])
+    local = np.full(m.n_vertices, -1)
+    local[res.active] = np.arange(res.active.size)
+    corners = np.flatnonzero(local[t.face_vertices] >= 0)
+    same = islands[t.corner_face[corners]] == islands[res.face[local[t.face_vertices[corners]]]]
+    assert np.allclose(new[corners[same]], landed[local[t.face_vertices[corners[same]]]])
+    assert kept == np.sum(~same)
+    assert np.array_equal(new[corners[~same]], uv[corners[~same]])
+    moved = np.abs(new - uv).max(axis=1) > 0
+    assert moved.sum() > 100

@@ -170,3 +170,22 @@ def test_gather_spread_and_the_surface_region(grid, tmp_path, capsys):
         assert np.array_equal(ms.load(tmp_path / f"{cmd}.obj").vertices, want)
     code, _, err = run(["gather", grid, tmp_path / "x.obj", "--handle", 220, "--radius", 0.3, "--amount", 1.5], capsys)
     assert code == 2 and "below 1" in err
+
+
+def test_carry_uv_keeps_the_texture_on_the_surface(tmp_path, capsys):
+    V, F = Z.plane_grid(20, 20)
+    uv = V[np.asarray(F).ravel(), :2] + 0.5  # per-corner UVs, linear in the plane
+    src = tmp_path / "tex.obj"
+    ms.save(src, ms.Mesh(V, F, corner_data={"uv": uv}))
+    code, _, err = run(["slide", src, tmp_path / "o.obj", "--handle", 220, "-d", 0.05, 0.02, 0, "--radius", 0.3,
+                        "--carry-uv"], capsys)
+    assert code == 0, err
+    out = ms.load(tmp_path / "o.obj")
+    assert np.allclose(out.corner_data["uv"], out.vertices[out.face_vertices, :2] + 0.5, atol=1e-12)
+    code, _, err = run(["slide", src, tmp_path / "p.obj", "--handle", 220, "-d", 0.05, 0.02, 0, "--radius", 0.3], capsys)
+    assert np.array_equal(ms.load(tmp_path / "p.obj").corner_data["uv"], ms.load(src).corner_data["uv"])
+    plain = tmp_path / "plain.obj"
+    ms.save(plain, ms.Mesh(V, F))
+    code, _, err = run(["slide", plain, tmp_path / "q.obj", "--handle", 220, "-d", 0.05, 0, 0, "--radius", 0.3,
+                        "--carry-uv"], capsys)
+    assert code == 2 and "has no UVs" in err and not (tmp_path / "q.obj").exists()

@@ -138,6 +138,21 @@ def _save_sliding_map(path, res):
                      status=res.status, falloff=res.falloff)
 
 
+def _slid_mesh(mesh, res, carry_uv, out):
+    """The slid mesh; with ``carry_uv`` its UVs re-sampled at the landing points."""
+    if not carry_uv:
+        return mesh.with_positions(res.positions)
+    if "uv" in mesh.corner_data:
+        uv, kept = res.carry(mesh.corner_data["uv"])
+        if kept:
+            out.print(f"{kept} UV corners kept their value: their vertex crossed a UV seam")
+        return mesh.with_positions(res.positions, corner_data={"uv": uv})
+    if "uv" in mesh.vertex_data:
+        uv, _ = res.carry(mesh.vertex_data["uv"])
+        return mesh.with_positions(res.positions, vertex_data={"uv": uv})
+    raise MeshslideError("--carry-uv: the input mesh has no UVs (no 'vt' in the OBJ, 'st' primvar, or u/v in the PLY)")
+
+
 def _summary(res, mesh, seconds) -> list[tuple[str, str]]:
     moved = np.linalg.norm(res.positions[res.active] - mesh.vertices[res.active], axis=1)
     st = np.bincount(res.status, minlength=3)
@@ -263,7 +278,7 @@ def cmd_slide(args, out: _Out) -> int:
         space = _space(mesh, args, handles)
         res = space.displace(np.array(ds, float) if handles else args.displacement)
         seconds = time.perf_counter() - t0
-    slid = mesh.with_positions(res.positions)
+    slid = _slid_mesh(mesh, res, args.carry_uv, out)
     save(args.output, slid)
     if args.sliding_map:
         _save_sliding_map(args.sliding_map, res)
@@ -291,7 +306,7 @@ def cmd_radial(args, out: _Out) -> int:
         space = _space(mesh, args, handles)
         res = space.displace_radial(amount)
         seconds = time.perf_counter() - t0
-    save(args.output, mesh.with_positions(res.positions))
+    save(args.output, _slid_mesh(mesh, res, args.carry_uv, out))
     if args.sliding_map:
         _save_sliding_map(args.sliding_map, res)
     out.table(f"{args.command} {args.input} -> {args.output}", _summary(res, mesh, seconds))
@@ -413,6 +428,9 @@ def _parser() -> argparse.ArgumentParser:
         s.add_argument("--transport", default="normal-curve", choices=["normal-curve", "upwind", "paper"],
                        help="default: normal-curve")
         s.add_argument("--sliding-map", metavar="OUT.npz", help="also write the sliding map (active, face, face_coords)")
+        s.add_argument("--carry-uv", action="store_true",
+                       help="re-sample the UVs where each vertex lands, so the texture stays on the surface "
+                            "(without it the UVs move with the vertices: the texture slides)")
 
     s = sub.add_parser("slide", help="slide the vertices around a handle by a displacement")
     s.add_argument("input", help="the mesh to slide")

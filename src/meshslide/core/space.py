@@ -121,6 +121,51 @@ class SlideResult:
             "on_boundary": int(np.sum(self.status == STATUS_BOUNDARY)),
         }
 
+    def carry(self, values, *, tol: float = 0.0):
+        """Attribute data re-sampled where each active vertex landed (texture that stays on the surface).
+
+        Parameters
+        ----------
+        values : (V, k) per-vertex or (C, k) per-corner array (for example UVs)
+            Per-vertex data: an active vertex takes the value interpolated at its landing
+            point.  Per-corner data (UVs with seams): each corner of an active vertex takes
+            the landing face's interpolated value when that face lies in the corner's own
+            island (:meth:`Mesh.corner_islands`); a corner whose vertex crossed a seam
+            keeps its value, and the number of such corners is returned too.
+
+        Returns
+        -------
+        new_values : array of the same shape
+        kept : int
+            Corners left unchanged because their vertex crossed into another island
+            (0 for per-vertex data).
+        """
+        from ..mesh.evaluate import corner_weights
+
+        m = self.mesh
+        t = m.topology
+        X = np.asarray(values, dtype=np.float64)
+        flat = X.reshape(X.shape[0], -1)
+        w, ids = corner_weights(t.face_offsets, self.face, self.face_coords, int(t.face_sizes.max()))
+        safe = np.where(ids >= 0, ids, 0)
+        if X.shape[0] == m.n_vertices and X.shape[0] != m.n_corners:
+            src = flat[t.face_vertices[safe]]
+            new = flat.copy()
+            new[self.active] = np.einsum("nj,njk->nk", w, src)
+            return new.reshape(X.shape), 0
+        if X.shape[0] != m.n_corners:
+            raise SlideError(f"values must have one row per vertex ({m.n_vertices}) or per corner ({m.n_corners}); got {X.shape}")
+        landed = np.einsum("nj,njk->nk", w, flat[safe])
+        islands = m.corner_islands(flat, tol)
+        local = np.full(m.n_vertices, -1)
+        local[self.active] = np.arange(self.active.size)
+        corners = np.flatnonzero(local[t.face_vertices] >= 0)
+        i = local[t.face_vertices[corners]]
+        ok = islands[t.corner_face[corners]] == islands[self.face[i]]
+        new = flat.copy()
+        new[corners[ok]] = landed[i[ok]]
+        return new.reshape(X.shape), int(np.sum(~ok))
+
     def apply_to(self, posed) -> np.ndarray:
         """The sliding map evaluated on another pose of the same mesh: (V, 3) positions.
 

@@ -97,12 +97,33 @@ def read_weights_file(path, n_vertices: int, field: str = "weights.file") -> np.
     return w
 
 
-def _handle_basis(mesh, N, v) -> np.ndarray:
-    """(2, 3): the handle's tangent basis, built exactly as :class:`DeformationSpace` builds its region basis."""
+def _handle_normal(P, mesh, v) -> np.ndarray:
+    """(3,): the angle-weighted unit normal at vertex ``v`` from its own faces (as
+    :mod:`meshslide.mesh.normals` computes it for every vertex), in O(valence)."""
+    t = mesh.topology
+    fo, fv = t.face_offsets, t.face_vertices
+    n = np.zeros(3)
+    for h in t.vertex_corners[t.vertex_offsets[v]:t.vertex_offsets[v + 1]]:
+        f = t.corner_face[h]
+        ring = P[fv[fo[f]:fo[f + 1]]]
+        rel = ring - ring[0]
+        area = 0.5 * np.cross(rel, np.roll(rel, -1, axis=0)).sum(axis=0)  # Newell
+        L = np.linalg.norm(area)
+        if L == 0:
+            continue
+        e1, e2 = P[fv[t.next_corner[h]]] - P[v], P[fv[t.prev_corner[h]]] - P[v]
+        angle = np.arctan2(np.linalg.norm(np.cross(e1, e2)), np.dot(e1, e2))
+        n += angle * area / L
+    L = np.linalg.norm(n)
+    return n / L if L > 0 else n
+
+
+def _handle_basis(P, mesh, v) -> np.ndarray:
+    """(2, 3): the handle's tangent basis on the points ``P``, built as :class:`DeformationSpace`
+    builds its region basis (the normal, and the first ring edge projected)."""
     t = mesh.topology
     h0 = t.vertex_corners[t.vertex_offsets[v]]
-    P = mesh.vertices
-    a1, a2 = tangent_basis(N[v], P[t.face_vertices[t.next_corner[h0]]] - P[v])
+    a1, a2 = tangent_basis(_handle_normal(P, mesh, v), P[t.face_vertices[t.next_corner[h0]]] - P[v])
     return np.array([a1, a2])
 
 
@@ -198,8 +219,7 @@ class Deformer:
                 P = a.points(float(rest))
             mesh = self.mesh.with_positions(P)
             self._rest_space = self._space(mesh)
-            N = mesh.vertex_normals
-            self._rest_basis = np.array([_handle_basis(mesh, N, v) for v in self._rest_space.handles])
+            self._rest_basis = np.array([_handle_basis(P, mesh, v) for v in self._rest_space.handles])
         return self._rest_space
 
     # ------------------------------------------------------------------ one frame
@@ -224,10 +244,9 @@ class Deformer:
                 positions = res.positions
             else:
                 space = self.rest_space()
-                N = posed.vertex_normals
                 D_rest = np.zeros_like(D)
                 for k, v in enumerate(space.handles):
-                    B = _handle_basis(posed, N, v)  # the handle's basis on this frame
+                    B = _handle_basis(posed.vertices, posed, v)  # the handle's basis on this frame
                     D_rest[k] = (B @ D[k]) @ self._rest_basis[k]
                 res = space.displace(D_rest)
                 positions = res.apply_to(posed)

@@ -136,14 +136,14 @@ class Slider:
     falloff: str = "cubic"
 
     def to_json(self) -> dict:
-        out = {"name": self.name, "handle": self.handle, "start": self.start.to_json(), "end": self.end.to_json(),
-               "falloff": self.falloff}
+        out = {"name": self.name, "handle": self.handle, "start": self.start.to_json(), "end": self.end.to_json()}
         if self.weights_primvar is not None:
             out["weights"] = {"primvar": self.weights_primvar}
         if self.weights_file is not None:
             out["weights"] = {"file": self.weights_file}
         if self.radius is not None:
             out["radius"] = self.radius
+            out["falloff"] = self.falloff
         return out
 
 

@@ -39,9 +39,11 @@ SAMPLE_RIG = """\
 # Make the stage with `python examples/make_sample.py`, then
 #   meshslide bake examples/brow_slide.toml --out examples/sample/face_slid.usdc
 version = 1
-stage = "{stage}"              # the default --in, relative to this file
+# The default --in (relative to this file), the Mesh prim, and the mode: "per-frame" is the
+# paper's deformer; "rest" slides on the rest pose and follows each frame through the map.
+stage = "{stage}"
 mesh = "/World/face"
-mode = "per-frame"             # the paper's deformer; "rest" slides on the rest pose and follows through the map
+mode = "per-frame"
 
 [[slider]]                     # the left brow: USD locators that nod with the head
 name = "brow_left"

@@ -95,7 +95,7 @@ class Animation:
             value = self._points.Get(self._Usd.TimeCode.EarliestTime())
         if value is None:
             raise FormatError(f"{self.path}, prim {self.prim_path}: no points at time {time if time is not None else 'default'}")
-        P = np.asarray(value, dtype=np.float32).reshape(-1, 3)
+        P = np.array(value, dtype=np.float32).reshape(-1, 3)
         if P.shape[0] != self.n_vertices:
             raise FormatError(f"{self.path}, prim {self.prim_path}: {P.shape[0]} points at time {time} for a mesh of "
                               f"{self.n_vertices} vertices; the topology must not change over the animation")

@@ -18,7 +18,7 @@ import numpy as np
 
 from .._jit import kernel
 
-__all__ = ["evaluate_points", "point_on_face"]
+__all__ = ["evaluate_points", "point_on_face", "corner_weights"]
 
 
 @kernel
@@ -82,3 +82,43 @@ def evaluate_points(P, face_offsets, face_vertices, face, coords):
         out[k, 1] = y
         out[k, 2] = z
     return out
+
+
+@kernel
+def corner_weights(face_offsets, face, coords, max_corners):
+    """The weight of each corner of ``face[k]`` at ``coords[k]`` under the conventions
+    above: (n, max_corners) weights and the corner ids they belong to (-1 past a face's
+    size).  ``Σ w_j X[corner_j]`` is the same interpolation :func:`point_on_face` does,
+    for any per-corner (or, through ``face_vertices``, per-vertex) data ``X``."""
+    n = face.size
+    w = np.zeros((n, max_corners))
+    ids = np.full((n, max_corners), -1, np.int64)
+    for k in range(n):
+        f = face[k]
+        s = face_offsets[f]
+        m = face_offsets[f + 1] - s
+        u = coords[k, 0]
+        v = coords[k, 1]
+        for j in range(m):
+            ids[k, j] = s + j
+        if m == 3:
+            w[k, 0] = 1.0 - u - v
+            w[k, 1] = u
+            w[k, 2] = v
+        elif m == 4:
+            w[k, 0] = (1.0 - u) * (1.0 - v)
+            w[k, 1] = u * (1.0 - v)
+            w[k, 2] = u * v
+            w[k, 3] = (1.0 - u) * v
+        else:
+            i = int(np.floor(u))
+            if i > m - 1:
+                i = m - 1
+            if i < 0:
+                i = 0
+            t = u - i
+            for j in range(m):
+                w[k, j] = v / m
+            w[k, i] += (1.0 - v) * (1.0 - t)
+            w[k, (i + 1) % m] += (1.0 - v) * t
+    return w, ids

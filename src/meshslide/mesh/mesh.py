@@ -9,6 +9,7 @@ import numpy as np
 
 from ..errors import MeshError, first_ids
 from .connectivity import Topology, build_topology
+from .._jit import kernel
 from .evaluate import evaluate_points
 from .normals import face_vector_areas, vertex_normals
 
@@ -228,17 +229,34 @@ class Mesh:
         return ring
 
     # ------------------------------------------------------------------ derived meshes
-    def with_positions(self, vertices) -> "Mesh":
-        """The same faces and attributes at new positions; the connectivity is shared, not rebuilt."""
+    def with_positions(self, vertices, *, corner_data=None, vertex_data=None) -> "Mesh":
+        """The same faces and attributes at new positions; the connectivity is shared, not rebuilt.
+
+        ``corner_data`` / ``vertex_data``, when given, replace those attributes by name
+        (for example UVs carried along a slide, :meth:`SlideResult.carry`).
+        """
         return Mesh(
             vertices,
             None,
-            corner_data=self.corner_data,
-            vertex_data=self.vertex_data,
+            corner_data={**self.corner_data, **(corner_data or {})},
+            vertex_data={**self.vertex_data, **(vertex_data or {})},
             face_data=self.face_data,
             meta=self.meta,
             _topology=self.topology,
         )
+
+    def corner_islands(self, corner_values, tol: float = 0.0) -> np.ndarray:
+        """(F,) int64: the islands of a per-corner attribute (UV islands): faces joined
+        across every edge whose two ends carry the same values on both sides (within
+        ``tol``)."""
+        t = self.topology
+        X = np.asarray(corner_values, dtype=np.float64).reshape(self.n_corners, -1)
+        h = np.flatnonzero(t.twin >= 0)
+        tw = t.twin[h]
+        # Halfedge h runs a -> b in its face; its twin runs b -> a: compare the values at a and b.
+        same = (np.abs(X[h] - X[t.next_corner[tw]]).max(axis=1) <= tol) & (
+            np.abs(X[t.next_corner[h]] - X[tw]).max(axis=1) <= tol)
+        return _union_faces(self.n_faces, t.corner_face[h[same]], t.corner_face[tw[same]])
 
     def evaluate(self, face, face_coords) -> np.ndarray:
         """Points on the mesh given by faces and face coordinates (the sliding map).
@@ -277,3 +295,25 @@ class Mesh:
             f"Mesh({self.n_vertices} vertices, {self.n_faces} faces: {sizes[3]} triangles, "
             f"{sizes[4]} quads, {sizes[5]} n-gons)"
         )
+
+
+@kernel
+def _union_faces(F, a, b):
+    parent = np.arange(F)
+    for k in range(a.size):
+        x = a[k]
+        y = b[k]
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        while parent[y] != y:
+            parent[y] = parent[parent[y]]
+            y = parent[y]
+        if x != y:
+            parent[max(x, y)] = min(x, y)
+    for f in range(F):
+        r = f
+        while parent[r] != r:
+            r = parent[r]
+        parent[f] = r
+    return parent

@@ -83,6 +83,8 @@ class BrushApp:
         self.diagonal = float(np.linalg.norm(hi - lo)) or 1.0
         self.edge = float(mesh.mean_edge_length) or self.diagonal / 100
         self.selected: int | None = None
+        #: The last drag frame sent to the page (a :class:`DragUpdate`).
+        self.last_update: DragUpdate | None = None
         self.message = ""
         self._last_note = ("", 0.0)
         self._last_stats = 0.0
@@ -140,6 +142,9 @@ class BrushApp:
     def _build_gui(self, save_path):
         gui = self.server.gui
         gui.configure_theme(control_width="medium")
+        main = getattr(gui, "main_panel", None)  # viser >= 1.1: dock the panel beside the canvas, not over it
+        if main is not None and hasattr(main, "dock_right"):
+            main.dock_right()
         gui.add_markdown("**meshslide brush** — drag on the mesh to slide its vertices over the surface; "
                          "click to pick a handle and drag its arrows; drag the background to orbit.")
         r = self.session.radius
@@ -156,6 +161,9 @@ class BrushApp:
         self.mode_dropdown.on_update(self._on_mode)
         self.falloff_dropdown = gui.add_dropdown("Falloff", sorted(FALLOFFS), initial_value=self.session.falloff)
         self.falloff_dropdown.on_update(self._on_falloff)
+        self.wire_checkbox = gui.add_checkbox("Wireframe", initial_value=True,
+                                              hint="the polygon edges, to see the vertices slide")
+        self.wire_checkbox.on_update(self._on_wire)
         self.undo_button = gui.add_button("Undo", disabled=True, hint="Ctrl+Z")
         self.redo_button = gui.add_button("Redo", disabled=True, hint="Ctrl+Shift+Z")
         self.undo_button.on_click(self._on_undo)
@@ -230,6 +238,9 @@ class BrushApp:
     async def _on_falloff(self, event) -> None:
         f = self.falloff_dropdown.value
         self.worker.submit(lambda s: s.set_falloff(f))
+
+    async def _on_wire(self, event) -> None:
+        self.view.show_wireframe(self.wire_checkbox.value)
 
     async def _on_undo(self, event) -> None:
         self.worker.submit(self._do_history, "undo")
@@ -332,6 +343,7 @@ class BrushApp:
     def _on_frame(self, upd: DragUpdate) -> None:
         s = self.session
         res = upd.result
+        self.last_update = upd
         self._normals[res.active] = s.mesh.face_normals[res.face]
         with self.server.atomic():
             self.view.show(upd.positions, self._normals)

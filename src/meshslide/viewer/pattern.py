@@ -16,7 +16,7 @@ __all__ = ["face_classes", "PALETTE", "WIRE_COLOUR"]
 #: The checker's two colours (RGB, 0-255): a light warm grey and a teal.
 PALETTE = ((232, 222, 204), (74, 139, 160))
 #: The wireframe's colour.
-WIRE_COLOUR = (72, 80, 92)
+WIRE_COLOUR = (20, 22, 26)
 
 
 def _face_means(face_offsets: np.ndarray, values: np.ndarray) -> np.ndarray:

@@ -2,8 +2,11 @@
 
 The faces are cut into spatially compact chunks (a median split of the face centroids
 along the longest axis, at most ``chunk_faces`` faces each), and each chunk is drawn as
-one viser mesh per checker colour plus one set of line segments for its polygon edges
-(the true edges, not the triangles the renderer needs).  At mouse-down the chunks that
+one viser mesh per checker colour plus one wireframe mesh of its polygon edges — the
+true edges, not the triangles the renderer needs: each edge ``(a, b)`` is the
+degenerate triangle ``(a, b, b)``, whose wireframe is just that edge, so the wireframe
+costs one position per vertex (a third of what line segments would send, and drawn as
+plain GL lines).  At mouse-down the chunks that
 hold an active vertex are noted, and every drag resends only their vertices: the cost
 of an update follows the brush, not the mesh.  The nodes are never replaced (a node
 removed under the pointer would end the drag), only their vertices change.
@@ -31,7 +34,7 @@ class Part:
     chunk: int
     colour: int
     vertices: np.ndarray  # (n,) int64 global vertex ids
-    faces: np.ndarray  # (m, 3) uint32 into ``vertices``
+    faces: np.ndarray  # (m, 3) uint32 into ``vertices`` (for the wireframe: (a, b, b) per edge)
 
 
 def _chunks(centroids: np.ndarray, limit: int) -> list[np.ndarray]:
@@ -94,7 +97,13 @@ class Layout:
         _, first = np.unique(key, return_index=True)
         edge_chunk = self.face_chunk[topo.corner_face[first]] if first.size else np.zeros(0, np.int64)
         edges = np.stack([a[first], b[first]], axis=1)
-        self.wires = [edges[edge_chunk == k] for k in range(len(self.chunks))]
+        self.wires: list[Part] = []
+        for k in range(len(self.chunks)):
+            e = edges[edge_chunk == k]
+            verts, local = np.unique(e, return_inverse=True)
+            local = local.reshape(-1, 2)
+            self.wires.append(Part(k, -1, verts, np.stack([local[:, 0], local[:, 1], local[:, 1]], axis=1)
+                                   .astype(np.uint32)))
         self.n_vertices = V
 
     def touched(self, active: np.ndarray) -> tuple[list[int], list[int]]:
@@ -102,7 +111,7 @@ class Layout:
         mask = np.zeros(self.n_vertices, bool)
         mask[np.asarray(active, dtype=np.int64)] = True
         parts = [i for i, p in enumerate(self.parts) if mask[p.vertices].any()]
-        wires = [k for k, e in enumerate(self.wires) if e.size and mask[e].any()]
+        wires = [k for k, w in enumerate(self.wires) if w.vertices.size and mask[w.vertices].any()]
         return parts, wires
 
 
@@ -129,14 +138,15 @@ class MeshView:
                                       p.faces, color=PALETTE[p.colour % len(PALETTE)], side="double",
                                       cast_shadow=False, receive_shadow=False)
             self.mesh_handles.append(h)
-        lifted = (positions + self.lift * normals).astype(np.float32)
         self.wire_handles = []
-        for k, e in enumerate(layout.wires):
-            if e.size == 0:
+        for k, w in enumerate(layout.wires):
+            if w.vertices.size == 0:
                 self.wire_handles.append(None)
                 continue
-            self.wire_handles.append(scene.add_line_segments(
-                f"/brush/wire/c{k}", lifted[e], WIRE_COLOUR, thickness=1.0, thickness_units="screen"))
+            lifted = positions[w.vertices] + self.lift * normals[w.vertices]
+            self.wire_handles.append(scene.add_mesh_simple(
+                f"/brush/wire/c{k}", lifted.astype(np.float32), w.faces, color=WIRE_COLOUR, wireframe=True,
+                cast_shadow=False, receive_shadow=False))
         self.parts_touched = list(range(len(layout.parts)))
         self.wires_touched = [k for k, h in enumerate(self.wire_handles) if h is not None]
 
@@ -157,8 +167,13 @@ class MeshView:
             self.mesh_handles[i].vertices = v
             sent += v.nbytes
         for k in self.wires_touched:
-            e = self.layout.wires[k]
-            pts = (positions[e] + self.lift * normals[e]).astype(np.float32)
-            self.wire_handles[k].points = pts
-            sent += pts.nbytes
+            w = self.layout.wires[k].vertices
+            v = (positions[w] + self.lift * normals[w]).astype(np.float32)
+            self.wire_handles[k].vertices = v
+            sent += v.nbytes
         return sent
+
+    def show_wireframe(self, visible: bool) -> None:
+        for h in self.wire_handles:
+            if h is not None:
+                h.visible = bool(visible)

@@ -84,7 +84,8 @@ class Worker:
         Time constant in seconds of the easing between pointer events; 0 applies each
         drag as it comes.
     max_rate : float
-        At most this many eased frames a second.
+        At most this many frames a second (0: no limit); drags posted in between
+        replace each other, so a slow page is sent fewer, later frames.
     """
 
     def __init__(self, session: BrushSession, *, on_frame: Callable[[DragUpdate], None] | None = None,
@@ -103,6 +104,7 @@ class Worker:
         self._shown = np.zeros(3)
         self._space = None
         self._last_frame = 0.0
+        self._rested = True
         self._stopping = False
         self._thread = threading.Thread(target=self._run, name="meshslide-brush", daemon=True)
         self.last_error: str | None = None
@@ -161,13 +163,17 @@ class Worker:
             if self.session.space is not self._space:
                 self._space, self._shown = self.session.space, np.zeros(3)
             target = self._target
-            if self.smoothing > 0 and not self._queue:
-                now = time.perf_counter()
+            now = time.perf_counter()
+            if not self._queue and self.max_rate > 0:
                 wait = self._last_frame + 1.0 / self.max_rate - now
-                if wait > 0:
+                if wait > 0:  # at most max_rate frames a second; drags meanwhile replace each other
                     self._cv.wait(wait)
                     return "again"
-                dt = min(now - self._last_frame, 0.25)
+            if self.smoothing > 0 and not self._queue:
+                # The time a frame takes; after a rest, one frame's worth (not the rest).
+                frame = 1.0 / (self.max_rate or 60.0)
+                dt = frame if self._rested else min(now - self._last_frame, 0.25)
+                self._rested = False
                 alpha = 1.0 - math.exp(-dt / self.smoothing)
                 step = self._shown + alpha * (target - self._shown)
                 left = float(np.linalg.norm(target - step))
@@ -180,6 +186,7 @@ class Worker:
             return ("frame", step)
         if self._queue:
             return self._queue.popleft()
+        self._rested = True
         self._cv.wait()
         return "again"
 

@@ -104,21 +104,23 @@ _DEFORMERS: dict = {}
 
 
 def _deformer_for(spec: dict) -> Deformer:
-    d = _DEFORMERS.get(spec["key"])
+    """The worker's deformer for a rig on a stage, kept for later tasks (of this bake or another
+    over the same rig and input files)."""
+    d = _DEFORMERS.get(spec["deformer"])
     if d is None:
         if len(_DEFORMERS) >= 4:
             _DEFORMERS.pop(next(iter(_DEFORMERS)))
         d = Deformer(Rig.from_json(spec["rig"]), Animation(spec["input"], spec["rig"]["mesh"]))
-        _DEFORMERS[spec["key"]] = d
+        _DEFORMERS[spec["deformer"]] = d
     return d
 
 
 def compute_frames(spec: dict, items: Sequence[tuple[int, float]], delay: float = 0.0) -> list[tuple]:
     """The task a bake sends out: evaluate the deformer at each ``(index, time)``.
 
-    ``spec`` is ``{"key", "rig" (canonical JSON form), "input" (the stage's path)}``:
-    the worker opens the stage itself and keeps the deformer for later chunks of the
-    same bake.  Returns ``(index, time, ids (A,) int32, points (A, 3) float32,
+    ``spec`` is ``{"key", "deformer" (a hash of the rig and the input files), "rig"
+    (canonical JSON form), "input" (the stage's path)}``: the worker opens the stage
+    itself and keeps the deformer for later chunks.  Returns ``(index, time, ids (A,) int32, points (A, 3) float32,
     read_seconds, slide_seconds)`` per frame.  ``delay`` sleeps after each frame (for
     tests that interrupt a bake).
     """
@@ -168,8 +170,11 @@ class BakeReport:
         and the slide.
     write_seconds : float
         Assembling and writing the output layer.
+    compute_seconds : float
+        Wall time of the frames' part of the run: from sending out the first task to
+        storing the last result (with several shots, the same for each).
     runner : str
-        Where the frames ran ("in-process", "local Dask cluster of 2 workers", ...).
+        Where the frames ran ("in this process", "on a local Dask cluster of 2 workers", ...).
     """
 
     output: str
@@ -180,6 +185,7 @@ class BakeReport:
     read_seconds: float = 0.0
     slide_seconds: float = 0.0
     write_seconds: float = 0.0
+    compute_seconds: float = 0.0
     runner: str = ""
 
 
@@ -265,6 +271,8 @@ def _make_plan(job: BakeJob, restart: bool) -> _Plan:
     keyed = {"format": _FORMAT, "meshslide": __version__, "rig": {k: v for k, v in rig_json.items() if k != "stage"},
              "inputs": sorted(inputs.values()), "frames": frames, "output_format": output.suffix.lower()}
     key = hashlib.sha256(json.dumps(keyed, sort_keys=True).encode()).hexdigest()
+    same_deformer = json.dumps([keyed["meshslide"], keyed["rig"], keyed["inputs"], src], sort_keys=True)
+    deformer_key = hashlib.sha256(same_deformer.encode()).hexdigest()
     partial = output.with_name(output.name + ".partial")
     manifest = partial / MANIFEST
     done = set()
@@ -291,7 +299,8 @@ def _make_plan(job: BakeJob, restart: bool) -> _Plan:
         _write_atomic(manifest, json.dumps({**keyed, "key": key, "input": src, "output": str(output)}, indent=1,
                                            sort_keys=True).encode())
     V = deformer.mesh.n_vertices
-    plan = _Plan(job, deformer, output, partial, frames, key, {"key": key, "rig": rig_json, "input": src})
+    plan = _Plan(job, deformer, output, partial, frames, key,
+                 {"key": key, "deformer": deformer_key, "rig": rig_json, "input": src})
     for i, t in enumerate(frames):
         if plan.frame_file(i).exists():
             if _load_frame(plan.frame_file(i), t, V) is not None:
@@ -444,10 +453,11 @@ def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler
         if progress:
             progress(done, total)
 
-    runner = "in-process"
+    runner = "in this process"
+    t_compute = _time.perf_counter()
     if work and serial:
         for k, p in enumerate(plans):
-            _DEFORMERS[p.key] = p.deformer
+            _DEFORMERS[p.spec["deformer"]] = p.deformer
             items = p.pending()
             size = chunk_frames or 1
             for c in _chunks(items, max(1, math.ceil(len(items) / size))):
@@ -460,24 +470,25 @@ def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler
             if client is None:
                 if scheduler is not None:
                     client = own_client = dd.Client(scheduler, timeout="30s")
-                    runner = f"Dask scheduler at {scheduler}"
+                    runner = f"on the Dask scheduler at {scheduler}"
                 else:
                     n = workers or os.cpu_count() or 1
                     own_cluster = dd.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                  dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"})
+                                                  dashboard_address=":0", env={"NUMBA_NUM_THREADS": "1"})
                     client = own_client = dd.Client(own_cluster)
-                    runner = f"local Dask cluster of {n} worker{'s' if n != 1 else ''}"
+                    runner = f"on a local Dask cluster of {n} worker{'s' if n != 1 else ''}"
             else:
-                runner = "Dask client"
+                runner = "on a Dask client's cluster"
             n_workers = max(1, len(client.scheduler_info().get("workers", {})) or (workers or 1))
             futures = {}
+            t_compute = _time.perf_counter()
             for k, p in enumerate(plans):
                 items = p.pending()
                 n_chunks = math.ceil(len(items) / chunk_frames) if chunk_frames else 4 * n_workers
                 for c in _chunks(items, n_chunks):
                     fut = client.submit(compute_frames, p.spec, c, frame_delay, pure=False)
                     futures[fut] = k
-            say(f"{len(futures)} tasks for {len(work)} frames on {runner}")
+            say(f"{len(futures)} tasks for {len(work)} frames {runner}")
             for fut in dd.as_completed(list(futures)):
                 take(futures[fut], fut.result())
         except OSError as exc:
@@ -487,7 +498,9 @@ def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler
                 own_client.close()
             if own_cluster is not None:
                 own_cluster.close()
+    t_compute = _time.perf_counter() - t_compute
     for p in plans:
+        p.report.compute_seconds = t_compute if work else 0.0
         p.report.write_seconds = _assemble(p)
         p.report.runner = runner
         p.report.seconds = _time.perf_counter() - t_start
