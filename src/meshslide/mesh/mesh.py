@@ -11,7 +11,7 @@ from ..errors import MeshError, first_ids
 from .connectivity import Topology, build_topology
 from .._jit import kernel
 from .evaluate import evaluate_points
-from .normals import face_vector_areas, vertex_normals
+from .normals import face_vector_areas, unit_rows, vertex_normals
 
 __all__ = ["Mesh"]
 
@@ -174,12 +174,7 @@ class Mesh:
     @cached_property
     def face_normals(self) -> np.ndarray:
         """(F, 3) float64: unit face normals (zero for a degenerate face)."""
-        a = self.face_vector_areas
-        n = np.linalg.norm(a, axis=1, keepdims=True)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            out = np.where(n > 0, a / np.where(n > 0, n, 1.0), 0.0)
-        out.setflags(write=False)
-        return out
+        return unit_rows(self.face_vector_areas)
 
     @cached_property
     def vertex_normals(self) -> np.ndarray:
