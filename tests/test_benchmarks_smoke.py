@@ -1,0 +1,111 @@
+"""Smoke test of the speed benchmark (``benchmarks/speed.py``): it runs end to end on a
+tiny case and writes its outputs.  Peers that are not installed are skipped by the
+benchmark itself; nothing here looks at a time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import json
+import pathlib
+import sys
+
+import numpy as np
+import pytest
+
+import meshslide as ms
+
+BENCH = pathlib.Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+@pytest.fixture
+def bench(monkeypatch):
+    """The benchmark's modules, loaded from ``benchmarks/`` without leaving it on ``sys.path``."""
+    monkeypatch.setattr(sys, "path", list(sys.path))
+    spec = importlib.util.spec_from_file_location("meshslide_bench_speed", BENCH / "speed.py")
+    speed = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, speed)  # dataclasses look their module up
+    spec.loader.exec_module(speed)
+    return speed
+
+
+def tiny_config(speed, **kw):
+    return dataclasses.replace(speed.QUICK, spheres=(4,), real=(), fractions=(("small", 0.05), ("large", 0.35)),
+                               fixed_count=20, repeats=1, drag_repeats=1, peer_budget=1.0, trace_sample=5,
+                               subprocess=False, label="smoke", **kw)
+
+
+def test_generators(bench):
+    BM = bench.BM
+    V, F = BM.quad_sphere(24)
+    assert V.shape == (3458, 3) and F.shape == (3456, 4)
+    assert np.allclose(np.linalg.norm(V, axis=1), 1.0)
+    m = ms.Mesh(V, F)
+    assert m.n_components == 1 and not m.boundary_loops()
+    # Outward: each face normal points away from the centre.
+    centres = np.add.reduceat(V[m.face_vertices], m.face_offsets[:-1]) / 4
+    assert np.all(np.einsum("ij,ij->i", m.face_normals, centres) > 0)
+
+    V1, F1 = BM.quad_sphere(1)
+    cube = ms.Mesh(V1, F1)
+    V2, F2 = BM.catmull_clark(cube.vertices, cube.face_offsets, cube.face_vertices)
+    once = ms.Mesh(V2, F2)  # validates: manifold and consistently oriented
+    assert (once.n_vertices, once.n_faces) == (26, 24) and not once.boundary_loops()
+    # The cube's corners (at radius 1) move to 5/9 of the way, the known Catmull-Clark limit step.
+    assert np.allclose(np.linalg.norm(V2[:8], axis=1), 5.0 / 9.0)
+    # An open mesh: the boundary rules keep it a valid quad mesh with the same boundary count.
+    grid = ms.Mesh([[x, y, 0.0] for y in range(3) for x in range(3)],
+                   [[0, 1, 4, 3], [1, 2, 5, 4], [3, 4, 7, 6], [4, 5, 8, 7]])
+    V3, F3 = BM.catmull_clark(grid.vertices, grid.face_offsets, grid.face_vertices)
+    assert len(ms.Mesh(V3, F3).boundary_loops()) == 1 and F3.shape == (16, 4)
+
+    T = BM.fan_triangles(np.array([0, 3, 7, 12]), np.arange(12))
+    assert T.shape == (1 + 2 + 3, 3) and T[1].tolist() == [3, 4, 5] and T[5].tolist() == [7, 10, 11]
+    r = BM.radius_for_count(V, 0, 100)
+    assert np.count_nonzero(np.linalg.norm(V - V[0], axis=1) < r) == 100
+
+
+def test_speed_end_to_end(bench, tmp_path):
+    available = bench.BP.available()
+    results = bench.run(tiny_config(bench), tmp_path, log=lambda s: None)
+    text = (tmp_path / "speed.md").read_text()
+    assert "## Targets (issue 4)" in text and "## meshslide" in text
+    saved = json.loads((tmp_path / "speed.json").read_text())
+    assert saved["meshes"][0]["name"] == "quad sphere 4"
+    installed = {p for p in ("floor", "snap", "geodesic") if available[p]}
+    assert set(results["skipped_peers"]) == {"floor", "snap", "geodesic"} - installed
+    for region in results["meshes"][0]["regions"]:
+        assert region["n_active"] > 0 and region["stroke"] > 0 and region["drag"] > 0
+        assert set(region["peers"]) == installed
+    assert {r["region"] for r in results["meshes"][0]["regions"]} == {"small", "large", "20"}
+    assert len(results["targets"]) >= 8
+    if importlib.util.find_spec("PIL") is not None:
+        assert results["plot"] and (tmp_path / "speed.png").stat().st_size > 0
+
+
+def test_speed_without_peers(bench, tmp_path, monkeypatch):
+    monkeypatch.setattr(bench.BP, "available", lambda: {"floor": True, "snap": False, "geodesic": False})
+    results = bench.run(tiny_config(bench, plot=False, profile=False), tmp_path, log=lambda s: None)
+    assert results["skipped_peers"] == ["snap", "geodesic"]
+    assert all(set(r["peers"]) == {"floor"} for r in results["meshes"][0]["regions"])
+    assert "not installed, skipped: snap, geodesic" in (tmp_path / "speed.md").read_text()
+
+
+def test_child_modes_in_process(bench, tmp_path):
+    """The fresh-process measurements' code, run here on a tiny mesh (no subprocess)."""
+    import bench_child
+
+    w = bench.sphere_workload(4)
+    mesh = w.build()
+    args = {"mesh": bench._save_mesh(tmp_path, w, "tiny"), "handle": w.handle,
+            "radius": bench.BM.radius_for_count(w.V, w.handle, 20), "d": bench.drag_vector(mesh, w.handle).tolist()}
+    first = bench_child.first_call(args)
+    assert first["n_active"] == 20 and first["import_and_first_slide"] > 0
+    th = bench_child.threads(dict(args, out=str(tmp_path / "t.npz"), repeats=1))
+    assert th["n_active"] == 20 and set(np.load(tmp_path / "t.npz").files) >= {"positions", "face", "face_coords"}
+    np.save(tmp_path / "V.npy", w.V)
+    np.save(tmp_path / "F.npy", w.face_vertices.reshape(-1, 4))
+    mem = bench_child.memory({"V": str(tmp_path / "V.npy"), "F": str(tmp_path / "F.npy"), "handle": w.handle,
+                              "radius": args["radius"], "d": args["d"]})
+    assert mem["n_vertices"] == w.n_vertices and mem["rss_peak_mib"] > 0
