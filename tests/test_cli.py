@@ -189,3 +189,8 @@ def test_carry_uv_keeps_the_texture_on_the_surface(tmp_path, capsys):
     code, _, err = run(["slide", plain, tmp_path / "q.obj", "--handle", 220, "-d", 0.05, 0, 0, "--radius", 0.3,
                         "--carry-uv"], capsys)
     assert code == 2 and "has no UVs" in err and not (tmp_path / "q.obj").exists()
+
+
+def test_view_refuses_a_bad_file_before_serving(tmp_path, capsys):
+    code, _, err = run(["view", tmp_path / "nope.obj"], capsys)
+    assert code == 2 and "no such file" in err and err.count("\n") == 1

@@ -329,6 +329,17 @@ def cmd_render(args, out: _Out) -> int:
     return 0
 
 
+def cmd_view(args, out: _Out) -> int:
+    """The paper's modelling brush in the browser (the ``viewer`` extra)."""
+    try:
+        from .viewer import run
+    except ImportError as exc:
+        raise MeshslideError(f"the brush needs the viewer extra: pip install \"meshslide[viewer]\" ({exc})") from None
+    _load(args.mesh)  # a bad file is a one-line error before the server starts
+    return run(args.mesh, host=args.host, port=args.port, radius=args.radius, falloff=args.falloff,
+               print_fn=out.print) or 0
+
+
 def _new_folder(base: Path) -> Path:
     for k in range(1, 1000):
         p = base if k == 1 else base.with_name(f"{base.name}-{k}")
@@ -459,6 +470,14 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--size", type=int, nargs=2, metavar=("W", "H"), help="pixels")
     s.add_argument("--title", help="the title line ('' for none)")
     s.set_defaults(run=cmd_render)
+
+    s = sub.add_parser("view", help="the brush: slide vertices interactively in a local web page")
+    s.add_argument("mesh")
+    s.add_argument("--port", type=int, default=8080)
+    s.add_argument("--host", default="127.0.0.1", help="listen address (default 127.0.0.1: this machine only)")
+    s.add_argument("--radius", type=float, help="first brush size (default: 8 mean edge lengths)")
+    s.add_argument("--falloff", default="cubic", choices=sorted(FALLOFFS))
+    s.set_defaults(run=cmd_view)
 
     s = sub.add_parser("demo", help="slide the bundled ICT face and write the result and a picture")
     s.add_argument("folder", nargs="?", help="where to write (default: a new folder meshslide-demo here)")

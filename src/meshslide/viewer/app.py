@@ -70,11 +70,13 @@ class BrushApp:
         The worker's easing between pointer events (see :class:`Worker`).
     verbose : bool
         Let viser print its banner.
+    camera : ((3,), (3,)), optional
+        The first view, as (position, look_at); default: the whole mesh from +z.
     """
 
     def __init__(self, mesh, *, host: str = "127.0.0.1", port: int = 8080, radius: float | None = None,
                  falloff: str = "cubic", save_path=None, smoothing: float = 0.03, max_rate: float = 60.0,
-                 chunk_faces: int = 8192, verbose: bool = False, label: str = "meshslide brush"):
+                 chunk_faces: int = 8192, verbose: bool = False, label: str = "meshslide brush", camera=None):
         import viser
 
         self.session = BrushSession(mesh, radius=radius, falloff=falloff)
@@ -88,11 +90,12 @@ class BrushApp:
         self.message = ""
         self._last_note = ("", 0.0)
         self._last_stats = 0.0
+        self._stroke = (0, None)
         self._normals = np.array(mesh.vertex_normals)
 
         self.server = server = viser.ViserServer(host=host, port=port, label=label, verbose=verbose)
         try:
-            self._build_scene(mesh, lo, hi, chunk_faces)
+            self._build_scene(mesh, lo, hi, chunk_faces, camera)
             self._build_gui(save_path)
         except BaseException:
             server.stop()
@@ -114,7 +117,7 @@ class BrushApp:
         host = self.host
         return f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.port}"
 
-    def _build_scene(self, mesh, lo, hi, chunk_faces):
+    def _build_scene(self, mesh, lo, hi, chunk_faces, camera):
         scene = self.server.scene
         scene.set_up_direction("+y")
         centre = (lo + hi) / 2
@@ -122,6 +125,8 @@ class BrushApp:
         cam.look_at = tuple(centre)
         cam.position = tuple(centre + np.array([0.0, 0.0, 0.8 * self.diagonal]))
         cam.up = (0.0, 1.0, 0.0)
+        if camera is not None:
+            cam.position, cam.look_at = (tuple(float(x) for x in v) for v in camera)
         cam.near = self.diagonal / 500
         cam.far = self.diagonal * 50
         self.layout = Layout(mesh, face_classes(mesh), chunk_faces=chunk_faces)
@@ -279,6 +284,7 @@ class BrushApp:
         self.selected = s.pick.vertex
         self._normals[s.space.active] = s.mesh.vertex_normals[s.space.active]
         self.view.focus(s.space.active)
+        self._stroke = (self.worker.stats.frames, None)
         self._show_brush(s, self.selected)
         self._set_status(f"handle {self.selected}: {s.space.n_active:,} active vertices; "
                          f"deformation space built in {1e3 * s.space_seconds:.0f} ms")
@@ -350,14 +356,19 @@ class BrushApp:
             if self.selected is not None:
                 self.marker.position = tuple(upd.positions[self.selected])
         now = time.perf_counter()
-        if now - self._last_stats > 0.25:
+        st = self.worker.stats
+        f0, t0 = self._stroke
+        if t0 is None:
+            self._stroke = (st.frames, now)
+        if now - self._last_stats > 0.25 or t0 is None:
             self._last_stats = now
-            st = self.worker.stats
             eng, snd = st.mean_ms()
+            n = st.frames - f0
+            rate = f"{n / (now - t0):.3g}/s this stroke" if t0 is not None and now > t0 and n > 1 else "first frame"
             self.stats_md.content = (
                 f"**Server per update:** {1e3 * upd.seconds:.1f} ms engine + {1e3 * st.send_seconds:.1f} ms send "
                 f"(mean {eng:.1f} + {snd:.1f})  \n"
-                f"**Updates sent:** {st.rate:.0f}/s · {res.active.size:,} active vertices · "
+                f"**Updates sent:** {rate} · {res.active.size:,} active vertices · "
                 f"{int(np.count_nonzero(res.status))} stopped at a boundary")
 
     def _set_status(self, text: str) -> None:
