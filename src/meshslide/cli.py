@@ -482,6 +482,10 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("demo", help="slide the bundled ICT face and write the result and a picture")
     s.add_argument("folder", nargs="?", help="where to write (default: a new folder meshslide-demo here)")
     s.set_defaults(run=cmd_demo)
+
+    from .deform import add_bake_command
+
+    add_bake_command(sub)
     return p
 
 

@@ -290,8 +290,8 @@ def _make_plan(job: BakeJob, restart: bool) -> _Plan:
                                             ("the output format", old.get("output_format"), keyed["output_format"]),
                                             ("the meshslide version", old.get("meshslide"), keyed["meshslide"]))
                     if a != b]
-            raise BakeError(f"{partial} holds an interrupted bake with other arguments ({', '.join(what) or 'other inputs'} "
-                            "differ); re-run with the same arguments to continue it, or with --restart to discard it")
+            raise BakeError(f"{partial} holds an interrupted bake with other arguments (changed: {', '.join(what) or 'the inputs'}); "
+                            "re-run with the same arguments to continue it, or with --restart to discard it")
         if restart or old is None:
             shutil.rmtree(partial)
     if not partial.exists():
@@ -325,7 +325,7 @@ def _assemble(plan: _Plan) -> float:
 
     t0 = _time.perf_counter()
     pxr = _pxr()
-    Usd, Sdf, Vt = pxr.Usd, pxr.Sdf, pxr.Vt
+    Sdf, Vt = pxr.Sdf, pxr.Vt
     a = plan.deformer.animation
     stage = a.stage
     layer = stage.Flatten()
@@ -371,12 +371,11 @@ def _chunks(items: list, n: int) -> list[list]:
 
 
 def _dask():
+    """``dask.distributed``, or ``None`` when the ``dask`` extra is not installed."""
     try:
-        from dask.distributed import Client, LocalCluster, as_completed  # noqa: F401
+        import dask.distributed
     except ImportError:
         return None
-    import dask.distributed
-
     return dask.distributed
 
 
@@ -469,7 +468,10 @@ def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler
         try:
             if client is None:
                 if scheduler is not None:
-                    client = own_client = dd.Client(scheduler, timeout="30s")
+                    try:
+                        client = own_client = dd.Client(scheduler, timeout="30s")
+                    except OSError as exc:
+                        raise BakeError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
                     runner = f"on the Dask scheduler at {scheduler}"
                 else:
                     n = workers or os.cpu_count() or 1
@@ -490,9 +492,14 @@ def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler
                     futures[fut] = k
             say(f"{len(futures)} tasks for {len(work)} frames {runner}")
             for fut in dd.as_completed(list(futures)):
-                take(futures[fut], fut.result())
-        except OSError as exc:
-            raise BakeError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+                try:
+                    results = fut.result()
+                except MeshslideError:
+                    raise
+                except Exception as exc:  # noqa: BLE001 - a worker's failure, told in one line
+                    raise BakeError(f"a task failed on the Dask cluster ({type(exc).__name__}: {exc}); the frames "
+                                    "finished so far are kept, so the same command continues the bake") from None
+                take(futures[fut], results)
         finally:
             if own_client is not None:
                 own_client.close()

@@ -88,7 +88,6 @@ class _PlainOut:
 
 def cmd_bake(args, out) -> int:
     """Run ``meshslide bake``; ``out`` is the command line's console (``print``, ``quiet``, ``console``)."""
-    from ..errors import MeshslideError
     from .baker import BakeError, BakeJob, bake_shots, parse_frames
 
     inputs = args.inputs or [None]

@@ -20,7 +20,6 @@ the USD locators, the right brow through keyframes in the rig itself.
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
