@@ -502,7 +502,7 @@ def main(argv=None) -> int:
         print(f"meshslide: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("meshslide: interrupted", file=sys.stderr)
+        print("meshslide: interrupted (a bake continues where it stopped when run again)", file=sys.stderr)
         return 130
 
 

@@ -76,16 +76,6 @@ class _Progress:
             self.bar.stop()
 
 
-class _PlainOut:
-    def __init__(self, quiet=False):
-        self.quiet = quiet
-        self.console = None
-
-    def print(self, *parts):
-        if not self.quiet:
-            print(" ".join(str(p) for p in parts), flush=True)
-
-
 def cmd_bake(args, out) -> int:
     """Run ``meshslide bake``; ``out`` is the command line's console (``print``, ``quiet``, ``console``)."""
     from .baker import BakeError, BakeJob, bake_shots, parse_frames
@@ -124,28 +114,7 @@ def cmd_bake(args, out) -> int:
 
 
 def main(argv=None) -> int:
-    """``python -m meshslide.deform bake ...``: the bake command on its own."""
-    from ..errors import MeshslideError
+    """``python -m meshslide.deform bake ...``: the same as ``meshslide bake ...``."""
+    from ..cli import main as cli_main
 
-    class _Parser(argparse.ArgumentParser):
-        def error(self, message):
-            raise MeshslideError(f"{message} (see '{self.prog} --help')")
-
-    p = _Parser(prog="python -m meshslide.deform", description="The sliding deformer's bake.")
-    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    sub.required = True
-    add_bake_command(sub)
-    try:
-        args = p.parse_args(argv)
-        return args.run(args, _PlainOut(args.quiet))
-    except MeshslideError as exc:
-        print(f"meshslide: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
-        print(f"meshslide: error: {where}{exc.strerror or exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("meshslide: interrupted (run the same command again to continue the bake)", file=sys.stderr)
-        return 130
+    return cli_main(argv)
