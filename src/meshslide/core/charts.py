@@ -243,3 +243,30 @@ def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_fa
             cu[new_offsets[i] + j] = chart_uv[offsets[i] + j]
             co[new_offsets[i] + j] = chart_ok[offsets[i] + j]
     return basis, new_offsets, cv, cu, co
+
+
+@kernel(parallel=True)
+def toward(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
+           vertex_corners, active, basis, target, mode):
+    """For each active vertex, the unit direction to vertex ``target`` in its chart (A, 2),
+    the chart distance to it (A,), and that direction in 3D (A, 3) — zero for the target
+    itself.  What gather and spread slide along."""
+    A = active.size
+    u2 = np.zeros((A, 2))
+    dist = np.zeros(A)
+    u3 = np.zeros((A, 3))
+    for i in prange(A):
+        p = active[i]
+        if p == target:
+            continue
+        x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                               vertex_offsets, vertex_corners, p, target, basis[i, 0], basis[i, 1], mode)
+        L = np.sqrt(x * x + y * y)
+        if L == 0.0:
+            continue
+        u2[i, 0] = x / L
+        u2[i, 1] = y / L
+        dist[i] = L
+        for k in range(3):
+            u3[i, k] = (x * basis[i, 0, k] + y * basis[i, 1, k]) / L
+    return u2, dist, u3

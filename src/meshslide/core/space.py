@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import SlideError, first_ids
 from ..mesh import Mesh
 from ..mesh.evaluate import evaluate_points
-from .charts import CHARTS, build_ring_charts, chart_point
+from .charts import CHARTS, build_ring_charts, toward
 from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, locate_targets
 from .falloff import Falloff
 from .geometry import tangent_basis
@@ -421,26 +421,10 @@ class DeformationSpace:
         distance along it (H, A), and the same direction in 3D (H, A, 3)."""
         m = self.mesh
         t = m.topology
-        P, N = m.vertices, m.vertex_normals
-        H, A = len(self.handles), self.active.size
-        u2 = np.zeros((H, A, 2))
-        u3 = np.zeros((H, A, 3))
-        dist = np.zeros((H, A))
-        for k, h in enumerate(self.handles):
-            for i in np.flatnonzero(self.falloffs[k] > 0):
-                p = int(self.active[i])
-                if p == h:
-                    continue
-                x, y, ok = chart_point(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
-                                       t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, p, h,
-                                       self.basis[i, 0], self.basis[i, 1], self._mode)
-                L = np.hypot(x, y)
-                if L == 0:
-                    continue
-                u2[k, i] = (x / L, y / L)
-                u3[k, i] = (x * self.basis[i, 0] + y * self.basis[i, 1]) / L
-                dist[k, i] = L
-        return u2, dist, u3
+        out = [toward(m.vertices, m.vertex_normals, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
+                      t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, self.active, self.basis, h,
+                      self._mode) for h in self.handles]
+        return tuple(np.stack([o[k] for o in out]) for k in range(3))
 
     def _locate(self, targets, dp) -> SlideResult:
         m = self.mesh
