@@ -9,7 +9,17 @@ on the thread count).  Kernels never set their own flags.
 
 from __future__ import annotations
 
-import numba
+import os
+
+# numba's OpenMP threads spin while they wait for work by default.  On a machine with
+# other busy processes (a DCC app beside the brush, a farm node, CI) the spinning
+# threads steal the cores the work needs: a 15k-vertex displace on 2 shared cores took
+# 42-50 ms spinning and 23-27 ms with passive waiting (one thread alone: 27 ms).  The
+# user's own setting wins; it only takes effect if set before OpenMP starts, which is
+# the first parallel kernel.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import numba  # noqa: E402
 
 __all__ = ["kernel", "prange"]
 
