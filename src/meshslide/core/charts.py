@@ -178,6 +178,10 @@ def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_fa
         of the faces around it, itself first at (0, 0).
     chart_ok : (K,) bool
         False where the normal curve failed and the chord stood in.
+    ring_offsets : (A + 1,) int64
+    ring_slots : (R,) int64
+        For active vertex ``i``, the chart slot of every corner of every face round it, in
+        fan order and each face's corner order.
     """
     A = active.size
     counts = np.empty(A, np.int64)
@@ -242,7 +246,33 @@ def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_fa
             cv[new_offsets[i] + j] = chart_vertex[offsets[i] + j]
             cu[new_offsets[i] + j] = chart_uv[offsets[i] + j]
             co[new_offsets[i] + j] = chart_ok[offsets[i] + j]
-    return basis, new_offsets, cv, cu, co
+    # Where each corner of each face round the vertex sits in its chart list, in fan
+    # order: the displacement reads the ring's projected faces straight from these
+    # slots instead of searching the list for every corner.
+    ring_offsets = np.zeros(A + 1, np.int64)
+    for i in range(A):
+        p = active[i]
+        c = 0
+        for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
+            f = corner_face[vertex_corners[k]]
+            c += face_offsets[f + 1] - face_offsets[f]
+        ring_offsets[i + 1] = ring_offsets[i] + c
+    ring_slots = np.empty(ring_offsets[A], np.int64)
+    for i in prange(A):
+        p = active[i]
+        r = ring_offsets[i]
+        for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
+            f = corner_face[vertex_corners[k]]
+            for c in range(face_offsets[f], face_offsets[f + 1]):
+                q = face_vertices[c]
+                slot = new_offsets[i]
+                for j in range(new_offsets[i], new_offsets[i + 1]):
+                    if cv[j] == q:
+                        slot = j
+                        break
+                ring_slots[r] = slot
+                r += 1
+    return basis, new_offsets, cv, cu, co, ring_offsets, ring_slots
 
 
 @kernel(parallel=True)

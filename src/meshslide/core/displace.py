@@ -303,7 +303,8 @@ def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
 @kernel(parallel=True)
 def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                    vertex_offsets, vertex_corners, max_face_size, active, basis,
-                   chart_offsets, chart_vertex, chart_uv, targets, mode, max_faces, boundary_slide):
+                   chart_offsets, chart_vertex, chart_uv, ring_offsets, ring_slots, targets, mode, max_faces,
+                   boundary_slide):
     """Locate every active vertex's target ``targets[i]`` (chart coordinates) on the mesh.
 
     A vertex on an open boundary moves along the boundary by its target's component
@@ -386,14 +387,16 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
             # 1. The faces around P.  Also note the one whose sector holds the target's direction.
             done = False
             start_f = -1
+            r = ring_offsets[i]
             for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
                 h = vertex_corners[k]
                 f = corner_face[h]
                 s = face_offsets[f]
                 n = face_offsets[f + 1] - s
-                n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                    vertex_offsets, vertex_corners, p, b1, b2, mode, f, -1, ring_v, ring_uv,
-                                    grow_v, grow_uv, n_grow, cx, cy, fresh, failed, False)
+                for j in range(n):
+                    cx[j] = chart_uv[ring_slots[r + j], 0]
+                    cy[j] = chart_uv[ring_slots[r + j], 1]
+                r += n
                 u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
                 if inside:
                     face_out[i] = f

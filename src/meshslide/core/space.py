@@ -315,7 +315,8 @@ class DeformationSpace:
         A, H = self.active.size, len(handles)
         self._mode = CHARTS[chart]
         self._max_face = int(t.face_sizes.max()) if t.n_faces else 3
-        self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self.chart_ok = build_ring_charts(
+        (self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self.chart_ok,
+         self._ring_offsets, self._ring_slots) = build_ring_charts(
             P, N, mesh.face_normals, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner, t.twin,
             t.vertex_offsets, t.vertex_corners, self.active, self._mode)
         self.falloffs = np.zeros((H, A))
@@ -432,7 +433,8 @@ class DeformationSpace:
         face, coords, status, walked = locate_targets(
             m.vertices, m.vertex_normals, m.face_normals, tp.face_offsets, tp.face_vertices, tp.corner_face, tp.next_corner,
             tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, self._max_face, self.active,
-            self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, np.ascontiguousarray(targets),
+            self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self._ring_offsets, self._ring_slots,
+            np.ascontiguousarray(targets),
             self._mode, MAX_WALK_FACES, self.boundary == "slide")
         positions = m.vertices.copy()
         positions[self.active] = evaluate_points(m.vertices, tp.face_offsets, tp.face_vertices, face, coords)
