@@ -466,7 +466,7 @@ class NaiveSpace:
         self.mesh = mesh
         self.handle = int(handle)
         self.geodesic = chart == "geodesic"
-        P, N = D.P, D.N
+        P = D.P
         dist = np.linalg.norm(P - P[self.handle], axis=1)
         referenced = np.array([len(fs) > 0 for fs in D.vertex_faces])
         self.active = np.flatnonzero((dist < radius) & referenced)

@@ -1,7 +1,6 @@
 """Against the continuous reference of SPEC.md: the engine's accuracy table, the paper's
 own steps measured beside it, and convergence under refinement."""
 
-import numpy as np
 import pytest
 
 import accuracy as A

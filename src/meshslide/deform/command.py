@@ -7,7 +7,6 @@ tests) ``python -m meshslide.deform bake ...`` runs the same command.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 
 __all__ = ["add_bake_command", "cmd_bake", "main"]
