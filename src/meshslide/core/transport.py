@@ -103,7 +103,7 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
 
 
 @kernel
-def _settle_upwind(P, N, face_vertices, next_corner, prev_corner, twin, vertex_offsets, vertex_corners,
+def _settle_upwind(P, N, face_vertices, next_corner, prev_corner, vertex_offsets, vertex_corners,
                    handle, a1, active, local, frames, ok):
     """Give a frame to every active vertex whose normal curve failed (see module notes).
 
@@ -330,7 +330,7 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
             frames[settled] = f2
             ok[settled] = ok2
             if not ok.all():
-                _settle_upwind(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner, t.twin,
+                _settle_upwind(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner,
                                t.vertex_offsets, t.vertex_corners, handle, a1, active, local, frames, ok)
         f2 = np.cross(N[active], frames)
         return np.stack([frames, f2], axis=1), settled
@@ -339,7 +339,7 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
                                       handle, a1, active, max_steps, stretch)
     settled = ~ok
     if settled.any():
-        _settle_upwind(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner, t.twin,
+        _settle_upwind(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner,
                        t.vertex_offsets, t.vertex_corners, handle, a1, active, local, frames, ok)
     f2 = np.cross(N[active], frames)
     return np.stack([frames, f2], axis=1), settled

@@ -21,7 +21,7 @@ import numpy as np
 
 from .._jit import kernel, prange
 
-__all__ = ["face_vector_areas", "vertex_normals", "corner_angles", "unit_rows"]
+__all__ = ["face_vector_areas", "vertex_normals", "unit_rows"]
 
 
 @kernel(parallel=True)
@@ -108,17 +108,6 @@ def face_vector_areas(P, face_offsets, face_vertices):
     out = _face_vector_areas(P, face_offsets, face_vertices)
     out.setflags(write=False)
     return out
-
-
-def corner_angles(P, topology):
-    """(C,): the interior angle at each corner, between its two face edges, in 3D."""
-    t = topology
-    fv = t.face_vertices
-    e1 = P[fv[t.next_corner]] - P[fv]
-    e2 = P[fv[t.prev_corner]] - P[fv]
-    cr = np.linalg.norm(np.cross(e1, e2), axis=1)
-    dot = np.einsum("ij,ij->i", e1, e2)
-    return np.arctan2(cr, dot)
 
 
 def vertex_normals(P, topology, face_normals):
