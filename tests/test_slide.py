@@ -247,3 +247,30 @@ def test_a_vertex_without_normal_is_refused():
     m = ms.Mesh(V, [[0, 1, 2]])
     with pytest.raises(SlideError, match="no normal"):
         ms.slide(m, 0, [0.1, 0, 0], radius=5)
+
+
+def test_local_normals_give_the_bits_of_the_whole_mesh_normals(case):
+    """A space fills the normals round its region only (the kernels compute any other on
+    the spot); the slide must not tell the difference, to the bit."""
+    from meshslide.mesh.normals import local_normals
+
+    _, m, h, d, r = case
+    whole = ms.Mesh(m.vertices, m.faces())
+    whole.vertex_normals  # computed for every vertex: the space uses them as they are
+    fresh = ms.Mesh(m.vertices, m.faces())
+    a = ms.DeformationSpace(whole, h, r).displace(2.0 * d)
+    b = ms.DeformationSpace(fresh, h, r).displace(2.0 * d)
+    assert "vertex_normals" not in fresh.__dict__
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.face_coords, b.face_coords)
+    N, FN = local_normals(fresh.vertices, fresh.topology, b.active)
+    rows, faces = np.any(N != 0, axis=1), np.any(FN != 0, axis=1)
+    assert rows[b.active].all()
+    assert np.array_equal(N[rows], whole.vertex_normals[rows])
+    assert np.array_equal(FN[faces], whole.face_normals[faces])
+    # The on-the-spot normal of a vertex far from the region is the whole mesh's too.
+    from meshslide.mesh.normals import vertex_normal_at
+    t = fresh.topology
+    far = np.flatnonzero(~rows & t.referenced)[:50]
+    got = np.array([vertex_normal_at(fresh.vertices, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
+                                     t.prev_corner, t.vertex_offsets, t.vertex_corners, v) for v in far]).reshape(-1, 3)
+    assert np.array_equal(got, whole.vertex_normals[far])

@@ -11,13 +11,18 @@ from __future__ import annotations
 
 import os
 
-# numba's OpenMP threads spin while they wait for work by default.  On a machine with
-# other busy processes (a DCC app beside the brush, a farm node, CI) the spinning
-# threads steal the cores the work needs: a 15k-vertex displace on 2 shared cores took
-# 42-50 ms spinning and 23-27 ms with passive waiting (one thread alone: 27 ms).  The
-# user's own setting wins; it only takes effect if set before OpenMP starts, which is
-# the first parallel kernel.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# numba's OpenMP threads wait for work between parallel kernels.  libgomp's default
+# spins about 300k times before sleeping; with OMP_WAIT_POLICY=PASSIVE they sleep at
+# once.  Both are wrong here: on a machine with other busy processes (a DCC app beside
+# the brush, a farm node, CI) long spinning steals the cores the work needs (a 15k-vertex
+# displace on 2 shared cores: 42-50 ms spinning, 23-27 ms passive), while sleeping at
+# once makes every parallel kernel pay a wake-up (measured 120-160 us a launch, ten
+# launches a stroke: 1.6 ms of a 4 ms stroke on 500 vertices).  A short spin keeps
+# back-to-back kernels of one stroke warm (4-5 us a launch) and sleeps within tens of
+# microseconds after.  The user's own settings win; they only take effect if set before
+# OpenMP starts, which is the first parallel kernel.
+if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
+    os.environ["GOMP_SPINCOUNT"] = os.environ.get("MESHSLIDE_SPINCOUNT", "30000")
 
 import numba  # noqa: E402
 

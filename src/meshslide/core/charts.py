@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel, prange
-from .geometry import WALK_OK, dot3, norm3, normal_curve, row, tangent_basis, tarc_factor, tcross, tscale, tsub
+from .geometry import WALK_OK, dot3, norm3, normal_curve, row, tangent_basis, tarc_factor, tcross, tscale, tsub, vnormal
 
 CHART_PAPER = 0
 CHART_GEODESIC = 1
@@ -123,17 +123,21 @@ def _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offset
 
 @kernel
 def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                vertex_offsets, vertex_corners, p, q, b1, b2, mode):
+                vertex_offsets, vertex_corners, p, q, b1, b2, mode, in_ring=False):
     """Chart coordinates ``(x, y, ok)`` of vertex ``q`` in the chart of vertex ``p``.
 
     ``ok`` is False where the normal curve did not reach ``q`` (an open boundary or a
     fold in between); the chord, arc-corrected in the geodesic mode, stands in for its
-    length then.
+    length then.  ``in_ring`` says that ``q`` is a corner of a face round ``p``: the
+    normal curve is then the chord itself, and the walk that would find that out is
+    skipped (it was half the cost of a ring chart).
     """
     if q == p:
         return 0.0, 0.0, True
-    n = row(N, p)
-    Nq = row(N, q)
+    n = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                vertex_corners, p)
+    Nq = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                 vertex_corners, q)
     d = tsub(row(P, q), row(P, p))
     h = dot3(d, n)
     dirv = tsub(d, tscale(h, n))
@@ -142,18 +146,21 @@ def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
         dn = tsub(dn, tscale(dot3(dn, n), n))
         dirv = tsub(dirv, tscale(h / 3.0, dn))
     chord = norm3(d)
-    frame = np.empty((0, 3))
-    L, status = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                             vertex_offsets, vertex_corners, p, q, mode == CHART_GEODESIC, frame,
-                             MAX_CURVE_STEPS, MAX_CURVE_STRETCH * chord)
-    ok = status == WALK_OK
-    if not ok:
+    m = tcross(n, d)
+    Lm = norm3(m)
+    if in_ring:
+        # As normal_curve would: a degenerate plane fails, a face round p is the chord.
+        ok = not (Lm <= 1e-14 * chord or norm3(n) == 0.0)
         L = chord
-        if mode == CHART_GEODESIC:
-            m = tcross(n, d)
-            Lm = norm3(m)
-            if Lm > 0.0:
-                L *= tarc_factor(n, Nq, tscale(1.0 / Lm, m), d)
+    else:
+        L, status = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                                 vertex_offsets, vertex_corners, p, q, mode == CHART_GEODESIC, np.empty((0, 3)),
+                                 MAX_CURVE_STEPS, MAX_CURVE_STRETCH * chord)
+        ok = status == WALK_OK
+        if not ok:
+            L = chord
+    if mode == CHART_GEODESIC and (in_ring or not ok) and Lm > 0.0:
+        L *= tarc_factor(n, Nq, tscale(1.0 / Lm, m), d)
     Ld = norm3(dirv)
     if Ld == 0.0:
         return 0.0, 0.0, False
@@ -227,7 +234,7 @@ def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_fa
                 if seen:
                     continue
                 x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                       twin, vertex_offsets, vertex_corners, p, q, b1, b2, mode)
+                                       twin, vertex_offsets, vertex_corners, p, q, b1, b2, mode, True)
                 chart_vertex[s + used] = q
                 chart_uv[s + used, 0] = x
                 chart_uv[s + used, 1] = y

@@ -24,7 +24,7 @@ import numpy as np
 
 from .._jit import kernel, prange
 from .charts import CREASE_COS, chart_point
-from .geometry import barycentric, cross2, inverse_bilinear
+from .geometry import barycentric, cross2, dot3, fnormal, inverse_bilinear
 
 STATUS_OK = 0
 STATUS_BOUNDARY = 1
@@ -496,8 +496,8 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                     result_status = STATUS_BOUNDARY
                     break
                 g = corner_face[tw]
-                if (face_normals[f, 0] * face_normals[g, 0] + face_normals[f, 1] * face_normals[g, 1]
-                        + face_normals[f, 2] * face_normals[g, 2]) < CREASE_COS:
+                if dot3(fnormal(P, face_normals, face_offsets, face_vertices, f),
+                        fnormal(P, face_normals, face_offsets, face_vertices, g)) < CREASE_COS:
                     creased = True
                 f = g
                 entry = tw

@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from .._jit import kernel
+from ..mesh.normals import face_normal_at, vertex_normal_at
 
 # Statuses of a walk along a normal curve.
 WALK_OK = 0
@@ -93,6 +94,32 @@ def row(A, i):
 
 
 @kernel
+def vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+            vertex_corners, v):
+    """Vertex ``v``'s normal as a tuple: its row of ``N``, or, where the row is zero (a
+    space fills the normals round its region only, :func:`meshslide.mesh.normals.local_normals`),
+    computed on the spot from the positions, to the same bits."""
+    x = N[v, 0]
+    y = N[v, 1]
+    z = N[v, 2]
+    if x == 0.0 and y == 0.0 and z == 0.0:
+        return vertex_normal_at(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                vertex_offsets, vertex_corners, v)
+    return (x, y, z)
+
+
+@kernel
+def fnormal(P, FN, face_offsets, face_vertices, f):
+    """Face ``f``'s unit normal as a tuple: its row of ``FN``, or computed where that is zero."""
+    x = FN[f, 0]
+    y = FN[f, 1]
+    z = FN[f, 2]
+    if x == 0.0 and y == 0.0 and z == 0.0:
+        return face_normal_at(P, face_offsets, face_vertices, f)
+    return (x, y, z)
+
+
+@kernel
 def tsub(a, b):
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
@@ -136,23 +163,29 @@ def tarc_factor(n1, n2, m, d):
     two faces), and the smallest is taken, so a chord on a flat face is never
     lengthened.
     """
+    # Each estimate is taken as s = sin(φ/2) (the min over s is the min over φ, φ ≤ π),
+    # so one asin does for the three: the angle between a and b as half the chord of
+    # their unit vectors, the chord's angle to each from d.  Written with atan2, two asin
+    # and a sin this was a third of a ring chart's cost.
     k1 = dot3(n1, m)
     k2 = dot3(n2, m)
     a = (n1[0] - k1 * m[0], n1[1] - k1 * m[1], n1[2] - k1 * m[2])
     b = (n2[0] - k2 * m[0], n2[1] - k2 * m[1], n2[2] - k2 * m[2])
-    phi = math.atan2(norm3(tcross(a, b)), dot3(a, b))
+    la = norm3(a)
+    lb = norm3(b)
+    if la == 0.0 or lb == 0.0:
+        return 1.0
+    s = 0.5 * math.sqrt((a[0] / la - b[0] / lb) ** 2 + (a[1] / la - b[1] / lb) ** 2 + (a[2] / la - b[2] / lb) ** 2)
     L = norm3(d)
     if L > 0.0:
-        la = norm3(a)
-        lb = norm3(b)
-        if la > 0.0:
-            phi = min(phi, 2.0 * math.asin(min(abs(dot3(d, a)) / (L * la), 1.0)))
-        if lb > 0.0:
-            phi = min(phi, 2.0 * math.asin(min(abs(dot3(d, b)) / (L * lb), 1.0)))
-    h = 0.5 * phi
-    if h < 1e-4:
-        return 1.0 + h * h / 6.0
-    return h / math.sin(h)
+        s = min(s, abs(dot3(d, a)) / (L * la), abs(dot3(d, b)) / (L * lb))
+    if s >= 1.0:
+        return 0.5 * math.pi
+    if s < 0.02:
+        # asin(s)/s by its series; the next term, 35 s^8 / 1152, is below 1e-15 here.
+        s2 = s * s
+        return 1.0 + s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0 + s2 * (5.0 / 112.0)))
+    return math.asin(s) / s
 
 
 @kernel
@@ -205,7 +238,8 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         ``WALK_DEGENERATE``; the length is then the part walked.
     """
     X0 = row(P, s)
-    n0 = row(N, s)
+    n0 = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                 vertex_corners, s)
     d = tsub(row(P, t), X0)
     m = tcross(n0, d)
     Lm = norm3(m)
@@ -218,9 +252,11 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         f = corner_face[vertex_corners[k]]
         if face_has_vertex(face_offsets, face_vertices, f, t):
             L = norm3(d)
+            Nt = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                         vertex_corners, t)
             if arc:
-                L *= tarc_factor(n0, row(N, t), m, d)
-            _turn(frame, n0, row(N, t))
+                L *= tarc_factor(n0, Nt, m, d)
+            _turn(frame, n0, Nt)
             return L, WALK_OK
     # Otherwise the plane leaves s forward (toward t) into one face of its fan, or into
     # several where the fan folds over in the tangent plane: walk each such branch and
@@ -244,9 +280,9 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
                 Y = tlerp(Pa, Pb, tau)
                 if dot3(tsub(Y, X0), w) > 0.0:
                     fr = frame.copy()
-                    L, status = _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, twin,
-                                             s, t, arc, fr, max_steps, min(max_length, best_len), X0, n0, m, w,
-                                             e, Y, tau)
+                    L, status = _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner,
+                                             prev_corner, twin, vertex_offsets, vertex_corners, s, t, arc, fr,
+                                             max_steps, min(max_length, best_len), X0, n0, m, w, e, Y, tau)
                     if status == WALK_OK and L < best_len:
                         best_len = L
                         best_frame[:] = fr
@@ -261,10 +297,15 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
 
 
 @kernel
-def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, twin, s, t, arc, frame,
+def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
+                 vertex_corners, s, t, arc, frame,
                  max_steps, max_length, X0, n0, m, w, exit_h, X, tau_x):
     """The rest of :func:`normal_curve` from its first crossing ``X`` of edge ``exit_h``."""
-    nX = tunit(tlerp(row(N, face_vertices[exit_h]), row(N, face_vertices[next_corner[exit_h]]), tau_x))
+    na = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                 vertex_corners, face_vertices[exit_h])
+    nb = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                 vertex_corners, face_vertices[next_corner[exit_h]])
+    nX = tunit(tlerp(na, nb, tau_x))
     seg = norm3(tsub(X, X0))
     if arc:
         seg *= tarc_factor(n0, nX, m, tsub(X, X0))
@@ -283,7 +324,8 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, tw
             # on another branch of it.
             return length, WALK_LOST
         if face_has_vertex(face_offsets, face_vertices, f, t):
-            Nt = row(N, t)
+            Nt = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                         vertex_corners, t)
             seg = norm3(tsub(row(P, t), X))
             if arc:
                 seg *= tarc_factor(nX, Nt, m, tsub(row(P, t), X))
@@ -315,7 +357,11 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, tw
             e = next_corner[e]
         if best < 0:
             return length, WALK_LOST
-        n_new = tunit(tlerp(row(N, face_vertices[best]), row(N, face_vertices[next_corner[best]]), best_tau))
+        na = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                     vertex_corners, face_vertices[best])
+        nb = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                     vertex_corners, face_vertices[next_corner[best]])
+        n_new = tunit(tlerp(na, nb, best_tau))
         step_v = tsub(bestY, X)
         seg = norm3(step_v)
         if arc:

@@ -99,6 +99,42 @@ def surface_distances(P, face_offsets, face_vertices, corner_face, vertex_offset
     return out_ids, out_d
 
 
+@kernel
+def ball_region(P, referenced, handle, radius):
+    """The referenced vertices closer than ``radius`` to the handle in 3D, in id order, and
+    their distances.  One pass over the positions and nothing else (as numpy, the distance
+    array, mask and gathers of a 221k-vertex mesh took 6 ms; this takes a fraction)."""
+    V = P.shape[0]
+    x0 = P[handle, 0]
+    y0 = P[handle, 1]
+    z0 = P[handle, 2]
+    r2 = radius * radius
+    ids = np.empty(V, np.int64)
+    n = 0
+    for v in range(V):
+        dx = P[v, 0] - x0
+        dy = P[v, 1] - y0
+        dz = P[v, 2] - z0
+        # Compare squares first: most vertices are far, and the root is taken for the few.
+        if dx * dx + dy * dy + dz * dz < r2 * 1.0000001 and referenced[v]:
+            ids[n] = v
+            n += 1
+    out = np.empty(n, np.int64)
+    dist = np.empty(n)
+    k = 0
+    for j in range(n):
+        v = ids[j]
+        dx = P[v, 0] - x0
+        dy = P[v, 1] - y0
+        dz = P[v, 2] - z0
+        d = np.sqrt(dx * dx + dy * dy + dz * dz)
+        if d < radius:
+            out[k] = v
+            dist[k] = d
+            k += 1
+    return out[:k].copy(), dist[:k].copy()
+
+
 def check_handle(mesh, handle) -> int:
     """The handle as a vertex id, checked: an integer in range on a vertex with faces."""
     integral = isinstance(handle, (int, np.integer)) or (isinstance(handle, (float, np.floating)) and float(handle).is_integer())
@@ -128,7 +164,7 @@ def support_region(mesh, handle: int, radius, falloff: Falloff, weights, region:
     t = mesh.topology
     if region not in REGIONS:
         raise SlideError(f"unknown region {region!r}; expected one of {list(REGIONS)}")
-    referenced = np.diff(t.vertex_offsets) > 0
+    referenced = t.referenced
     if weights is not None:
         w = np.asarray(weights, dtype=np.float64)
         if w.shape != (V,):
@@ -153,7 +189,5 @@ def support_region(mesh, handle: int, radius, falloff: Falloff, weights, region:
         order = np.argsort(ids)
         active = ids[order]
         return active, evaluate_falloff(falloff, dist[order] / r)
-    dist = np.linalg.norm(P - P[handle], axis=1)
-    active = np.flatnonzero((dist < r) & referenced).astype(np.int64)
-    f = evaluate_falloff(falloff, dist[active] / r)
-    return active, f
+    active, dist = ball_region(P, referenced, handle, r)
+    return active, evaluate_falloff(falloff, dist / r)

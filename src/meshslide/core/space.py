@@ -16,6 +16,7 @@ into one slide rather than one slide after another.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import NamedTuple, Sequence
 
 import numpy as np
@@ -23,6 +24,7 @@ import numpy as np
 from ..errors import SlideError, first_ids
 from ..mesh import Mesh
 from ..mesh.evaluate import evaluate_points
+from ..mesh.normals import local_normals
 from .charts import CHARTS, build_ring_charts, toward
 from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, locate_targets
 from .falloff import Falloff
@@ -53,8 +55,12 @@ class SlideResult:
 
     Attributes
     ----------
-    positions : (V, 3) float64
-        Every vertex; inactive ones bit-identical to the input.
+    positions : (V, 3) float64, read-only
+        Every vertex; inactive ones bit-identical to the input.  Assembled on first use
+        (a drag on a large mesh need not copy the whole mesh); ``moved`` holds the active
+        rows alone.
+    moved : (A, 3) float64
+        The new positions of the active vertices, ``positions[active]``.
     active : (A,) int64
         The active vertex ids (sorted).
     face : (A,) int64
@@ -77,7 +83,7 @@ class SlideResult:
         The input mesh (the surface the sliding map refers to).
     """
 
-    positions: np.ndarray
+    moved: np.ndarray
     active: np.ndarray
     face: np.ndarray
     face_coords: np.ndarray
@@ -86,6 +92,13 @@ class SlideResult:
     status: np.ndarray
     walked: np.ndarray
     mesh: Mesh
+
+    @cached_property
+    def positions(self) -> np.ndarray:
+        P = self.mesh.vertices.copy()
+        P[self.active] = self.moved
+        P.setflags(write=False)
+        return P
 
     def quality(self) -> dict:
         """How well the slide kept the shape: a report.
@@ -102,7 +115,7 @@ class SlideResult:
         """
         m = self.mesh
         on_face = m.evaluate(self.face, self.face_coords)
-        dist = np.linalg.norm(on_face - self.positions[self.active], axis=1).max(initial=0.0)
+        dist = np.linalg.norm(on_face - self.moved, axis=1).max(initial=0.0)
         touched = np.zeros(m.n_vertices, bool)
         touched[self.active] = True
         t = m.topology
@@ -181,6 +194,16 @@ class SlideResult:
         out = target.vertices.copy()
         out[self.active] = target.evaluate(self.face, self.face_coords)
         return out
+
+
+def _normals_near(mesh: Mesh, seeds: np.ndarray):
+    """The vertex and face normals a space reads: the mesh's own when it has computed them
+    for the whole surface already, else only those round ``seeds`` (the rest are computed
+    on the spot by the kernels that walk there, to the same bits), so that building a
+    space costs what its region costs, not what the mesh does."""
+    if "vertex_normals" in mesh.__dict__:  # a cached_property already evaluated
+        return mesh.vertex_normals, mesh.face_normals
+    return local_normals(mesh.vertices, mesh.topology, seeds)
 
 
 def _check_displacements(displacement, n_handles: int) -> np.ndarray:
@@ -297,7 +320,6 @@ class DeformationSpace:
             raise SlideError(f"unknown boundary mode {boundary!r}; expected one of {list(BOUNDARY_MODES)}")
         self.mesh = mesh
         self.chart, self.transport, self.region, self.boundary = chart, transport, region, boundary
-        N = mesh.vertex_normals
         P = mesh.vertices
         t = mesh.topology
         regions = []
@@ -307,6 +329,8 @@ class DeformationSpace:
             regions.append((v, active, f))
         self.handles = tuple(r[0] for r in regions)
         self.active = np.unique(np.concatenate([r[1] for r in regions])).astype(np.int64)
+        N, FN = _normals_near(mesh, np.concatenate([self.active, np.array(self.handles, dtype=np.int64)]))
+        self._N, self._FN = N, FN
         zero = self.active[np.linalg.norm(N[self.active], axis=1) == 0]
         no_normal = [v for v in self.handles if not np.any(N[v])]
         if zero.size or no_normal:
@@ -314,10 +338,10 @@ class DeformationSpace:
             raise SlideError(f"vertices {first_ids(bad)} have no normal (all their faces are degenerate); cannot slide them")
         A, H = self.active.size, len(handles)
         self._mode = CHARTS[chart]
-        self._max_face = int(t.face_sizes.max()) if t.n_faces else 3
+        self._max_face = t.max_face_size
         (self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self.chart_ok,
          self._ring_offsets, self._ring_slots) = build_ring_charts(
-            P, N, mesh.face_normals, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner, t.twin,
+            P, N, FN, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner, t.twin,
             t.vertex_offsets, t.vertex_corners, self.active, self._mode)
         self.falloffs = np.zeros((H, A))
         self.frame_sets = np.zeros((H, A, 2, 3))
@@ -422,7 +446,7 @@ class DeformationSpace:
         distance along it (H, A), and the same direction in 3D (H, A, 3)."""
         m = self.mesh
         t = m.topology
-        out = [toward(m.vertices, m.vertex_normals, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
+        out = [toward(m.vertices, self._N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
                       t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, self.active, self.basis, h,
                       self._mode) for h in self.handles]
         return tuple(np.stack([o[k] for o in out]) for k in range(3))
@@ -431,14 +455,13 @@ class DeformationSpace:
         m = self.mesh
         tp = m.topology
         face, coords, status, walked = locate_targets(
-            m.vertices, m.vertex_normals, m.face_normals, tp.face_offsets, tp.face_vertices, tp.corner_face, tp.next_corner,
+            m.vertices, self._N, self._FN, tp.face_offsets, tp.face_vertices, tp.corner_face, tp.next_corner,
             tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, self._max_face, self.active,
             self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self._ring_offsets, self._ring_slots,
             np.ascontiguousarray(targets),
             self._mode, MAX_WALK_FACES, self.boundary == "slide")
-        positions = m.vertices.copy()
-        positions[self.active] = evaluate_points(m.vertices, tp.face_offsets, tp.face_vertices, face, coords)
-        return SlideResult(positions, self.active, face, coords, self.falloff, dp, status, walked, m)
+        moved = evaluate_points(m.vertices, tp.face_offsets, tp.face_vertices, face, coords)
+        return SlideResult(moved, self.active, face, coords, self.falloff, dp, status, walked, m)
 
 
 def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, **options) -> SlideResult:

@@ -14,6 +14,7 @@ and a vertex whose faces form two fans are all found while building it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -73,6 +74,18 @@ class Topology:
     @property
     def face_sizes(self) -> np.ndarray:
         return np.diff(self.face_offsets)
+
+    @cached_property
+    def max_face_size(self) -> int:
+        """The most corners of any face (3 for an empty mesh)."""
+        return int(self.face_sizes.max()) if self.n_faces else 3
+
+    @cached_property
+    def referenced(self) -> np.ndarray:
+        """(V,) bool, read-only: the vertices that some face uses."""
+        r = np.diff(self.vertex_offsets) > 0
+        r.setflags(write=False)
+        return r
 
     def boundary_loops(self) -> list[np.ndarray]:
         """The boundary loops, each an array of vertex ids in order (the mesh's interior on the left)."""

@@ -41,16 +41,27 @@ def _faces_to_csr(faces) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _check_vertices(vertices) -> np.ndarray:
-    try:
-        V = np.array(vertices, dtype=np.float64, copy=True, order="C")
-    except (TypeError, ValueError) as exc:
-        raise MeshError(f"vertices must be an (n, 3) array of numbers: {exc}") from exc
+    # An array nobody can write any more (read-only, owning its data: a SlideResult's
+    # positions, a frame read from a file and handed over) is shared instead of copied:
+    # on a 221k-vertex mesh the copy was a third of a 500-vertex stroke.
+    if (isinstance(vertices, np.ndarray) and vertices.dtype == np.float64 and not vertices.flags.writeable
+            and vertices.flags.owndata and vertices.flags.c_contiguous):
+        V = vertices
+    else:
+        try:
+            V = np.array(vertices, dtype=np.float64, copy=True, order="C")
+        except (TypeError, ValueError) as exc:
+            raise MeshError(f"vertices must be an (n, 3) array of numbers: {exc}") from exc
     if V.ndim != 2 or V.shape[1] != 3:
         raise MeshError(f"vertices must have shape (n, 3); got {V.shape}")
-    bad = np.flatnonzero(~np.isfinite(V).all(axis=1))
-    if bad.size:
-        raise MeshError(f"vertex {int(bad[0])} has a NaN or infinite coordinate {V[bad[0]].tolist()}; bad vertices: {first_ids(bad)}")
-    V.setflags(write=False)
+    # One sum finds any NaN or infinity (they survive a sum; a finite overflow is checked
+    # again row by row): a tenth of the time of the elementwise test it stands in front of.
+    if not np.isfinite(V.sum()):
+        bad = np.flatnonzero(~np.isfinite(V).all(axis=1))
+        if bad.size:
+            raise MeshError(f"vertex {int(bad[0])} has a NaN or infinite coordinate {V[bad[0]].tolist()}; bad vertices: {first_ids(bad)}")
+    if V.flags.writeable:
+        V.setflags(write=False)
     return V
 
 
@@ -60,7 +71,8 @@ class Mesh:
     Parameters
     ----------
     vertices : (V, 3) array_like of float
-        Positions; copied to float64 and made read-only.
+        Positions; copied to float64 and made read-only (a read-only float64 array that
+        owns its data is shared as it is).
     faces : list of index lists, or (F, k) int array
         Each face's vertices counter-clockwise seen from outside.
     corner_data, vertex_data, face_data : mapping of name to array, optional
@@ -226,6 +238,10 @@ class Mesh:
     # ------------------------------------------------------------------ derived meshes
     def with_positions(self, vertices, *, corner_data=None, vertex_data=None) -> "Mesh":
         """The same faces and attributes at new positions; the connectivity is shared, not rebuilt.
+
+        The positions are copied, unless they are a read-only float64 array that owns its
+        data (as :attr:`SlideResult.positions` is): nobody can change those, so they are
+        shared, and a brush stroke or an animation frame pays nothing for them.
 
         ``corner_data`` / ``vertex_data``, when given, replace those attributes by name
         (for example UVs carried along a slide, :meth:`SlideResult.carry`).

@@ -21,7 +21,82 @@ import numpy as np
 
 from .._jit import kernel, prange
 
-__all__ = ["face_vector_areas", "vertex_normals", "unit_rows"]
+__all__ = ["face_vector_areas", "vertex_normals", "unit_rows", "local_normals", "vertex_normal_at", "face_normal_at"]
+
+
+@kernel
+def _newell(P, face_offsets, face_vertices, f):
+    """Face ``f``'s vector area, ``(x, y, z)``."""
+    s = face_offsets[f]
+    n = face_offsets[f + 1] - s
+    o = face_vertices[s]
+    ox, oy, oz = P[o, 0], P[o, 1], P[o, 2]
+    x = 0.0
+    y = 0.0
+    z = 0.0
+    # Relative to the first corner, so far-from-origin meshes lose no digits.
+    for j in range(n):
+        a = face_vertices[s + j]
+        b = face_vertices[s + (j + 1) % n]
+        ax, ay, az = P[a, 0] - ox, P[a, 1] - oy, P[a, 2] - oz
+        bx, by, bz = P[b, 0] - ox, P[b, 1] - oy, P[b, 2] - oz
+        x += ay * bz - az * by
+        y += az * bx - ax * bz
+        z += ax * by - ay * bx
+    return 0.5 * x, 0.5 * y, 0.5 * z
+
+
+@kernel
+def _unit(x, y, z):
+    L = math.sqrt(x * x + y * y + z * z)
+    if L > 0.0:
+        return x / L, y / L, z / L
+    return 0.0, 0.0, 0.0
+
+
+@kernel
+def face_normal_at(P, face_offsets, face_vertices, f):
+    """Face ``f``'s unit normal, bit for bit the row of :func:`face_vector_areas` made unit."""
+    x, y, z = _newell(P, face_offsets, face_vertices, f)
+    return _unit(x, y, z)
+
+
+@kernel
+def _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                vertex_corners, face_normals, v, inline):
+    """Vertex ``v``'s unit normal from its fan; ``inline`` computes the face normals on the
+    spot instead of reading ``face_normals`` (same arithmetic, so the same bits)."""
+    x = 0.0
+    y = 0.0
+    z = 0.0
+    for k in range(vertex_offsets[v], vertex_offsets[v + 1]):
+        h = vertex_corners[k]
+        a = face_vertices[next_corner[h]]
+        b = face_vertices[prev_corner[h]]
+        e1x, e1y, e1z = P[a, 0] - P[v, 0], P[a, 1] - P[v, 1], P[a, 2] - P[v, 2]
+        e2x, e2y, e2z = P[b, 0] - P[v, 0], P[b, 1] - P[v, 1], P[b, 2] - P[v, 2]
+        cx = e1y * e2z - e1z * e2y
+        cy = e1z * e2x - e1x * e2z
+        cz = e1x * e2y - e1y * e2x
+        w = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), e1x * e2x + e1y * e2y + e1z * e2z)
+        f = corner_face[h]
+        if inline:
+            fx, fy, fz = face_normal_at(P, face_offsets, face_vertices, f)
+        else:
+            fx, fy, fz = face_normals[f, 0], face_normals[f, 1], face_normals[f, 2]
+        x += w * fx
+        y += w * fy
+        z += w * fz
+    return _unit(x, y, z)
+
+
+@kernel
+def vertex_normal_at(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                     vertex_corners, v):
+    """Vertex ``v``'s unit normal computed from the positions alone, bit for bit the row of
+    :func:`vertex_normals`."""
+    return _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                       vertex_corners, np.zeros((0, 3)), v, True)
 
 
 @kernel(parallel=True)
@@ -29,25 +104,7 @@ def _face_vector_areas(P, face_offsets, face_vertices):
     F = face_offsets.size - 1
     out = np.zeros((F, 3))
     for f in prange(F):
-        s = face_offsets[f]
-        n = face_offsets[f + 1] - s
-        o = face_vertices[s]
-        ox, oy, oz = P[o, 0], P[o, 1], P[o, 2]
-        x = 0.0
-        y = 0.0
-        z = 0.0
-        # Relative to the first corner, so far-from-origin meshes lose no digits.
-        for j in range(n):
-            a = face_vertices[s + j]
-            b = face_vertices[s + (j + 1) % n]
-            ax, ay, az = P[a, 0] - ox, P[a, 1] - oy, P[a, 2] - oz
-            bx, by, bz = P[b, 0] - ox, P[b, 1] - oy, P[b, 2] - oz
-            x += ay * bz - az * by
-            y += az * bx - ax * bz
-            z += ax * by - ay * bx
-        out[f, 0] = 0.5 * x
-        out[f, 1] = 0.5 * y
-        out[f, 2] = 0.5 * z
+        out[f, 0], out[f, 1], out[f, 2] = _newell(P, face_offsets, face_vertices, f)
     return out
 
 
@@ -57,29 +114,78 @@ def _vertex_normals(P, face_offsets, face_vertices, corner_face, next_corner, pr
     V = vertex_offsets.size - 1
     out = np.zeros((V, 3))
     for v in prange(V):
-        x = 0.0
-        y = 0.0
-        z = 0.0
-        for k in range(vertex_offsets[v], vertex_offsets[v + 1]):
-            h = vertex_corners[k]
-            a = face_vertices[next_corner[h]]
-            b = face_vertices[prev_corner[h]]
-            e1x, e1y, e1z = P[a, 0] - P[v, 0], P[a, 1] - P[v, 1], P[a, 2] - P[v, 2]
-            e2x, e2y, e2z = P[b, 0] - P[v, 0], P[b, 1] - P[v, 1], P[b, 2] - P[v, 2]
-            cx = e1y * e2z - e1z * e2y
-            cy = e1z * e2x - e1x * e2z
-            cz = e1x * e2y - e1y * e2x
-            w = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), e1x * e2x + e1y * e2y + e1z * e2z)
-            f = corner_face[h]
-            x += w * face_normals[f, 0]
-            y += w * face_normals[f, 1]
-            z += w * face_normals[f, 2]
-        L = math.sqrt(x * x + y * y + z * z)
-        if L > 0.0:
-            out[v, 0] = x / L
-            out[v, 1] = y / L
-            out[v, 2] = z / L
+        out[v, 0], out[v, 1], out[v, 2] = _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner,
+                                                      prev_corner, vertex_offsets, vertex_corners, face_normals,
+                                                      v, False)
     return out
+
+
+@kernel
+def _around(face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners, seeds, n_vertices):
+    """The vertices of every face round the seed vertices (seeds included), and every face
+    round those vertices (what their normals are made of)."""
+    seen_v = np.zeros(n_vertices, np.bool_)
+    seen_f = np.zeros(face_offsets.size - 1, np.bool_)
+    verts = []
+    for i in range(seeds.size):
+        p = seeds[i]
+        for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
+            f = corner_face[vertex_corners[k]]
+            if seen_f[f]:
+                continue
+            seen_f[f] = True
+            for c in range(face_offsets[f], face_offsets[f + 1]):
+                q = face_vertices[c]
+                if not seen_v[q]:
+                    seen_v[q] = True
+                    verts.append(q)
+    seen_f[:] = False
+    faces = []
+    for q in verts:
+        for k in range(vertex_offsets[q], vertex_offsets[q + 1]):
+            f = corner_face[vertex_corners[k]]
+            if not seen_f[f]:
+                seen_f[f] = True
+                faces.append(f)
+    return np.array(verts, dtype=np.int64), np.array(faces, dtype=np.int64)
+
+
+@kernel(parallel=True)
+def _fill_normals(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                  vertex_corners, verts, faces, N, FN):
+    for i in prange(faces.size):
+        f = faces[i]
+        FN[f, 0], FN[f, 1], FN[f, 2] = face_normal_at(P, face_offsets, face_vertices, f)
+    for i in prange(verts.size):
+        v = verts[i]
+        N[v, 0], N[v, 1], N[v, 2] = _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner,
+                                                prev_corner, vertex_offsets, vertex_corners, FN, v, False)
+
+
+def local_normals(P, topology, seeds):
+    """Vertex and face normals round ``seeds`` only: (V, 3) and (F, 3) arrays, zero elsewhere.
+
+    Filled are the normals of every vertex of the seeds' faces and of the faces round
+    those vertices; the
+    values are bit for bit those of :func:`vertex_normals` and the unit rows of
+    :func:`face_vector_areas`.  The kernels that walk beyond (normal curves, the locate
+    walk) compute a zero row on the spot (:func:`vertex_normal_at`), so a slide's cost
+    follows its region, not the mesh: the whole mesh's normals were 80 of the 110 ms of
+    a 500-vertex stroke on a 221k-vertex sphere.  ``np.zeros`` maps untouched pages
+    lazily, so the unfilled rows cost nothing either.
+    """
+    t = topology
+    seeds = np.ascontiguousarray(seeds, dtype=np.int64)
+    verts, faces = _around(t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets, t.vertex_corners,
+                           seeds, t.n_vertices)
+    N = np.zeros((t.n_vertices, 3))
+    FN = np.zeros((t.n_faces, 3))
+    if faces.size:
+        _fill_normals(P, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
+                      t.vertex_offsets, t.vertex_corners, verts, faces, N, FN)
+    N.setflags(write=False)
+    FN.setflags(write=False)
+    return N, FN
 
 
 @kernel(parallel=True)
