@@ -61,7 +61,7 @@ def cost(tmp: pathlib.Path, n_frames: int = 24, radius: float = 2.55):
     rest = Deformer(parse_rig({**rig, "mode": "rest"}), str(path))
     times = per_frame.times()
     per_frame.frame(times[0]), rest.frame(times[0])  # compile / load the kernels, build the rest space
-    rows = {k: [] for k in ("read", "slide", "normals", "space", "slide_rest", "write")}
+    rows = {k: [] for k in ("read", "slide", "space", "slide_rest", "write")}
     active = []
 
     def timed(key, fn):
@@ -76,10 +76,12 @@ def cost(tmp: pathlib.Path, n_frames: int = 24, radius: float = 2.55):
         fr = timed("slide", lambda: per_frame.frame(t))
         rows["slide"][-1] = tuple(x - y for x, y in zip(rows["slide"][-1], rows["read"][-1]))
         active.append(fr.moved.size)
-        # The same slide in its two parts: the frame's vertex normals, then the space and displacement.
-        posed = per_frame.mesh.with_positions(P.astype(np.float64))
-        timed("normals", lambda: posed.vertex_normals)
-        timed("space", lambda: ms.DeformationSpace.from_handles(posed, list(per_frame.handles)).displace(D))
+        # The engine's part alone: the space and displacement on the frame's mesh (normals
+        # round the region only), without the deformer's bookkeeping.
+        P64 = P.astype(np.float64)
+        P64.setflags(write=False)
+        timed("space", lambda: ms.DeformationSpace.from_handles(per_frame.mesh.with_positions(P64),
+                                                                list(per_frame.handles)).displace(D))
         timed("slide_rest", lambda: rest.frame(t))
         rows["slide_rest"][-1] = tuple(x - y for x, y in zip(rows["slide_rest"][-1], rows["read"][-1]))
     # Writing: every frame's points as a time sample of a layer holding the mesh, then the export.
@@ -179,8 +181,8 @@ def main():
         f"| read the frame's points and locators from the USD crate file | {c['read'][0]:.2f} | {c['read'][1]:.2f} |",
         f"| write the frame's points (a time sample + its share of the export) | {c['write'][0]:.2f} | {c['write'][1]:.2f} |",
         f"| slide, per-frame mode (normals, space and displacement on the frame) | {c['slide'][0]:.2f} | {c['slide'][1]:.2f} |",
-        f"| the same in two parts: the vertex normals of the whole frame | {c['normals'][0]:.2f} | {c['normals'][1]:.2f} |",
-        f"| and the space and displacement of the active vertices | {c['space'][0]:.2f} | {c['space'][1]:.2f} |",
+        f"| of which the engine: space and displacement (normals round the region only) | {c['space'][0]:.2f} | "
+        f"{c['space'][1]:.2f} |",
         f"| slide, rest mode (displacement on the rest pose, its map evaluated on the frame) | {c['slide_rest'][0]:.2f} | "
         f"{c['slide_rest'][1]:.2f} |",
         "",

@@ -3,6 +3,7 @@
 
 from .falloff import FALLOFFS, evaluate_falloff
 from .space import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, DeformationSpace, Handle, SlideResult, slide
+from .strokes import Strokes
 
-__all__ = ["DeformationSpace", "Handle", "SlideResult", "slide", "FALLOFFS", "evaluate_falloff",
+__all__ = ["DeformationSpace", "Handle", "SlideResult", "slide", "Strokes", "FALLOFFS", "evaluate_falloff",
            "STATUS_OK", "STATUS_BOUNDARY", "STATUS_STALLED"]

@@ -81,6 +81,10 @@ class SlideResult:
         Faces crossed beyond the vertex's 1-ring to reach the landing face.
     mesh : Mesh
         The input mesh (the surface the sliding map refers to).
+    base : (V, 3) float64, optional
+        Where the vertices stood before the slide, when that is not ``mesh.vertices``
+        (a stroke of :class:`~meshslide.core.strokes.Strokes`: the surface is the
+        reference, the vertices were where the earlier strokes left them).
     """
 
     moved: np.ndarray
@@ -92,10 +96,11 @@ class SlideResult:
     status: np.ndarray
     walked: np.ndarray
     mesh: Mesh
+    base: np.ndarray | None = None
 
     @cached_property
     def positions(self) -> np.ndarray:
-        P = self.mesh.vertices.copy()
+        P = (self.mesh.vertices if self.base is None else self.base).copy()
         P[self.active] = self.moved
         P.setflags(write=False)
         return P
@@ -196,13 +201,21 @@ class SlideResult:
         return out
 
 
-def _normals_near(mesh: Mesh, seeds: np.ndarray):
+def _normals_near(mesh: Mesh, handles, active):
     """The vertex and face normals a space reads: the mesh's own when it has computed them
-    for the whole surface already, else only those round ``seeds`` (the rest are computed
-    on the spot by the kernels that walk there, to the same bits), so that building a
-    space costs what its region costs, not what the mesh does."""
+    for the whole surface already, else only those round the region (the rest are
+    computed on the spot by the kernels that walk there, to the same bits), so that
+    building a space costs what its region costs, not what the mesh does.
+
+    Filling a wider ball instead (twice the region's reach, as far as a normal curve from
+    the handle may run before it gives up) spares the on-the-spot normals of the curves
+    that do not arrive, but was measured no faster where a third of them run into the
+    eye (the ICT brow, 6 ms a stroke either way) and slower where they all arrive (500
+    vertices on a 221k-vertex sphere: 3.3 ms became 6.3 ms).
+    """
     if "vertex_normals" in mesh.__dict__:  # a cached_property already evaluated
         return mesh.vertex_normals, mesh.face_normals
+    seeds = np.concatenate([active, np.asarray(handles, dtype=np.int64)])
     return local_normals(mesh.vertices, mesh.topology, seeds)
 
 
@@ -329,7 +342,7 @@ class DeformationSpace:
             regions.append((v, active, f))
         self.handles = tuple(r[0] for r in regions)
         self.active = np.unique(np.concatenate([r[1] for r in regions])).astype(np.int64)
-        N, FN = _normals_near(mesh, np.concatenate([self.active, np.array(self.handles, dtype=np.int64)]))
+        N, FN = _normals_near(mesh, self.handles, self.active)
         self._N, self._FN = N, FN
         zero = self.active[np.linalg.norm(N[self.active], axis=1) == 0]
         no_normal = [v for v in self.handles if not np.any(N[v])]
@@ -464,10 +477,19 @@ class DeformationSpace:
         return SlideResult(moved, self.active, face, coords, self.falloff, dp, status, walked, m)
 
 
-def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, **options) -> SlideResult:
+def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, *, steps=1,
+          **options) -> SlideResult:
     """Slide the vertices around ``handle`` over the surface by ``displacement``.
 
     The one-off form of ``DeformationSpace(mesh, handle, radius, falloff, weights,
     **options).displace(displacement)``; see :class:`DeformationSpace` for the parameters.
+    ``steps=k`` > 1 applies the displacement in ``k`` parts, each on the positions the
+    last one left, every landing point kept on the input surface
+    (:class:`~meshslide.core.strokes.Strokes`): the incremental brush's result, to which
+    the parts converge as ``k`` grows.  One step (the default) is the paper's slide.
     """
-    return DeformationSpace(mesh, handle, radius, falloff, weights, **options).displace(displacement)
+    if steps == 1 and not isinstance(steps, (bool, np.bool_)):
+        return DeformationSpace(mesh, handle, radius, falloff, weights, **options).displace(displacement)
+    from .strokes import Strokes
+
+    return Strokes(mesh, **options).stroke(handle, displacement, radius, falloff, weights, steps=steps)

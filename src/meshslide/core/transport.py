@@ -44,6 +44,11 @@ TRANSPORT_PAPER = 0
 TRANSPORT_NORMAL_CURVE = 1
 TRANSPORT_UPWIND = 2
 TRANSPORTS = {"paper": TRANSPORT_PAPER, "normal-curve": TRANSPORT_NORMAL_CURVE, "upwind": TRANSPORT_UPWIND}
+# A normal curve from the handle gives up when it is this many times longer than the
+# chord to its vertex (a curve that long has gone round a fold; the vertex is settled
+# from its neighbours instead).  4 and 2 gave the same curves on every mesh of the
+# tests; 2 halves what a curve that does not arrive costs.
+TRANSPORT_STRETCH = 2.0
 
 
 @kernel
@@ -300,8 +305,9 @@ def _upwind_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, 
     return frames, done, dist
 
 
-def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096, stretch=4.0, seed_edges=3.0):
+def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096, stretch=None, seed_edges=3.0):
     """The region basis ``{a1', a2'}`` at every active vertex, as (A, 2, 3) float64."""
+    stretch = TRANSPORT_STRETCH if stretch is None else stretch
     t = mesh.topology
     V = mesh.n_vertices
     local = np.full(V, -1, np.int64)

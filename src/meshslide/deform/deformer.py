@@ -237,7 +237,9 @@ class Deformer:
         base = self.animation.points32(time)
         D = self.displacements(time)
         t_read = perf_counter() - t0
-        posed = self.mesh.with_positions(base.astype(np.float64))
+        P = base.astype(np.float64)
+        P.setflags(write=False)  # handed over: the mesh shares it instead of copying
+        posed = self.mesh.with_positions(P)
         try:
             if self.rig.mode == "per-frame":
                 res = self._space(posed).displace(D)

@@ -1,0 +1,141 @@
+"""Strokes one after another without drift, exact undo, and slides in steps (issue 3)."""
+
+import numpy as np
+import pytest
+from numba import njit
+
+import accuracy as A
+import meshes as Z
+import reference as R
+import meshslide as ms
+from meshslide.core.strokes import _closest_on_face, home_locations
+from meshslide.errors import SlideError
+
+
+@njit(cache=False)
+def _brute_distance(P, face_offsets, face_vertices, X):
+    out = np.empty(X.shape[0])
+    for i in range(X.shape[0]):
+        best = np.inf
+        for f in range(face_offsets.size - 1):
+            best = min(best, _closest_on_face(P, face_offsets, face_vertices, f, X[i, 0], X[i, 1], X[i, 2])[2])
+        out[i] = np.sqrt(best)
+    return out
+
+
+def _distance_to_reference(m, P):
+    """Each vertex's distance from the reference surface: the closest point over every face."""
+    return _brute_distance(m.vertices, m.face_offsets, m.face_vertices, np.ascontiguousarray(P))
+
+
+def _strokes(m, k):
+    rng = np.random.default_rng(5)
+    for j in range(k):
+        h = [100, 130, 160][j % 3]
+        yield h, rng.normal(size=3)
+
+
+def test_strokes_never_leave_the_original_surface_and_chained_slides_do():
+    V, F = Z.quad_sphere(16)
+    m = ms.Mesh(V, F)
+    e = m.mean_edge_length
+    strokes = ms.Strokes(m)
+    chained = m
+    for h, direction in _strokes(m, 9):
+        cur = strokes.mesh
+        d = np.cross(cur.vertex_normals[h], direction)
+        d *= 2.0 * e / np.linalg.norm(d)
+        res = strokes.stroke(h, d, radius=6 * e)
+        chained = chained.with_positions(ms.slide(chained, h, d, radius=6 * e).positions)
+        assert np.all(res.status == ms.STATUS_OK)
+        assert res.mesh is m and np.array_equal(res.positions, strokes.positions)
+    # Every vertex is where its sliding map to the original mesh says, bit for bit ...
+    assert np.array_equal(m.evaluate(strokes.face, strokes.face_coords), strokes.positions)
+    assert np.abs(strokes.positions - m.vertices).max() > 2 * e
+    # ... on the original surface, while slides chained on each other's results sink off it.
+    on = _distance_to_reference(m, strokes.positions)
+    off = _distance_to_reference(m, chained.vertices)
+    assert on.max() <= 1e-12 * e
+    assert off.max() > 1e-4 * e, off.max()
+
+
+def test_undo_and_redo_restore_exactly():
+    V, F = Z.quad_sphere(12)
+    m = ms.Mesh(V, F)
+    strokes = ms.Strokes(m)
+    states = [(strokes.positions, strokes.face, strokes.face_coords)]
+    for h, direction in _strokes(m, 3):
+        d = np.cross(strokes.mesh.vertex_normals[h], direction)
+        strokes.stroke(h, 0.1 * d / np.linalg.norm(d), radius=0.5)
+        states.append((strokes.positions, strokes.face, strokes.face_coords))
+    for k in (2, 1, 0):
+        assert strokes.undo()
+        assert all(np.array_equal(a, b) for a, b in zip((strokes.positions, strokes.face, strokes.face_coords), states[k]))
+    assert not strokes.undo()
+    assert strokes.redo() and np.array_equal(strokes.positions, states[1][0])
+    strokes.stroke(100, [0.0, 0.0, 0.0], radius=0.5)  # a new stroke drops what could be redone
+    assert not strokes.redo()
+    assert np.array_equal(strokes.positions, states[1][0])  # a zero stroke moves nothing
+
+
+def test_a_vertex_home_is_its_own_corner():
+    for V, F in (Z.quad_sphere(6), Z.icosphere(2), Z.ngon_plane(n_rings=4)):
+        m = ms.Mesh(V, F)
+        face, coords = home_locations(m)
+        assert np.array_equal(m.evaluate(face, coords), m.vertices)
+
+
+def test_one_step_is_the_paper_slide_on_the_reference():
+    V, F, h, d, r, ref, proj = A.case("quad_sphere", r=0.5)
+    m = ms.Mesh(V, F)
+    a = ms.slide(m, h, d, radius=r)
+    b = ms.Strokes(m).stroke(h, d, radius=r)
+    assert np.array_equal(a.active, b.active)
+    assert np.abs(a.positions - b.positions).max() <= 1e-12
+
+
+@pytest.mark.parametrize("name, kw", [("quad_sphere", {"r": 0.7}), ("cylinder", {"angle": 45.0, "r": 0.7})])
+def test_steps_converge_as_their_count_grows(name, kw):
+    """|d| = r/2 in 1, 2, 4, 8 steps: the differences between successive counts shrink
+    (first order: they halve), every step stays on the surface, and the result stays
+    within the accuracy targets on the cylinder, where the incremental slide and the
+    paper's coincide."""
+    V, F, h, d, r, ref, proj = A.case(name, **kw)
+    d = d / np.linalg.norm(d) * 0.5 * r
+    m = ms.Mesh(V, F)
+    results = {k: ms.slide(m, h, d, radius=r, steps=k) for k in (1, 2, 4, 8)}
+    change = [np.abs(results[2 * k].positions - results[k].positions).max() for k in (1, 2, 4)]
+    for res in results.values():
+        assert np.all(res.status == ms.STATUS_OK)
+        assert np.abs(m.evaluate(res.face, res.face_coords) - res.positions[res.active]).max() <= 1e-12
+    if name == "quad_sphere":
+        assert change[2] < 0.6 * change[1] < 0.36 * change[0], change
+    else:
+        assert max(change) < 1e-3 * r, change
+        res = results[8]
+        f = res.falloff
+        n0 = m.vertex_normals[h]
+        dp = f * np.linalg.norm(d - (d @ n0) * n0)
+        err = R.tangential_error(res.positions[res.active], R.cylinder_reference(V[res.active], f, d, V[h], 1.0),
+                                 dp, proj)[f > 0.1]
+        assert err.mean() <= 0.005 and err.max() <= 0.02, (err.mean(), err.max())
+
+
+@pytest.mark.parametrize("steps", [0, -1, 1.5, "auto", True])
+def test_bad_step_counts_are_refused(steps):
+    V, F = Z.quad_sphere(6)
+    m = ms.Mesh(V, F)
+    with pytest.raises(SlideError, match="steps"):
+        ms.slide(m, 0, [0.1, 0, 0], radius=0.5, steps=steps)
+
+
+def test_strokes_carry_uvs_from_the_reference():
+    V, F = Z.plane_grid(12, 12, size=1.0)
+    m = ms.Mesh(V, F)
+    uv = m.vertices[:, :2].copy()
+    strokes = ms.Strokes(m)
+    for _ in range(3):
+        res = strokes.stroke(78, [0.05, 0.02, 0.0], radius=0.3)
+    new_uv, _ = res.carry(uv)
+    # On the flat grid the UVs are the positions: carried from the reference, they follow.
+    assert np.abs(new_uv[res.active] - strokes.positions[res.active, :2]).max() <= 1e-12
