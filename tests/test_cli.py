@@ -51,6 +51,17 @@ def test_slide_with_near_and_sliding_map(grid, tmp_path, capsys):
     assert np.array_equal(res.vertices, want.positions)
 
 
+def test_slide_in_steps(grid, tmp_path, capsys):
+    out_mesh = tmp_path / "out.obj"
+    code, out, err = run(["slide", grid, out_mesh, "--handle", 220, "-d", 0.1, 0.05, 0, "--radius", 0.4,
+                          "--steps", 4], capsys)
+    assert code == 0, err
+    src = ms.load(grid)
+    want = ms.slide(src, 220, [0.1, 0.05, 0], radius=0.4, steps=4)
+    assert np.allclose(ms.load(out_mesh).vertices, want.positions, atol=1e-9)  # OBJ keeps 10+ digits
+    assert not np.allclose(want.positions, src.vertices)
+
+
 def test_slide_with_weights(grid, tmp_path, capsys):
     w = np.zeros(441)
     w[200:240] = 0.5
@@ -78,6 +89,7 @@ def test_slide_with_weights(grid, tmp_path, capsys):
         (["slide", "{missing}", "{out}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "1"], "no such file"),
         (["slide", "{bad}", "{out}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "1"], "non-manifold edge"),
         (["slide", "{grid}", "{outbad}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "1"], "unknown mesh format"),
+        (["slide", "{grid}", "{out}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "1", "--steps", "0"], "--steps must be"),
         (["info"], "the following arguments are required"),
         (["frobnicate"], "invalid choice"),
     ],

@@ -89,6 +89,24 @@ def test_picking_takes_the_vertex_nearest_the_hit_and_is_fast_on_50k_faces():
 # --------------------------------------------------------------------------- the session
 
 
+def test_a_long_brush_session_never_leaves_the_original_sphere():
+    """Ten strokes over the same spot: every committed vertex stays where its sliding map
+    to the original mesh says (ms.Strokes), instead of sinking stroke by stroke."""
+    m = sphere(12)
+    s = BrushSession(m, radius=0.6)
+    for k in range(10):
+        angle = 0.7 * k
+        assert s.press([0.0, 0.0, 3.0], [0, 0, -1]) is not None
+        s.drag([0.12 * np.cos(angle), 0.12 * np.sin(angle), 0.0])
+        assert s.release()
+    P = s.mesh.vertices
+    assert np.array_equal(m.evaluate(s.strokes.face, s.strokes.face_coords), P)
+    assert np.abs(P - m.vertices).max() > 0.05
+    # Within the original faces' own distance from the unit sphere, not below it.
+    assert (np.linalg.norm(P, axis=1) - 1).min() >= (np.linalg.norm(m.evaluate(
+        np.arange(m.n_faces), np.full((m.n_faces, 2), 0.5)), axis=1) - 1).min() - 1e-12
+
+
 def test_press_drag_release_undo_redo_are_exact():
     m = grid(24)
     s = BrushSession(m, radius=0.5)
@@ -108,7 +126,10 @@ def test_press_drag_release_undo_redo_are_exact():
     assert np.array_equal(b.positions[inactive], P0[inactive])
     assert s.release() and not s.pressed and s.can_undo and not s.can_redo
     slid = s.mesh.vertices.copy()
-    assert np.array_equal(slid, b.positions)
+    # The commit takes the preview back onto the original surface (ms.Strokes): on the
+    # flat grid that changes it by rounding only, and the sliding map is to the original.
+    assert np.abs(slid - b.positions).max() <= 1e-12
+    assert np.array_equal(m.evaluate(s.strokes.face, s.strokes.face_coords), slid)
     # A second stroke on the slid mesh, then undo twice and redo twice: exact arrays.
     s.press([-0.2, 0.1, 2.0], [0, 0, -1])
     s.drag([0.0, 0.07, 0.0])

@@ -274,8 +274,20 @@ def cmd_slide(args, out: _Out) -> int:
         raise MeshslideError("give --handle ID (or --near X Y Z) and --displacement DX DY DZ, or --handles FILE.json")
     with out.status("deformation space and slide"):
         t0 = time.perf_counter()
-        space = _space(mesh, args, handles)
-        res = space.displace(np.array(ds, float) if handles else args.displacement)
+        if args.steps != 1:
+            if handles is not None:
+                raise MeshslideError("--steps works with one handle (--handle or --near), not with --handles")
+            if args.steps < 1:
+                raise MeshslideError(f"--steps must be 1 or more; got {args.steps}")
+            from . import Strokes
+
+            space = _space(mesh, args)  # checks the handle, region and options
+            opts = dict(chart=args.chart, transport=args.transport, region=args.region, boundary=args.boundary)
+            res = Strokes(mesh, **opts).stroke(space.handle, args.displacement, args.radius, args.falloff,
+                                               _weights(args.weights, mesh), steps=args.steps)
+        else:
+            space = _space(mesh, args, handles)
+            res = space.displace(np.array(ds, float) if handles else args.displacement)
         seconds = time.perf_counter() - t0
     slid = _slid_mesh(mesh, res, args.carry_uv, out)
     save(args.output, slid)
@@ -448,6 +460,9 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--displacement", "-d", type=float, nargs=3, metavar=("DX", "DY", "DZ"),
                    help="the handle's displacement (its part along the normal is dropped)")
     region_options(s)
+    s.add_argument("--steps", type=int, default=1, metavar="K",
+                   help="apply the displacement in K parts, each on the positions the last left and kept on the "
+                        "input surface (converges as K grows to what an incremental brush gives); default 1, the paper's")
     s.set_defaults(run=cmd_slide)
 
     for name, what in (("gather", "toward"), ("spread", "away from")):

@@ -291,7 +291,7 @@ class Strokes:
         strokes' maps).
     """
 
-    def __init__(self, mesh: Mesh, **options):
+    def __init__(self, mesh: Mesh, *, history: int | None = None, **options):
         if not isinstance(mesh, Mesh):
             raise SlideError(f"mesh must be a meshslide.Mesh; got {type(mesh).__name__}")
         unknown = set(options) - {"chart", "transport", "region", "boundary"}
@@ -299,6 +299,7 @@ class Strokes:
             raise SlideError(f"unknown options {sorted(unknown)}; expected chart, transport, region, boundary")
         self.reference = mesh
         self.options = dict(options)
+        self.history = history
         face, coords = home_locations(mesh)
         self._state = (mesh.vertices, _frozen(face), _frozen(coords))
         self._undo: list = []
@@ -330,10 +331,49 @@ class Strokes:
         """
         res, state = _stepped(self.reference, self._state, handle, displacement, radius, falloff, weights,
                               _check_steps(steps), self.options)
+        self._push(state)
+        return res
+
+    def take_back(self, result: SlideResult) -> SlideResult:
+        """A slide computed on :attr:`mesh` (a brush's drag, a gather) with its landing
+        points taken back onto the reference: its sliding map then refers to the
+        reference and its positions lie on it.  Changes nothing; :meth:`commit` does."""
+        if result.mesh.topology is not self.reference.topology or not np.array_equal(result.mesh.vertices,
+                                                                                     self.positions):
+            raise SlideError("take_back and commit take a slide computed on this history's current mesh (Strokes.mesh)")
+        return _take_back(self.reference, self._state, result)[0]
+
+    def commit(self, result: SlideResult) -> SlideResult:
+        """Make a slide the current state: one computed on :attr:`mesh`, or one that
+        :meth:`take_back` returned (committed as it is, so the positions are exactly
+        those it had).  Returns it relative to the reference."""
+        if result.mesh is self.reference and result.base is self.positions:
+            P, f, c = self._state
+            newP, new_f, new_c = result.positions.copy(), f.copy(), c.copy()
+            new_f[result.active] = result.face
+            new_c[result.active] = result.face_coords
+            state = (_frozen(newP), _frozen(new_f), _frozen(new_c))
+            res = result
+        else:
+            self.take_back(result)  # checks
+            res, state = _take_back(self.reference, self._state, result)
+        self._push(state)
+        return res
+
+    @property
+    def can_undo(self) -> bool:
+        return bool(self._undo)
+
+    @property
+    def can_redo(self) -> bool:
+        return bool(self._redo)
+
+    def _push(self, state) -> None:
         self._undo.append(self._state)
+        if self.history is not None and len(self._undo) > self.history:
+            del self._undo[0]
         self._redo.clear()
         self._state = state
-        return res
 
     def undo(self) -> bool:
         """Go back one stroke (exactly); False when there is none."""
@@ -359,8 +399,13 @@ def _frozen(a):
 
 def _one_step(reference, state, space, d):
     """One slide on the current positions, its landing points taken back to the reference."""
+    return _take_back(reference, state, space.displace(d))
+
+
+def _take_back(reference, state, res):
+    """A slide computed on the current positions, its landing points taken back to the
+    reference: the result relative to the reference, and the new state."""
     P, home_f, home_c = state
-    res = space.displace(d)
     tp = reference.topology
     act = res.active
     # Seeds: the reference faces of the landing face's corners, and the vertex's own.

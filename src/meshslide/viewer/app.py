@@ -350,7 +350,7 @@ class BrushApp:
         s = self.session
         res = upd.result
         self.last_update = upd
-        self._normals[res.active] = s.mesh.face_normals[res.face]
+        self._normals[res.active] = res.mesh.face_normals[res.face]  # the landing faces, on the original surface
         with self.server.atomic():
             self.view.show(upd.positions, self._normals)
             if self.selected is not None:

@@ -135,16 +135,19 @@ class BrushSession:
                  history: int = 200):
         if not isinstance(mesh, Mesh):
             raise MeshslideError(f"BrushSession needs a meshslide.Mesh; got {type(mesh).__name__}")
+        from ..core.strokes import Strokes
+
         self.original = mesh
-        self.mesh = mesh  # the committed state
+        # The committed state: every stroke is taken back onto the original surface, so a
+        # long session never sinks off it, and undo/redo restore exactly.
+        self.strokes = Strokes(mesh, history=int(history))
+        self.mesh = mesh
         self.triangles, self.triangle_face = fan_triangles(mesh.face_offsets, mesh.face_vertices)
         self._referenced = np.flatnonzero(np.diff(mesh.topology.vertex_offsets) > 0)
         self.radius = default_radius(mesh) if radius is None else self._check_radius(radius)
         self.falloff = self._check_falloff(falloff)
         self.mode = self._check_mode(mode)
         self.history = int(history)
-        self._undo: list[np.ndarray] = []
-        self._redo: list[np.ndarray] = []
         self.space: DeformationSpace | None = None
         self.pick: Pick | None = None
         self.last: DragUpdate | None = None
@@ -199,11 +202,11 @@ class BrushSession:
 
     @property
     def can_undo(self) -> bool:
-        return bool(self._undo)
+        return self.strokes.can_undo
 
     @property
     def can_redo(self) -> bool:
-        return bool(self._redo)
+        return self.strokes.can_redo
 
     # ------------------------------------------------------------------ the brush
     def cast(self, origin, direction) -> Pick | None:
@@ -256,7 +259,9 @@ class BrushSession:
         if self.space is None:
             raise MeshslideError("drag before press: click on the mesh first")
         t0 = time.perf_counter()
-        res = _apply(self.space, d, self.mode)
+        # Taken back onto the original surface at once, so that what the drag shows is
+        # exactly what the release commits.
+        res = self.strokes.take_back(_apply(self.space, d, self.mode))
         self.last = DragUpdate(res.positions, res, time.perf_counter() - t0)
         return self.last
 
@@ -266,36 +271,28 @@ class BrushSession:
         self.space, self.pick, self.last = None, None, None
         if space is None or last is None or np.array_equal(last.positions, self.mesh.vertices):
             return False
-        self._push(self._undo, self.mesh.vertices)
-        self._redo.clear()
-        self.mesh = self.mesh.with_positions(last.positions)
+        self.strokes.commit(last.result)
+        self.mesh = self.strokes.mesh
         return True
 
     def cancel(self) -> None:
         """Drop the current press and its preview without committing."""
         self.space, self.pick, self.last = None, None, None
 
-    def _push(self, stack: list, positions: np.ndarray) -> None:
-        stack.append(positions)  # Mesh positions are read-only: no copy needed
-        if len(stack) > self.history:
-            del stack[0]
-
     def undo(self) -> bool:
         """Restore the positions before the last commit, exactly.  Returns False when there is none."""
         self.cancel()
-        if not self._undo:
+        if not self.strokes.undo():
             return False
-        self._redo.append(self.mesh.vertices)
-        self.mesh = self.mesh.with_positions(self._undo.pop())
+        self.mesh = self.strokes.mesh
         return True
 
     def redo(self) -> bool:
         """Re-apply the last undone commit, exactly.  Returns False when there is none."""
         self.cancel()
-        if not self._redo:
+        if not self.strokes.redo():
             return False
-        self._undo.append(self.mesh.vertices)
-        self.mesh = self.mesh.with_positions(self._redo.pop())
+        self.mesh = self.strokes.mesh
         return True
 
     def save(self, path) -> Path:
