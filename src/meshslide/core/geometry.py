@@ -318,33 +318,31 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         tw = twin[exit_h]
         if tw < 0:
             return length, WALK_BOUNDARY
-        f = corner_face[tw]
-        if face_has_vertex(face_offsets, face_vertices, f, s):
-            # The cut closed on itself round s (a strongly curved or coarse patch): t lies
-            # on another branch of it.
-            return length, WALK_LOST
-        if face_has_vertex(face_offsets, face_vertices, f, t):
-            Nt = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                         vertex_corners, t)
-            seg = norm3(tsub(row(P, t), X))
-            if arc:
-                seg *= tarc_factor(nX, Nt, m, tsub(row(P, t), X))
-            length += seg
-            _turn(frame, nX, Nt)
-            return length, WALK_OK
-        # The exit: another edge of f that the plane crosses, the nearest one ahead.
+        # One pass round the face after the entry edge: whether it holds s or t (neither
+        # can be an end of the entry edge, which the last face held), and the exit —
+        # another edge the plane crosses, the nearest one ahead.  Each corner's side of the
+        # plane is computed once and handed on to the next edge (one pass instead of two
+        # scans and a loop that took every corner twice: a third off the walk).
+        has_s = False
+        has_t = False
         best = -1
         best_ahead = np.inf
         best_tau = 0.0
         bestY = X
         e = next_corner[tw]
+        a = face_vertices[e]
+        Pa = row(P, a)
+        sa = dot3(m, tsub(Pa, X0))
         while e != tw:
-            a = face_vertices[e]
-            b = face_vertices[next_corner[e]]
-            Pa = row(P, a)
+            en = next_corner[e]
+            b = face_vertices[en]
             Pb = row(P, b)
-            sa = dot3(m, tsub(Pa, X0))
             sb = dot3(m, tsub(Pb, X0))
+            if en != tw:
+                if b == s:
+                    has_s = True
+                elif b == t:
+                    has_t = True
             if (sa >= 0.0) != (sb >= 0.0):
                 tau = sa / (sa - sb)
                 Y = tlerp(Pa, Pb, tau)
@@ -354,7 +352,22 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
                     best_ahead = ahead
                     best_tau = tau
                     bestY = Y
-            e = next_corner[e]
+            e = en
+            Pa = Pb
+            sa = sb
+        if has_s:
+            # The cut closed on itself round s (a strongly curved or coarse patch): t lies
+            # on another branch of it.
+            return length, WALK_LOST
+        if has_t:
+            Nt = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                         vertex_corners, t)
+            seg = norm3(tsub(row(P, t), X))
+            if arc:
+                seg *= tarc_factor(nX, Nt, m, tsub(row(P, t), X))
+            length += seg
+            _turn(frame, nX, Nt)
+            return length, WALK_OK
         if best < 0:
             return length, WALK_LOST
         na = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
@@ -364,12 +377,12 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         n_new = tunit(tlerp(na, nb, best_tau))
         step_v = tsub(bestY, X)
         seg = norm3(step_v)
+        if seg > 0.0:
+            u = step_v
         if arc:
             seg *= tarc_factor(nX, n_new, m, step_v)
         length += seg
         _turn(frame, nX, n_new)
-        if norm3(step_v) > 0.0:
-            u = step_v
         X = bestY
         nX = n_new
         exit_h = best
