@@ -316,3 +316,20 @@ def test_uvs_carried_by_the_sliding_map_stay_on_the_surface():
     assert np.array_equal(new[corners[~same]], uv[corners[~same]])
     moved = np.abs(new - uv).max(axis=1) > 0
     assert moved.sum() > 100
+
+
+def test_charts_grown_by_earlier_drags_change_no_bit_of_later_ones():
+    """A space keeps the normal curves its drags walked beyond the 1-rings; a drag must
+    give the same bits whatever drags came before it, on a sphere and across a crease."""
+    for V, F, h, r in ((*Z.quad_sphere(16), 300, 0.6), (*Z.cube(8), 40, 0.8)):
+        m = ms.Mesh(V, F)
+        n = m.vertex_normals[h]
+        drags = [np.cross(n, a) for a in ([1.0, 0.2, 0.1], [0.1, 1.0, -0.3], [-0.7, 0.4, 1.0])]
+        drags = [0.45 * r * d / np.linalg.norm(d) for d in drags]
+        fresh = [ms.DeformationSpace(m, h, r).displace(d) for d in drags]
+        space = ms.DeformationSpace(m, h, r)
+        for order in ([0, 1, 2], [2, 1, 0, 2, 0]):
+            for k in order:
+                res = space.displace(drags[k])
+                assert np.array_equal(res.moved, fresh[k].moved) and np.array_equal(res.face, fresh[k].face)
+        assert max(f.walked.max() for f in fresh) >= 1  # the drags did grow the charts

@@ -160,7 +160,7 @@ def _near_face(n, cx, cy, tx, ty):
 @kernel
 def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv, grow_v, grow_uv, n_grow,
-               cx, cy, fresh, failed, unfold):
+               cx, cy, fresh, failed, unfold, keep_v, keep_xy, keep_ok, keep_n, i):
     """Chart coordinates of the corners of face ``f`` into ``cx, cy``; returns the new ``n_grow``.
 
     A corner new to the chart gets its coordinates from its normal curve.  Where that
@@ -194,8 +194,30 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
                     found = True
                     break
         if not found:
-            x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                   vertex_offsets, vertex_corners, p, q, b1, b2, mode)
+            # The chart grows on demand and keeps what it grew: a normal curve computed by
+            # an earlier drag is read back, not walked again (row i is this vertex's alone,
+            # so no two threads share one).  Only the curve's own result is kept, before
+            # any unfolding, which depends on the walk; so a drag gives the same bits
+            # whether or not an earlier one grew the chart.
+            ok = True
+            hit = False
+            for k in range(keep_n[i]):
+                if keep_v[i, k] == q:
+                    x = keep_xy[i, k, 0]
+                    y = keep_xy[i, k, 1]
+                    ok = keep_ok[i, k]
+                    hit = True
+                    break
+            if not hit:
+                x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                       twin, vertex_offsets, vertex_corners, p, q, b1, b2, mode)
+                kn = keep_n[i]
+                if kn < keep_v.shape[1]:
+                    keep_v[i, kn] = q
+                    keep_xy[i, kn, 0] = x
+                    keep_xy[i, kn, 1] = y
+                    keep_ok[i, kn] = ok
+                    keep_n[i] = kn + 1
             cx[j] = x
             cy[j] = y
             failed[j] = not ok
@@ -243,7 +265,7 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
 @kernel
 def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                     vertex_offsets, vertex_corners, p, b1, b2, mode, ring_v, ring_uv, grow_v, grow_uv, n_grow,
-                    cx, cy, fresh, failed, e, xx, xy, rem, max_faces):
+                    cx, cy, fresh, failed, e, xx, xy, rem, max_faces, keep_v, keep_xy, keep_ok, keep_n, i):
     """Slide along the open boundary from the chart point ``(xx, xy)`` on boundary halfedge
     ``e`` by the signed length ``rem`` (positive: the halfedge's own direction, the loop's
     order; negative: against it), crossing from boundary edge to boundary edge.
@@ -257,7 +279,8 @@ def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
         n = face_offsets[f + 1] - s
         n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                             vertex_offsets, vertex_corners, p, b1, b2, mode, f, -1, ring_v, ring_uv,
-                            grow_v, grow_uv, n_grow, cx, cy, fresh, failed, False)
+                            grow_v, grow_uv, n_grow, cx, cy, fresh, failed, False, keep_v, keep_xy, keep_ok,
+                            keep_n, i)
         ja = e - s
         jb = (ja + 1) % n
         ax = cx[ja]
@@ -304,7 +327,7 @@ def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
 def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                    vertex_offsets, vertex_corners, max_face_size, active, basis,
                    chart_offsets, chart_vertex, chart_uv, ring_offsets, ring_slots, targets, mode, max_faces,
-                   boundary_slide):
+                   boundary_slide, keep_v, keep_xy, keep_ok, keep_n):
     """Locate every active vertex's target ``targets[i]`` (chart coordinates) on the mesh.
 
     A vertex on an open boundary moves along the boundary by its target's component
@@ -378,44 +401,70 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                 f, u, v, n_grow = _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
                                                   prev_corner, twin, vertex_offsets, vertex_corners, p, b1, b2, mode,
                                                   ring_v, ring_uv, grow_v, grow_uv, n_grow, cx, cy, fresh, failed,
-                                                  e0, 0.0, 0.0, rem, max_faces)
+                                                  e0, 0.0, 0.0, rem, max_faces, keep_v, keep_xy, keep_ok,
+                                                  keep_n, i)
                 face_out[i] = f
                 coords_out[i, 0] = u
                 coords_out[i, 1] = v
                 status[i] = STATUS_BOUNDARY
                 continue
-            # 1. The faces around P.  Also note the one whose sector holds the target's direction.
+            # 1. The faces around P, the one whose corner sector holds the target's
+            # direction first: the sector test is a few cross products, locating in a face
+            # (for a quad an inverse bilinear map) is not, and the target is nearly always
+            # in that face (this order took a third off the drag on the ICT head).
             done = False
             start_f = -1
+            start_k = -1
             r = ring_offsets[i]
             for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
                 h = vertex_corners[k]
                 f = corner_face[h]
                 s = face_offsets[f]
                 n = face_offsets[f + 1] - s
-                for j in range(n):
-                    cx[j] = chart_uv[ring_slots[r + j], 0]
-                    cy[j] = chart_uv[ring_slots[r + j], 1]
-                r += n
-                u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
-                if inside:
-                    face_out[i] = f
-                    coords_out[i, 0] = u
-                    coords_out[i, 1] = v
-                    done = True
+                j = h - s
+                sa = ring_slots[r + (j + 1) % n]
+                sb = ring_slots[r + (j + n - 1) % n]
+                ax, ay = chart_uv[sa, 0], chart_uv[sa, 1]
+                bx, by = chart_uv[sb, 0], chart_uv[sb, 1]
+                ca = cross2(ax, ay, tx, ty)
+                cb = cross2(tx, ty, bx, by)
+                if cross2(ax, ay, bx, by) >= 0.0:
+                    in_sector = ca >= 0.0 and cb >= 0.0
+                else:
+                    in_sector = ca >= 0.0 or cb >= 0.0
+                if in_sector:
+                    start_f = f
+                    start_k = k
+                    for jj in range(n):
+                        cx[jj] = chart_uv[ring_slots[r + jj], 0]
+                        cy[jj] = chart_uv[ring_slots[r + jj], 1]
+                    u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
+                    if inside:
+                        face_out[i] = f
+                        coords_out[i, 0] = u
+                        coords_out[i, 1] = v
+                        done = True
                     break
-                if start_f < 0:
-                    j = h - s
-                    ja = (j + 1) % n
-                    jb = (j + n - 1) % n
-                    ca = cross2(cx[ja], cy[ja], tx, ty)
-                    cb = cross2(tx, ty, cx[jb], cy[jb])
-                    if cross2(cx[ja], cy[ja], cx[jb], cy[jb]) >= 0.0:
-                        in_sector = ca >= 0.0 and cb >= 0.0
-                    else:
-                        in_sector = ca >= 0.0 or cb >= 0.0
-                    if in_sector:
-                        start_f = f
+                r += n
+            if not done:
+                r = ring_offsets[i]
+                for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
+                    h = vertex_corners[k]
+                    f = corner_face[h]
+                    s = face_offsets[f]
+                    n = face_offsets[f + 1] - s
+                    if k != start_k:
+                        for jj in range(n):
+                            cx[jj] = chart_uv[ring_slots[r + jj], 0]
+                            cy[jj] = chart_uv[ring_slots[r + jj], 1]
+                        u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
+                        if inside:
+                            face_out[i] = f
+                            coords_out[i, 0] = u
+                            coords_out[i, 1] = v
+                            done = True
+                            break
+                    r += n
             if done:
                 continue
             if start_f < 0:
@@ -432,7 +481,8 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                 n = face_offsets[f + 1] - s
                 n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                                     vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv,
-                                    grow_v, grow_uv, n_grow, cx, cy, fresh, failed, creased)
+                                    grow_v, grow_uv, n_grow, cx, cy, fresh, failed, creased, keep_v, keep_xy,
+                                    keep_ok, keep_n, i)
                 if entry >= 0:
                     u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
                     if inside:
@@ -487,7 +537,8 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                                                           next_corner, prev_corner, twin, vertex_offsets,
                                                           vertex_corners, p, b1, b2, mode, ring_v, ring_uv,
                                                           grow_v, grow_uv, n_grow, cx, cy, fresh, failed,
-                                                          best_e, xx, xy, rem, max_faces)
+                                                          best_e, xx, xy, rem, max_faces, keep_v, keep_xy,
+                                                          keep_ok, keep_n, i)
                     else:
                         u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
                     face_out[i] = f

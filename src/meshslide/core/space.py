@@ -15,6 +15,7 @@ into one slide rather than one slide after another.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple, Sequence
@@ -38,6 +39,9 @@ __all__ = ["DeformationSpace", "Handle", "SlideResult", "slide", "STATUS_OK", "S
 # Faces a single located point may cross beyond its 1-ring before it stops.
 MAX_WALK_FACES = 4096
 BOUNDARY_MODES = ("stop", "slide")
+# Vertices beyond its 1-ring that a chart keeps from one drag to the next (a drag of a
+# few edge lengths grows a chart by a handful; 16 keep 400 bytes a vertex).
+GROWN_KEPT = 16
 
 
 class Handle(NamedTuple):
@@ -372,6 +376,11 @@ class DeformationSpace:
         # Each handle's carried basis in each vertex's chart coordinates: (H, A, 2, 2).
         self._frames2d = np.einsum("hakx,abx->hakb", self.frame_sets, self.basis)
         self._radial = None
+        # What the charts grew beyond the 1-ring (normal curves walked by a drag), kept
+        # for the next drag: up to GROWN_KEPT vertices a chart.
+        self._grown = (np.full((A, GROWN_KEPT), -1, np.int64), np.zeros((A, GROWN_KEPT, 2)),
+                       np.zeros((A, GROWN_KEPT), np.bool_), np.zeros(A, np.int64))
+        self._grow_lock = threading.Lock()  # displace from several threads at once: one at a time
         for a in (self.active, self.falloffs, self.frame_sets, self.region_bases):
             a.setflags(write=False)
 
@@ -467,14 +476,18 @@ class DeformationSpace:
     def _locate(self, targets, dp) -> SlideResult:
         m = self.mesh
         tp = m.topology
-        face, coords, status, walked = locate_targets(
+        with self._grow_lock:
+            face, coords, status, walked = self._locate_kernel(m, tp, targets)
+        moved = evaluate_points(m.vertices, tp.face_offsets, tp.face_vertices, face, coords)
+        return SlideResult(moved, self.active, face, coords, self.falloff, dp, status, walked, m)
+
+    def _locate_kernel(self, m, tp, targets):
+        return locate_targets(
             m.vertices, self._N, self._FN, tp.face_offsets, tp.face_vertices, tp.corner_face, tp.next_corner,
             tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, self._max_face, self.active,
             self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self._ring_offsets, self._ring_slots,
             np.ascontiguousarray(targets),
-            self._mode, MAX_WALK_FACES, self.boundary == "slide")
-        moved = evaluate_points(m.vertices, tp.face_offsets, tp.face_vertices, face, coords)
-        return SlideResult(moved, self.active, face, coords, self.falloff, dp, status, walked, m)
+            self._mode, MAX_WALK_FACES, self.boundary == "slide", *self._grown)
 
 
 def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, *, steps=1,
