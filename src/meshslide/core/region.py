@@ -6,7 +6,7 @@ import heapq
 
 import numpy as np
 
-from .._jit import kernel
+from .._jit import kernel, prange
 from ..errors import SlideError, first_ids
 from .falloff import Falloff, evaluate_falloff
 from .geometry import characteristic, norm3
@@ -102,37 +102,46 @@ def surface_distances(P, face_offsets, face_vertices, corner_face, vertex_offset
 @kernel
 def ball_region(P, referenced, handle, radius):
     """The referenced vertices closer than ``radius`` to the handle in 3D, in id order, and
-    their distances.  One pass over the positions and nothing else (as numpy, the distance
-    array, mask and gathers of a 221k-vertex mesh took 6 ms; this takes a fraction)."""
+    their distances: one pass over the positions (as numpy, the distance array, mask and
+    gathers of a 221k-vertex mesh took 6 ms; this takes 0.3 ms, the memory's speed).
+    Serial: run in parallel it was 0.25 ms with the threads awake, but it is a stroke's
+    first kernel, and waking them cost more."""
     V = P.shape[0]
     x0 = P[handle, 0]
     y0 = P[handle, 1]
     z0 = P[handle, 2]
     r2 = radius * radius
-    ids = np.empty(V, np.int64)
-    n = 0
-    for v in range(V):
-        dx = P[v, 0] - x0
-        dy = P[v, 1] - y0
-        dz = P[v, 2] - z0
-        # Compare squares first: most vertices are far, and the root is taken for the few.
-        if dx * dx + dy * dy + dz * dz < r2 * 1.0000001 and referenced[v]:
-            ids[n] = v
-            n += 1
-    out = np.empty(n, np.int64)
-    dist = np.empty(n)
-    k = 0
-    for j in range(n):
-        v = ids[j]
-        dx = P[v, 0] - x0
-        dy = P[v, 1] - y0
-        dz = P[v, 2] - z0
-        d = np.sqrt(dx * dx + dy * dy + dz * dz)
-        if d < radius:
-            out[k] = v
-            dist[k] = d
-            k += 1
-    return out[:k].copy(), dist[:k].copy()
+    n_chunks = max(min(V // 4096, 64), 1)
+    counts = np.zeros(n_chunks + 1, np.int64)
+    hits = np.empty(V, np.int64)
+    for c in prange(n_chunks):
+        lo = c * V // n_chunks
+        hi = (c + 1) * V // n_chunks
+        n = 0
+        for v in range(lo, hi):
+            dx = P[v, 0] - x0
+            dy = P[v, 1] - y0
+            dz = P[v, 2] - z0
+            # Squares first, with a margin; the root is taken and compared for the few.
+            if dx * dx + dy * dy + dz * dz < r2 * 1.0000001 and referenced[v]:
+                if np.sqrt(dx * dx + dy * dy + dz * dz) < radius:
+                    hits[lo + n] = v
+                    n += 1
+        counts[c + 1] = n
+    for c in range(n_chunks):
+        counts[c + 1] += counts[c]
+    out = np.empty(counts[n_chunks], np.int64)
+    dist = np.empty(counts[n_chunks])
+    for c in prange(n_chunks):
+        lo = c * V // n_chunks
+        for j in range(counts[c + 1] - counts[c]):
+            v = hits[lo + j]
+            dx = P[v, 0] - x0
+            dy = P[v, 1] - y0
+            dz = P[v, 2] - z0
+            out[counts[c] + j] = v
+            dist[counts[c] + j] = np.sqrt(dx * dx + dy * dy + dz * dz)
+    return out, dist
 
 
 def check_handle(mesh, handle) -> int:

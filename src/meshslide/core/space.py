@@ -205,7 +205,7 @@ class SlideResult:
         return out
 
 
-def _normals_near(mesh: Mesh, handles, active):
+def _normals_near(mesh: Mesh, handles, active, owner=None):
     """The vertex and face normals a space reads: the mesh's own when it has computed them
     for the whole surface already, else only those round the region (the rest are
     computed on the spot by the kernels that walk there, to the same bits), so that
@@ -220,7 +220,7 @@ def _normals_near(mesh: Mesh, handles, active):
     if "vertex_normals" in mesh.__dict__:  # a cached_property already evaluated
         return mesh.vertex_normals, mesh.face_normals
     seeds = np.concatenate([active, np.asarray(handles, dtype=np.int64)])
-    return local_normals(mesh.vertices, mesh.topology, seeds)
+    return local_normals(mesh.vertices, mesh.topology, seeds, owner=owner)
 
 
 def _check_displacements(displacement, n_handles: int) -> np.ndarray:
@@ -346,7 +346,7 @@ class DeformationSpace:
             regions.append((v, active, f))
         self.handles = tuple(r[0] for r in regions)
         self.active = np.unique(np.concatenate([r[1] for r in regions])).astype(np.int64)
-        N, FN = _normals_near(mesh, self.handles, self.active)
+        N, FN = _normals_near(mesh, self.handles, self.active, owner=self)
         self._N, self._FN = N, FN
         zero = self.active[np.linalg.norm(N[self.active], axis=1) == 0]
         no_normal = [v for v in self.handles if not np.any(N[v])]

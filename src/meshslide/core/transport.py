@@ -310,13 +310,19 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
     stretch = TRANSPORT_STRETCH if stretch is None else stretch
     t = mesh.topology
     V = mesh.n_vertices
-    local = np.full(V, -1, np.int64)
-    local[active] = np.arange(active.size)
+
+    def local_ids():  # (V,) active index of each vertex, -1 elsewhere: made only where needed
+        local = np.full(V, -1, np.int64)
+        local[active] = np.arange(active.size)
+        return local
+
     if mode == TRANSPORT_PAPER:
+        local = local_ids()
         f1, f2 = _paper_frames(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner,
                                t.vertex_offsets, t.vertex_corners, handle, a1, a2, active, local)
         return np.stack([f1, f2], axis=1), np.zeros(active.size, bool)
     if mode == TRANSPORT_UPWIND:
+        local = local_ids()
         P = mesh.vertices
         near = np.flatnonzero(np.linalg.norm(P[active] - P[handle], axis=1) < seed_edges * mesh.mean_edge_length)
         f0, ok0, L0 = _normal_curve_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face,
@@ -346,6 +352,6 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
     settled = ~ok
     if settled.any():
         _settle_upwind(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner,
-                       t.vertex_offsets, t.vertex_corners, handle, a1, active, local, frames, ok)
+                       t.vertex_offsets, t.vertex_corners, handle, a1, active, local_ids(), frames, ok)
     f2 = np.cross(N[active], frames)
     return np.stack([frames, f2], axis=1), settled

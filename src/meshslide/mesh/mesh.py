@@ -55,7 +55,8 @@ def _check_vertices(vertices) -> np.ndarray:
     if V.ndim != 2 or V.shape[1] != 3:
         raise MeshError(f"vertices must have shape (n, 3); got {V.shape}")
     # One sum finds any NaN or infinity (they survive a sum; a finite overflow is checked
-    # again row by row): a tenth of the time of the elementwise test it stands in front of.
+    # again row by row): numpy's vectorised sum is bandwidth-bound, a tenth of the time of
+    # the elementwise test it stands in front of (and half a compiled loop's).
     if not np.isfinite(V.sum()):
         bad = np.flatnonzero(~np.isfinite(V).all(axis=1))
         if bad.size:

@@ -16,6 +16,8 @@ normals of a 221k-vertex mesh took about 0.3 s, in these kernels a few milliseco
 from __future__ import annotations
 
 import math
+import threading
+import weakref
 
 import numpy as np
 
@@ -162,27 +164,57 @@ def _fill_normals(P, face_offsets, face_vertices, corner_face, next_corner, prev
                                                 prev_corner, vertex_offsets, vertex_corners, FN, v, False)
 
 
-def local_normals(P, topology, seeds):
+# Buffers for local normals, kept per topology: a fresh zeroed (V, 3) array is cheap to
+# ask for but not to write into (numpy backs large arrays with huge pages, and the first
+# write to each is a page fault that zeroes it: 1 ms a stroke on a 221k-vertex mesh,
+# a fifth of a 500-vertex stroke).  A buffer is handed back zeroed where it was filled
+# when the space that held it goes.
+_POOLS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_POOL_LOCK = threading.Lock()
+POOL_MIN_VERTICES = 50_000  # below this a fresh array costs nothing worth keeping buffers for
+POOL_SIZE = 4
+
+
+def _give_back(pool, N, FN, verts, faces):
+    N[verts] = 0.0
+    FN[faces] = 0.0
+    with _POOL_LOCK:
+        if len(pool) < POOL_SIZE:
+            pool.append((N, FN))
+
+
+def local_normals(P, topology, seeds, *, owner=None):
     """Vertex and face normals round ``seeds`` only: (V, 3) and (F, 3) arrays, zero elsewhere.
 
     Filled are the normals of every vertex of the seeds' faces and of the faces round
-    those vertices; the
-    values are bit for bit those of :func:`vertex_normals` and the unit rows of
-    :func:`face_vector_areas`.  The kernels that walk beyond (normal curves, the locate
-    walk) compute a zero row on the spot (:func:`vertex_normal_at`), so a slide's cost
-    follows its region, not the mesh: the whole mesh's normals were 80 of the 110 ms of
-    a 500-vertex stroke on a 221k-vertex sphere.  ``np.zeros`` maps untouched pages
-    lazily, so the unfilled rows cost nothing either.
+    those vertices; the values are bit for bit those of :func:`vertex_normals` and the
+    unit rows of :func:`face_vector_areas`.  The kernels that walk beyond (normal curves,
+    the locate walk) compute a zero row on the spot (:func:`vertex_normal_at`), so a
+    slide's cost follows its region, not the mesh: the whole mesh's normals were 80 of
+    the 110 ms of a 500-vertex stroke on a 221k-vertex sphere.
+
+    With ``owner`` (the object that keeps the arrays, a deformation space) on a large
+    mesh, the arrays come from buffers kept for the topology and go back when the owner
+    is collected.
     """
     t = topology
     seeds = np.ascontiguousarray(seeds, dtype=np.int64)
     verts, faces = _around(t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets, t.vertex_corners,
                            seeds, t.n_vertices)
-    N = np.zeros((t.n_vertices, 3))
-    FN = np.zeros((t.n_faces, 3))
+    pooled = owner is not None and t.n_vertices >= POOL_MIN_VERTICES
+    if pooled:
+        with _POOL_LOCK:
+            pool = _POOLS.setdefault(t, [])
+            N, FN = pool.pop() if pool else (np.zeros((t.n_vertices, 3)), np.zeros((t.n_faces, 3)))
+    else:
+        N = np.zeros((t.n_vertices, 3))
+        FN = np.zeros((t.n_faces, 3))
     if faces.size:
         _fill_normals(P, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
                       t.vertex_offsets, t.vertex_corners, verts, faces, N, FN)
+    if pooled:
+        weakref.finalize(owner, _give_back, pool, N, FN, verts, faces)
+        N, FN = N.view(), FN.view()
     N.setflags(write=False)
     FN.setflags(write=False)
     return N, FN
