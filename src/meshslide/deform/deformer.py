@@ -33,6 +33,7 @@ import numpy as np
 from ..core.geometry import tangent_basis
 from ..core.space import DeformationSpace, Handle, SlideResult
 from ..errors import MeshslideError
+from ..mesh.normals import vertex_normal_at
 from .rig import Rig, RigError
 from .stage import Animation
 
@@ -98,24 +99,12 @@ def read_weights_file(path, n_vertices: int, field: str = "weights.file") -> np.
 
 
 def _handle_normal(P, mesh, v) -> np.ndarray:
-    """(3,): the angle-weighted unit normal at vertex ``v`` from its own faces (as
-    :mod:`meshslide.mesh.normals` computes it for every vertex), in O(valence)."""
+    """(3,): the unit vertex normal at ``v`` on the points ``P`` from its own faces, bit for
+    bit the row :mod:`meshslide.mesh.normals` computes for the whole mesh, in O(valence)."""
     t = mesh.topology
-    fo, fv = t.face_offsets, t.face_vertices
-    n = np.zeros(3)
-    for h in t.vertex_corners[t.vertex_offsets[v]:t.vertex_offsets[v + 1]]:
-        f = t.corner_face[h]
-        ring = P[fv[fo[f]:fo[f + 1]]]
-        rel = ring - ring[0]
-        area = 0.5 * np.cross(rel, np.roll(rel, -1, axis=0)).sum(axis=0)  # Newell
-        L = np.linalg.norm(area)
-        if L == 0:
-            continue
-        e1, e2 = P[fv[t.next_corner[h]]] - P[v], P[fv[t.prev_corner[h]]] - P[v]
-        angle = np.arctan2(np.linalg.norm(np.cross(e1, e2)), np.dot(e1, e2))
-        n += angle * area / L
-    L = np.linalg.norm(n)
-    return n / L if L > 0 else n
+    return np.array(vertex_normal_at(np.ascontiguousarray(P, dtype=np.float64), t.face_offsets, t.face_vertices,
+                                     t.corner_face, t.next_corner, t.prev_corner, t.vertex_offsets,
+                                     t.vertex_corners, int(v)))
 
 
 def _handle_basis(P, mesh, v) -> np.ndarray:
