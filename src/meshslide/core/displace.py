@@ -128,6 +128,15 @@ def locate_in_face(n, cx, cy, tx, ty, clamp):
 
 
 @kernel
+def _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty):
+    """Locate ``(tx, ty)`` in the ring face whose corners' chart slots start at ``r``."""
+    for j in range(n):
+        cx[j] = chart_uv[ring_slots[r + j], 0]
+        cy[j] = chart_uv[ring_slots[r + j], 1]
+    return locate_in_face(n, cx, cy, tx, ty, False)
+
+
+@kernel
 def _near_face(n, cx, cy, tx, ty):
     """Whether the chart point lies within 1e-6 of the face's size of the projected face's
     polygon (even-odd rule, so concave chart faces count right)."""
@@ -435,10 +444,7 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                 if in_sector:
                     start_f = f
                     start_k = k
-                    for jj in range(n):
-                        cx[jj] = chart_uv[ring_slots[r + jj], 0]
-                        cy[jj] = chart_uv[ring_slots[r + jj], 1]
-                    u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
+                    u, v, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
                     if inside:
                         face_out[i] = f
                         coords_out[i, 0] = u
@@ -454,10 +460,7 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                     s = face_offsets[f]
                     n = face_offsets[f + 1] - s
                     if k != start_k:
-                        for jj in range(n):
-                            cx[jj] = chart_uv[ring_slots[r + jj], 0]
-                            cy[jj] = chart_uv[ring_slots[r + jj], 1]
-                        u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
+                        u, v, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
                         if inside:
                             face_out[i] = f
                             coords_out[i, 0] = u

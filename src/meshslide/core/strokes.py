@@ -171,6 +171,18 @@ def _closest_on_face(P, face_offsets, face_vertices, f, px, py, pz):
     return best_u, best_v, best
 
 
+@kernel
+def _add_unique(cand, m, f):
+    """Append face ``f`` to the first ``m`` candidates unless it is there (or they are full)."""
+    for j in range(m):
+        if cand[j] == f:
+            return m
+    if m < cand.size:
+        cand[m] = f
+        m += 1
+    return m
+
+
 @kernel(parallel=True)
 def _reproject(P, face_offsets, face_vertices, corner_face, twin, X, seed_offsets, seeds, rings):
     n = X.shape[0]
@@ -181,35 +193,16 @@ def _reproject(P, face_offsets, face_vertices, corner_face, twin, X, seed_offset
         cand = np.empty(MAX_CANDIDATES, np.int64)
         m = 0
         for k in range(seed_offsets[i], seed_offsets[i + 1]):
-            f = seeds[k]
-            if f < 0:
-                continue
-            seen = False
-            for j in range(m):
-                if cand[j] == f:
-                    seen = True
-                    break
-            if not seen and m < MAX_CANDIDATES:
-                cand[m] = f
-                m += 1
+            if seeds[k] >= 0:
+                m = _add_unique(cand, m, seeds[k])
         lo = 0
         for _ in range(rings):
             hi = m
             for j in range(lo, hi):
                 f = cand[j]
                 for c in range(face_offsets[f], face_offsets[f + 1]):
-                    tw = twin[c]
-                    if tw < 0:
-                        continue
-                    g = corner_face[tw]
-                    seen = False
-                    for jj in range(m):
-                        if cand[jj] == g:
-                            seen = True
-                            break
-                    if not seen and m < MAX_CANDIDATES:
-                        cand[m] = g
-                        m += 1
+                    if twin[c] >= 0:
+                        m = _add_unique(cand, m, corner_face[twin[c]])
             lo = hi
         for j in range(m):
             f = cand[j]
