@@ -179,7 +179,7 @@ def test_slide_suzanne_matches_library_and_undo_restores(tmp_path):
         r = bpy.ops.mesh.meshslide_slide("EXEC_DEFAULT", True, radius=0.4, displacement=d, mode="SLIDE")
         out["ret"] = sorted(r)
         P1 = current(o)
-        res = ms.slide(mesh, h, d, radius=0.4)
+        res = ms.slide(mesh, h, d, radius=0.4, steps=1)
         inactive = np.setdiff1d(np.arange(len(P0)), res.active)
         out["moved"] = float(np.abs(P1 - P0).max())
         out["err"] = float(np.abs(P1 - f32(res.positions)).max())
@@ -213,7 +213,7 @@ def test_triangles_and_ngons(tmp_path):
             P0 = current(o)
             mesh, order = io.to_meshslide(o.data, P0)
             bpy.ops.mesh.meshslide_slide(radius=r, mode="SLIDE", displacement=d)
-            ref = ms.slide(mesh, h, d, radius=r).positions
+            ref = ms.slide(mesh, h, d, radius=r, steps=1).positions
             res_out.append([sorted(set(int(n) for n in mesh.topology.face_sizes)),
                             float(np.abs(current(o) - f32(ref)).max()), float(np.abs(current(o) - P0).max())])
         out["cases"] = res_out
@@ -269,7 +269,7 @@ def test_modal_drag_cancel_and_confirm(tmp_path):
         for x, y in ((110, 105), (130, 120), (160, 90)):
             Op.modal(a, ctx, event("MOUSEMOVE", x, y))
             d = expected(x - 100, y - 100)
-            errs.append(float(np.abs(current(o) - f32(ms.slide(mesh, h, d, radius=0.4).positions)).max()))
+            errs.append(float(np.abs(current(o) - f32(ms.slide(mesh, h, d, radius=0.4, steps=1).positions)).max()))
             errs.append(float(np.abs(np.array(a.displacement) - d).max()))
         out["drag_err"] = max(errs)
         out["moved"] = float(np.abs(current(o) - P0).max())
@@ -280,7 +280,7 @@ def test_modal_drag_cancel_and_confirm(tmp_path):
         Op.invoke(b, ctx, event("LEFTMOUSE", 100, 100, "PRESS"))
         Op.modal(b, ctx, event("MOUSEMOVE", 140, 130))
         out["confirm"] = sorted(Op.modal(b, ctx, event("LEFTMOUSE", 140, 130, "RELEASE")))
-        out["confirm_err"] = float(np.abs(current(o) - f32(ms.slide(mesh, h, expected(40, 30), radius=0.4).positions)).max())
+        out["confirm_err"] = float(np.abs(current(o) - f32(ms.slide(mesh, h, expected(40, 30), radius=0.4, steps=1).positions)).max())
         out["redo_handle"] = b.handle
         out["status_cleared"] = status[-1] is None
 
@@ -353,7 +353,7 @@ def test_cancel_restores_exact_coordinates_on_spot(tmp_path):
         for k in range(1, 6):                                     # drags
             d = (0.0, 0.02 * k, 0.01 * k)
             s.slide("SLIDE", d)
-            errs.append(float(np.abs(current(o) - f32(ms.slide(mesh, h, d, radius=0.3).positions)).max()))
+            errs.append(float(np.abs(current(o) - f32(ms.slide(mesh, h, d, radius=0.3, steps=1).positions)).max()))
         out["drag_err"] = max(errs)
         out["moved"] = float(np.abs(current(o) - P0).max())
         s.cancel()                                                # Esc / right-click
@@ -365,7 +365,7 @@ def test_cancel_restores_exact_coordinates_on_spot(tmp_path):
         # The operator on the quad Spot equals the library too.
         d = (0.0, 0.05, 0.05)
         bpy.ops.mesh.meshslide_slide(radius=0.3, displacement=d)
-        out["op_err"] = float(np.abs(current(o) - f32(ms.slide(mesh, h, d, radius=0.3).positions)).max())
+        out["op_err"] = float(np.abs(current(o) - f32(ms.slide(mesh, h, d, radius=0.3, steps=1).positions)).max())
         # A bad handle is an error report, not a crash, and leaves the mesh alone.
         before = current(o)
         try:

@@ -8,7 +8,8 @@ import accuracy as A
 import meshes as Z
 import reference as R
 import meshslide as ms
-from meshslide.core.strokes import _closest_on_face, home_locations
+from meshslide.core.closest import closest_on_face as _closest_on_face
+from meshslide.core.strokes import home_locations
 from meshslide.errors import SlideError
 
 
@@ -94,34 +95,64 @@ def test_one_step_is_the_paper_slide_on_the_reference():
     assert np.abs(a.positions - b.positions).max() <= 1e-12
 
 
-@pytest.mark.parametrize("name, kw", [("quad_sphere", {"r": 0.7}), ("cylinder", {"angle": 45.0, "r": 0.7})])
-def test_steps_converge_as_their_count_grows(name, kw):
-    """|d| = r/2 in 1, 2, 4, 8 steps: the differences between successive counts shrink
-    (first order: they halve), every step stays on the surface, and the result stays
-    within the accuracy targets on the cylinder, where the incremental slide and the
-    paper's coincide."""
+@pytest.mark.parametrize("name, kw, frac", [("quad_sphere", {"r": 0.7}, 0.5), ("quad_sphere", {"r": 0.7}, 1.0),
+                                            ("cylinder", {"angle": 45.0, "r": 0.7}, 0.5),
+                                            ("latlong_sphere", {"r": 0.7}, 0.5)])
+def test_steps_converge_and_stay_accurate(name, kw, frac):
+    """|d| = frac r in 1, 2, 4, 8, 16 parts: every count stays within the accuracy targets
+    and on the surface, and the change from k to 2k parts shrinks as k grows."""
     V, F, h, d, r, ref, proj = A.case(name, **kw)
-    d = d / np.linalg.norm(d) * 0.5 * r
+    d = d / np.linalg.norm(d) * frac * r
     m = ms.Mesh(V, F)
-    results = {k: ms.slide(m, h, d, radius=r, steps=k) for k in (1, 2, 4, 8)}
-    change = [np.abs(results[2 * k].positions - results[k].positions).max() for k in (1, 2, 4)]
-    for res in results.values():
+    results = {k: ms.slide(m, h, d, radius=r, steps=k) for k in (1, 2, 4, 8, 16)}
+    change = [np.abs(results[2 * k].positions - results[k].positions).max() for k in (1, 2, 4, 8)]
+    n0 = m.vertex_normals[h]
+    exact = R.cylinder_reference if name == "cylinder" else R.sphere_reference
+    for k, res in results.items():
         assert np.all(res.status == ms.STATUS_OK)
         assert np.abs(m.evaluate(res.face, res.face_coords) - res.positions[res.active]).max() <= 1e-12
-    if name == "quad_sphere":
-        assert change[2] < 0.6 * change[1] < 0.36 * change[0], change
-    else:
-        assert max(change) < 1e-3 * r, change
-        res = results[8]
         f = res.falloff
-        n0 = m.vertex_normals[h]
         dp = f * np.linalg.norm(d - (d @ n0) * n0)
-        err = R.tangential_error(res.positions[res.active], R.cylinder_reference(V[res.active], f, d, V[h], 1.0),
-                                 dp, proj)[f > 0.1]
-        assert err.mean() <= 0.005 and err.max() <= 0.02, (err.mean(), err.max())
+        err = R.tangential_error(res.positions[res.active], exact(V[res.active], f, d, V[h], 1.0), dp, proj)[f > 0.1]
+        assert err.mean() <= 0.005 and err.max() <= 0.02, (k, err.mean(), err.max())
+    assert change[-1] < 0.5 * change[0], change
+    if name == "quad_sphere":
+        assert all(b < 0.75 * a for a, b in zip(change, change[1:])), change
 
 
-@pytest.mark.parametrize("steps", [0, -1, 1.5, "auto", True])
+def test_steps_keep_a_slide_over_a_cube_edge_straight():
+    V, F = Z.cube(16, 2.0)
+    m = ms.Mesh(V, F)
+    top = np.flatnonzero(np.isclose(V[:, 2], 1.0))
+    h = int(top[np.argmin(np.linalg.norm(V[top] - [0.75, 0.0, 1.0], axis=1))])
+    d = 0.5 * np.array([np.cos(0.5), np.sin(0.5), 0.0])
+    for k in (2, 5):
+        res = ms.slide(m, h, d, radius=0.6, falloff="constant", steps=k)
+        P0 = V[res.active]
+        on_top = np.isclose(P0[:, 2], 1.0) & (np.abs(P0[:, 0]) < 1) & (np.abs(P0[:, 1]) < 1)
+        x, y = P0[:, 0] + d[0], P0[:, 1] + d[1]
+        want = np.where((x <= 1)[:, None], np.c_[x, y, np.ones_like(x)], np.c_[np.ones_like(x), y, 2.0 - x])
+        assert (on_top & (x > 1)).sum() >= 10
+        assert np.abs(res.positions[res.active[on_top]] - want[on_top]).max() < 1e-12
+
+
+def test_auto_takes_one_part_for_short_slides_and_more_for_long_ones():
+    from meshslide.core.strokes import auto_steps
+
+    V, F, h, d, r, ref, proj = A.case("quad_sphere", r=0.7)
+    m = ms.Mesh(V, F)
+    space = ms.DeformationSpace(m, h, r)
+    e = m.mean_edge_length
+    u = d / np.linalg.norm(d)
+    assert auto_steps(space, 2 * e * u) == 1
+    assert auto_steps(space, 20 * e * u) >= 4
+    short = ms.slide(m, h, 2 * e * u, radius=r)
+    assert np.array_equal(short.positions, space.displace(2 * e * u).positions)  # "auto" is the paper's slide there
+    long = ms.slide(m, h, 0.7 * u, radius=r)
+    assert np.array_equal(long.positions, ms.slide(m, h, 0.7 * u, radius=r, steps=auto_steps(space, 0.7 * u)).positions)
+
+
+@pytest.mark.parametrize("steps", [0, -1, 1.5, "many", True])
 def test_bad_step_counts_are_refused(steps):
     V, F = Z.quad_sphere(6)
     m = ms.Mesh(V, F)

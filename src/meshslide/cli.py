@@ -274,20 +274,30 @@ def cmd_slide(args, out: _Out) -> int:
         raise MeshslideError("give --handle ID (or --near X Y Z) and --displacement DX DY DZ, or --handles FILE.json")
     with out.status("deformation space and slide"):
         t0 = time.perf_counter()
-        if args.steps != 1:
-            if handles is not None:
+        steps = args.steps
+        if steps != "auto":
+            try:
+                steps = int(steps)
+            except ValueError:
+                raise MeshslideError(f"--steps must be a whole number or auto; got {args.steps!r}") from None
+            if steps < 1:
+                raise MeshslideError(f"--steps must be 1 or more; got {steps}")
+        space = _space(mesh, args, handles)
+        if handles is not None:
+            if steps not in ("auto", 1):
                 raise MeshslideError("--steps works with one handle (--handle or --near), not with --handles")
-            if args.steps < 1:
-                raise MeshslideError(f"--steps must be 1 or more; got {args.steps}")
-            from . import Strokes
-
-            space = _space(mesh, args)  # checks the handle, region and options
-            opts = dict(chart=args.chart, transport=args.transport, region=args.region, boundary=args.boundary)
-            res = Strokes(mesh, **opts).stroke(space.handle, args.displacement, args.radius, args.falloff,
-                                               _weights(args.weights, mesh), steps=args.steps)
+            res = space.displace(np.array(ds, float))
         else:
-            space = _space(mesh, args, handles)
-            res = space.displace(np.array(ds, float) if handles else args.displacement)
+            from . import Strokes
+            from .core.strokes import auto_steps
+
+            d = np.asarray(args.displacement, float)
+            if steps == 1 or (steps == "auto" and auto_steps(space, d) == 1):
+                res = space.displace(d)
+            else:
+                opts = dict(chart=args.chart, transport=args.transport, region=args.region, boundary=args.boundary)
+                res = Strokes(mesh, **opts).stroke(space.handle, d, args.radius, args.falloff,
+                                                   _weights(args.weights, mesh), steps=steps)
         seconds = time.perf_counter() - t0
     slid = _slid_mesh(mesh, res, args.carry_uv, out)
     save(args.output, slid)
@@ -460,9 +470,10 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--displacement", "-d", type=float, nargs=3, metavar=("DX", "DY", "DZ"),
                    help="the handle's displacement (its part along the normal is dropped)")
     region_options(s)
-    s.add_argument("--steps", type=int, default=1, metavar="K",
-                   help="apply the displacement in K parts, each on the positions the last left and kept on the "
-                        "input surface (converges as K grows to what an incremental brush gives); default 1, the paper's")
+    s.add_argument("--steps", default="auto", metavar="K",
+                   help="make the slide in K parts, each traced on the surface from where the last landed "
+                        "(converges as K grows); default auto: one part while the longest move is within "
+                        "four edge lengths, one more for every four beyond")
     s.set_defaults(run=cmd_slide)
 
     for name, what in (("gather", "toward"), ("spread", "away from")):

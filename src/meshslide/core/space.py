@@ -490,19 +490,25 @@ class DeformationSpace:
             self._mode, MAX_WALK_FACES, self.boundary == "slide", *self._grown)
 
 
-def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, *, steps=1,
+def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, *, steps="auto",
           **options) -> SlideResult:
     """Slide the vertices around ``handle`` over the surface by ``displacement``.
 
-    The one-off form of ``DeformationSpace(mesh, handle, radius, falloff, weights,
-    **options).displace(displacement)``; see :class:`DeformationSpace` for the parameters.
-    ``steps=k`` > 1 applies the displacement in ``k`` parts, each on the positions the
-    last one left, every landing point kept on the input surface
-    (:class:`~meshslide.core.strokes.Strokes`): the incremental brush's result, to which
-    the parts converge as ``k`` grows.  One step (the default) is the paper's slide.
+    ``DeformationSpace(mesh, handle, radius, falloff, weights, **options).displace(displacement)``
+    (see :class:`DeformationSpace` for the parameters) when one part does; ``steps=k``
+    makes the slide in ``k`` parts, each from where the last one landed
+    (:mod:`~meshslide.core.trace`), converging as ``k`` grows.  ``"auto"`` (the default)
+    takes one part while the longest vertex displacement is within four edge lengths
+    (:func:`~meshslide.core.strokes.auto_steps`), and one more for every four beyond.
     """
-    if steps == 1 and not isinstance(steps, (bool, np.bool_)):
-        return DeformationSpace(mesh, handle, radius, falloff, weights, **options).displace(displacement)
+    from .strokes import _check_steps, auto_steps
+
+    k = _check_steps(steps)
+    if k == 1 or k is None:
+        space = DeformationSpace(mesh, handle, radius, falloff, weights, **options)
+        d = _check_displacements(displacement, 1)[0]
+        if k == 1 or auto_steps(space, d) == 1:
+            return space.displace(displacement)
     from .strokes import Strokes
 
     return Strokes(mesh, **options).stroke(handle, displacement, radius, falloff, weights, steps=steps)

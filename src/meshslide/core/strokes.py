@@ -11,19 +11,12 @@ surface — the closest point of the reference faces round the landing face's co
 so that the vertices never leave the original surface, however many strokes, and
 undo and redo restore the previous positions exactly.
 
-The same machinery gives a large slide in steps (``steps=k``): the displacement is
-applied in ``k`` parts, each computed on the positions the previous part left (the
-local parameterization re-built at the intermediate landing points), the handle's
-displacement carried along to the handle's new tangent plane by the minimal rotation
-between its normals, every vertex keeping the falloff it had at the start.  As ``k``
-grows the result converges (first order: the differences halve as ``k`` doubles) to
-what an incremental brush gives, one that re-builds its space at every mouse move.  One
-step is the paper's brush (the space built at mouse-down, every drag measured from
-there) and the default: its walk across faces stays accurate to a displacement as long
-as the radius (0.05 % mean tangential error on the sphere), while the incremental
-result is another deformation, which the handle's moving tangent plane turns by a
-second-order amount (2.7 % of the slide from the paper's at ``|d| = r/2`` on the
-sphere; none on developable surfaces).
+A slide can also be made in parts (``steps=k``, :mod:`~meshslide.core.trace`): the first
+``1/k`` of each vertex's displacement through the vertex's own chart as the paper does,
+the rest traced on the surface from where that landed, the local parameterization
+re-built at every landing point and the direction carried along.  As ``k`` grows the
+result converges (the changes from ``k`` to ``2k`` halve); ``"auto"`` takes one part
+while the longest vertex displacement is within four edge lengths, more beyond.
 """
 
 from __future__ import annotations
@@ -35,140 +28,18 @@ import numpy as np
 from .._jit import kernel, prange
 from ..errors import SlideError
 from ..mesh import Mesh
-from ..mesh.normals import vertex_normal_at
 from .displace import corner_coords
-from .space import DeformationSpace, SlideResult, _check_displacements
+from .charts import CHARTS
+from .space import MAX_WALK_FACES, DeformationSpace, SlideResult, _check_displacements
+from .closest import closest_on_face
+from .trace import trace_steps
 
-__all__ = ["Strokes", "reproject", "home_locations"]
+__all__ = ["Strokes", "reproject", "home_locations", "auto_steps", "AUTO_STEP_EDGES"]
 
 # Faces a landing point's search takes in: its seeds (the faces where the corners of
 # the face it landed on lie on the reference) and this many rings of faces round them.
 SEARCH_RINGS = 2
 MAX_CANDIDATES = 512
-
-
-@kernel
-def _closest_on_triangle(ax, ay, az, bx, by, bz, cx, cy, cz, px, py, pz):
-    """Closest point of triangle abc to p (Ericson, Real-Time Collision Detection 5.1.5):
-    ``(u, v, squared distance)`` with the point ``(1-u-v) a + u b + v c``."""
-    abx, aby, abz = bx - ax, by - ay, bz - az
-    acx, acy, acz = cx - ax, cy - ay, cz - az
-    apx, apy, apz = px - ax, py - ay, pz - az
-    d1 = abx * apx + aby * apy + abz * apz
-    d2 = acx * apx + acy * apy + acz * apz
-    u = 0.0
-    v = 0.0
-    if d1 <= 0.0 and d2 <= 0.0:
-        u, v = 0.0, 0.0
-    else:
-        bpx, bpy, bpz = px - bx, py - by, pz - bz
-        d3 = abx * bpx + aby * bpy + abz * bpz
-        d4 = acx * bpx + acy * bpy + acz * bpz
-        cpx, cpy, cpz = px - cx, py - cy, pz - cz
-        d5 = abx * cpx + aby * cpy + abz * cpz
-        d6 = acx * cpx + acy * cpy + acz * cpz
-        vc = d1 * d4 - d3 * d2
-        vb = d5 * d2 - d1 * d6
-        va = d3 * d6 - d5 * d4
-        if d3 >= 0.0 and d4 <= d3:
-            u, v = 1.0, 0.0
-        elif d6 >= 0.0 and d5 <= d6:
-            u, v = 0.0, 1.0
-        elif vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-            u, v = d1 / (d1 - d3), 0.0
-        elif vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-            u, v = 0.0, d2 / (d2 - d6)
-        elif va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
-            w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-            u, v = 1.0 - w, w
-        else:
-            den = va + vb + vc
-            if den != 0.0:
-                u, v = vb / den, vc / den
-    qx = ax + u * abx + v * acx
-    qy = ay + u * aby + v * acy
-    qz = az + u * abz + v * acz
-    return u, v, (qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2
-
-
-@kernel
-def _closest_on_face(P, face_offsets, face_vertices, f, px, py, pz):
-    """Closest point of reference face ``f`` to ``p``: ``(u, v, squared distance)`` in the
-    face coordinates of :meth:`Mesh.evaluate` (bilinear quads, centroid-fan n-gons)."""
-    s = face_offsets[f]
-    n = face_offsets[f + 1] - s
-    if n == 3:
-        a, b, c = face_vertices[s], face_vertices[s + 1], face_vertices[s + 2]
-        return _closest_on_triangle(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[c, 0], P[c, 1], P[c, 2],
-                                    px, py, pz)
-    if n == 4:
-        c0, c1, c2, c3 = face_vertices[s], face_vertices[s + 1], face_vertices[s + 2], face_vertices[s + 3]
-        # A start from the nearer of the two triangles, then Gauss-Newton on the bilinear patch.
-        a1, b1, e1 = _closest_on_triangle(P[c0, 0], P[c0, 1], P[c0, 2], P[c1, 0], P[c1, 1], P[c1, 2],
-                                          P[c2, 0], P[c2, 1], P[c2, 2], px, py, pz)
-        a2, b2, e2 = _closest_on_triangle(P[c0, 0], P[c0, 1], P[c0, 2], P[c2, 0], P[c2, 1], P[c2, 2],
-                                          P[c3, 0], P[c3, 1], P[c3, 2], px, py, pz)
-        if e1 <= e2:
-            u, v = a1 + b1, b1
-        else:
-            u, v = a2, a2 + b2
-        err = 0.0
-        for _ in range(8):
-            bx = (1 - u) * (1 - v) * P[c0, 0] + u * (1 - v) * P[c1, 0] + u * v * P[c2, 0] + (1 - u) * v * P[c3, 0]
-            by = (1 - u) * (1 - v) * P[c0, 1] + u * (1 - v) * P[c1, 1] + u * v * P[c2, 1] + (1 - u) * v * P[c3, 1]
-            bz = (1 - u) * (1 - v) * P[c0, 2] + u * (1 - v) * P[c1, 2] + u * v * P[c2, 2] + (1 - u) * v * P[c3, 2]
-            rx, ry, rz = px - bx, py - by, pz - bz
-            err = rx * rx + ry * ry + rz * rz
-            # The partial derivatives of the patch.
-            ux = (1 - v) * (P[c1, 0] - P[c0, 0]) + v * (P[c2, 0] - P[c3, 0])
-            uy = (1 - v) * (P[c1, 1] - P[c0, 1]) + v * (P[c2, 1] - P[c3, 1])
-            uz = (1 - v) * (P[c1, 2] - P[c0, 2]) + v * (P[c2, 2] - P[c3, 2])
-            vx = (1 - u) * (P[c3, 0] - P[c0, 0]) + u * (P[c2, 0] - P[c1, 0])
-            vy = (1 - u) * (P[c3, 1] - P[c0, 1]) + u * (P[c2, 1] - P[c1, 1])
-            vz = (1 - u) * (P[c3, 2] - P[c0, 2]) + u * (P[c2, 2] - P[c1, 2])
-            a11 = ux * ux + uy * uy + uz * uz
-            a12 = ux * vx + uy * vy + uz * vz
-            a22 = vx * vx + vy * vy + vz * vz
-            g1 = ux * rx + uy * ry + uz * rz
-            g2 = vx * rx + vy * ry + vz * rz
-            det = a11 * a22 - a12 * a12
-            if det <= 0.0:
-                break
-            du = (a22 * g1 - a12 * g2) / det
-            dv = (a11 * g2 - a12 * g1) / det
-            u = min(max(u + du, 0.0), 1.0)
-            v = min(max(v + dv, 0.0), 1.0)
-            if abs(du) + abs(dv) < 1e-15:
-                break
-        bx = (1 - u) * (1 - v) * P[c0, 0] + u * (1 - v) * P[c1, 0] + u * v * P[c2, 0] + (1 - u) * v * P[c3, 0]
-        by = (1 - u) * (1 - v) * P[c0, 1] + u * (1 - v) * P[c1, 1] + u * v * P[c2, 1] + (1 - u) * v * P[c3, 1]
-        bz = (1 - u) * (1 - v) * P[c0, 2] + u * (1 - v) * P[c1, 2] + u * v * P[c2, 2] + (1 - u) * v * P[c3, 2]
-        return u, v, (px - bx) ** 2 + (py - by) ** 2 + (pz - bz) ** 2
-    # n-gon: the centroid fan, corner i at u = i, the centroid at v = 1.
-    mx = 0.0
-    my = 0.0
-    mz = 0.0
-    for j in range(n):
-        q = face_vertices[s + j]
-        mx += P[q, 0]
-        my += P[q, 1]
-        mz += P[q, 2]
-    mx /= n
-    my /= n
-    mz /= n
-    best_u = 0.0
-    best_v = 0.0
-    best = np.inf
-    for j in range(n):
-        a = face_vertices[s + j]
-        b = face_vertices[s + (j + 1) % n]
-        al, be, e = _closest_on_triangle(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], mx, my, mz,
-                                         px, py, pz)
-        if e < best:
-            best = e
-            best_v = be
-            best_u = j + (al / (1.0 - be) if be < 1.0 else 0.0)
-    return best_u, best_v, best
 
 
 @kernel
@@ -206,7 +77,7 @@ def _reproject(P, face_offsets, face_vertices, corner_face, twin, X, seed_offset
             lo = hi
         for j in range(m):
             f = cand[j]
-            u, v, e = _closest_on_face(P, face_offsets, face_vertices, f, X[i, 0], X[i, 1], X[i, 2])
+            u, v, e = closest_on_face(P, face_offsets, face_vertices, f, X[i, 0], X[i, 1], X[i, 2])
             if e < dist[i]:
                 dist[i] = e
                 face[i] = f
@@ -255,10 +126,32 @@ def home_locations(mesh: Mesh):
     return _homes(t.face_offsets, t.vertex_offsets, t.vertex_corners, t.corner_face)
 
 
-def _check_steps(steps) -> int:
+def _check_steps(steps) -> int | None:
+    if isinstance(steps, str) and steps == "auto":
+        return None
     if isinstance(steps, (bool, np.bool_)) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise SlideError(f"steps must be a whole number >= 1; got {steps!r}")
+        raise SlideError(f"steps must be a whole number >= 1 or 'auto'; got {steps!r}")
     return int(steps)
+
+
+# "auto": one part for every this many edge lengths of the longest vertex displacement.
+# One part (the vertex's own chart) is measured accurate well beyond this (0.05 % mean
+# at |d| = r on the sphere); the parts make long slides converge on any surface, at
+# about a microsecond a vertex each.
+AUTO_STEP_EDGES = 4.0
+
+
+def auto_steps(space: DeformationSpace, d) -> int:
+    """The automatic part count for the displacement ``d`` of ``space``'s handle: one while
+    the longest vertex displacement is at most ``AUTO_STEP_EDGES`` of the region's edges
+    (the chart of a vertex reaches that far with a few grown faces), more beyond."""
+    n = space._N[space.handle]
+    longest = float(np.linalg.norm(d - (d @ n) * n)) * float(space.falloff.max(initial=0.0))
+    ring = np.hypot(space.chart_uv[:, 0], space.chart_uv[:, 1])
+    edge = float(ring[ring > 0].mean()) if np.any(ring > 0) else 0.0
+    if edge <= 0.0 or not np.isfinite(longest):
+        return 1
+    return max(1, int(np.ceil(longest / (AUTO_STEP_EDGES * edge) - 1e-9)))
 
 
 class Strokes:
@@ -315,7 +208,8 @@ class Strokes:
         """The reference mesh at the current positions."""
         return self.reference.with_positions(self.positions)
 
-    def stroke(self, handle, displacement, radius=None, falloff="cubic", weights=None, *, steps=1) -> SlideResult:
+    def stroke(self, handle, displacement, radius=None, falloff="cubic", weights=None, *,
+               steps="auto") -> SlideResult:
         """Slide the current positions round ``handle`` by ``displacement``, onto the reference.
 
         Parameters are those of :func:`meshslide.slide`, ``steps`` included.  The result's
@@ -434,35 +328,28 @@ def _stepped(reference, state, handle, displacement, radius, falloff, weights, s
     current = reference.with_positions(state[0])
     space = DeformationSpace(current, handle, radius, falloff, weights, **options)
     d = _check_displacements(displacement, 1)[0]
-    n0 = space._N[space.handle]
-    d = d - (d @ n0) * n0
+    if steps is None:
+        steps = auto_steps(space, d)
     if steps == 1:
         return _one_step(reference, state, space, d)
-    V = reference.n_vertices
-    W = np.zeros(V)
-    W[space.active] = space.falloff
-    P0 = state[0]
-    total = np.zeros((V, 3))
-    status = np.zeros(V, np.int8)
-    walked = np.zeros(V, np.int32)
+    # The first part through each vertex's own chart (the paper's slide of d / k), taken
+    # back onto the reference; the other k - 1 parts traced on the reference from there.
+    first, _ = _one_step(reference, state, space, d / steps)
+    act = first.active
+    remaining = first.displacement * (steps - 1)  # d_p is linear in d
     t = reference.topology
-    for k in range(steps):
-        if k:
-            current = reference.with_positions(state[0])
-            space = DeformationSpace(current, space.handle, weights=W, **options)
-        part, state = _one_step(reference, state, space, d / steps)
-        total[part.active] += part.displacement
-        status[part.active] = np.maximum(status[part.active], part.status)
-        walked[part.active] += part.walked
-        # The handle's displacement carried to its new tangent plane (minimal rotation).
-        n1 = np.array(vertex_normal_at(state[0], t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
-                                       t.prev_corner, t.vertex_offsets, t.vertex_corners, space.handle))
-        n_prev = space._N[space.handle]
-        c = float(n_prev @ n1)
-        if c > -1.0 + 1e-12:
-            s = n_prev + n1
-            d = d + 2.0 * (n_prev @ d) * n1 - ((s @ d) / (1.0 + c)) * s
-    act = np.flatnonzero(W > 0)
-    res = SlideResult(state[0][act], act, state[1][act], state[2][act], W[act], total[act], status[act],
-                      walked[act], reference, base=P0)
-    return res, state
+    N = reference.vertex_normals  # the reference's, once for all its strokes
+    face, coords, status, crossed = trace_steps(reference.vertices, N, t.face_offsets, t.face_vertices, t.corner_face,
+                                                t.next_corner, t.prev_corner, t.twin, t.vertex_offsets,
+                                                t.vertex_corners, t.max_face_size, first.face, first.face_coords,
+                                                np.ascontiguousarray(space._N[act]), np.ascontiguousarray(remaining),
+                                                steps - 1, CHARTS[space.chart], MAX_WALK_FACES)
+    moved = reference.evaluate(face, coords)
+    P0, f0, c0 = state
+    newP, new_f, new_c = P0.copy(), f0.copy(), c0.copy()
+    newP[act] = moved
+    new_f[act] = face
+    new_c[act] = coords
+    res = SlideResult(moved, act, face, coords, first.falloff, first.displacement * steps,
+                      np.maximum(first.status, status), first.walked + crossed, reference, base=P0)
+    return res, (_frozen(newP), _frozen(new_f), _frozen(new_c))

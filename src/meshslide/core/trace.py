@@ -1,0 +1,293 @@
+"""Slides in steps on the surface itself: each vertex's remaining displacement traced
+from a point inside a face, the local parameterization re-built at every landing point.
+
+The paper's slide (§3.3) places each vertex's displaced point in the vertex's own chart.
+A slide in ``k`` steps (``steps=k``) takes the first ``1/k`` of each vertex's displacement
+``d_p`` so, and every further part from where the last one landed: the tangent plane of
+the landing point (the vertex normals interpolated there), a chart of the landing face
+in it (its corners placed as §3.1 places a ring, chord lengthened to the arc, direction
+corrected to third order), the faces beyond unfolded across the edges the step leaves
+by, and what is left of ``d_p`` carried from the last tangent plane to this one by the
+minimal rotation between their normals.  Every step stays on the input surface, so as
+``k`` grows the landing points converge — to the point at distance ``|d_p|`` along the
+surface's straightest path in the direction of ``d_p``, which is what the one-step chart
+approximates.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jit import kernel, prange
+from ..mesh.normals import face_normal_at
+from .charts import CHART_GEODESIC, SHARP_COS
+from .closest import closest_on_face
+from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, locate_in_face
+from .geometry import cross2, dot3, min_rotate, norm3, tangent_basis, tarc_factor, tcross, tscale, tsub, vnormal
+
+__all__ = ["trace_steps"]
+
+STATUS_STUCK = -1  # internal: the step points out of the face it starts on
+
+
+@kernel
+def _corner_weights(n, u, v, w):
+    """The weight of each of an ``n``-gon's corners at face coordinates ``(u, v)`` into ``w``."""
+    if n == 3:
+        w[0] = 1.0 - u - v
+        w[1] = u
+        w[2] = v
+    elif n == 4:
+        w[0] = (1.0 - u) * (1.0 - v)
+        w[1] = u * (1.0 - v)
+        w[2] = u * v
+        w[3] = (1.0 - u) * v
+    else:
+        i = min(max(int(np.floor(u)), 0), n - 1)
+        t = u - i
+        for j in range(n):
+            w[j] = v / n
+        w[i] += (1.0 - v) * (1.0 - t)
+        w[(i + 1) % n] += (1.0 - v) * t
+
+
+@kernel
+def _point_and_normal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                      vertex_corners, f, u, v, w):
+    """The point at ``(u, v)`` on face ``f`` and the unit normal there (vertex normals
+    interpolated with the same weights)."""
+    s = face_offsets[f]
+    n = face_offsets[f + 1] - s
+    _corner_weights(n, u, v, w)
+    X = np.zeros(3)
+    nn = np.zeros(3)
+    for j in range(n):
+        q = face_vertices[s + j]
+        nq = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                     vertex_corners, q)
+        for k in range(3):
+            X[k] += w[j] * P[q, k]
+            nn[k] += w[j] * nq[k]
+    L = norm3(nn)
+    if L > 0.0:
+        nn /= L
+    # On a crease (a corner's normal more than 40 degrees off the face's) the interpolated
+    # normal is no tangent plane of the face: the face's own plane is, and the step is then
+    # the straight line on the unfolded faces, as the one-step slide makes it there.
+    fx, fy, fz = face_normal_at(P, face_offsets, face_vertices, f)
+    for j in range(n):
+        nq = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                     vertex_corners, face_vertices[s + j])
+        if nq[0] * fx + nq[1] * fy + nq[2] * fz < SHARP_COS:
+            nn[0] = fx
+            nn[1] = fy
+            nn[2] = fz
+            break
+    return X, nn
+
+
+@kernel
+def _place(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+           vertex_corners, X, n, b1, b2, q, mode):
+    """Chart coordinates of vertex ``q`` seen from the point ``X`` with normal ``n``, as a
+    ring vertex is placed in a vertex's chart (``charts.chart_point`` with ``in_ring``)."""
+    Nq = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                 vertex_corners, q)
+    nt = (n[0], n[1], n[2])
+    d = (P[q, 0] - X[0], P[q, 1] - X[1], P[q, 2] - X[2])
+    h = dot3(d, nt)
+    dirv = tsub(d, tscale(h, nt))
+    if mode == CHART_GEODESIC:
+        dn = tsub(Nq, nt)
+        dn = tsub(dn, tscale(dot3(dn, nt), nt))
+        dirv = tsub(dirv, tscale(h / 3.0, dn))
+    L = norm3(d)
+    m = tcross(nt, d)
+    Lm = norm3(m)
+    if mode == CHART_GEODESIC and Lm > 0.0:
+        L *= tarc_factor(nt, Nq, tscale(1.0 / Lm, m), d)
+    Ld = norm3(dirv)
+    if Ld == 0.0:
+        return 0.0, 0.0
+    return L * dot3(dirv, b1) / Ld, L * dot3(dirv, b2) / Ld
+
+
+@kernel
+def _unfold(P, face_offsets, face_vertices, g, entry, cx, cy, ax, ay, bx, by):
+    """Chart coordinates of the corners of face ``g`` entered by halfedge ``entry`` (its
+    ends already at ``(ax, ay)`` -> ``(bx, by)``): the face laid flat across the edge."""
+    s = face_offsets[g]
+    n = face_offsets[g + 1] - s
+    ja = entry - s
+    jb = (ja + 1) % n
+    cx[ja] = ax
+    cy[ja] = ay
+    cx[jb] = bx
+    cy[jb] = by
+    ex = bx - ax
+    ey = by - ay
+    L2 = np.sqrt(ex * ex + ey * ey)
+    a = face_vertices[s + ja]
+    e3 = P[face_vertices[s + jb]] - P[a]
+    L3 = np.sqrt(e3[0] * e3[0] + e3[1] * e3[1] + e3[2] * e3[2])
+    for j in range(n):
+        if j == ja or j == jb:
+            continue
+        if L2 == 0.0 or L3 == 0.0:
+            cx[j] = ax
+            cy[j] = ay
+            continue
+        wv = P[face_vertices[s + j]] - P[a]
+        x = (wv[0] * e3[0] + wv[1] * e3[1] + wv[2] * e3[2]) / L3
+        r0 = wv[0] - x * e3[0] / L3
+        r1 = wv[1] - x * e3[1] / L3
+        r2 = wv[2] - x * e3[2] / L3
+        y = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+        k = L2 / L3
+        # The halfedge runs a -> b with the face on its left: the corner goes to the left.
+        cx[j] = ax + k * (x * ex - y * ey) / L2
+        cy[j] = ay + k * (x * ey + y * ex) / L2
+
+
+@kernel
+def _step(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
+          vertex_corners, f, u0, v0, X, n, tx, ty, b1, b2, mode, max_faces, cx, cy, w):
+    """Locate the chart point ``(tx, ty)`` of the point ``X`` (at ``(u0, v0)`` on face
+    ``f``, normal ``n``): ``(face, u, v, status, faces crossed)``."""
+    s = face_offsets[f]
+    nc = face_offsets[f + 1] - s
+    for j in range(nc):
+        cx[j], cy[j] = _place(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                              vertex_offsets, vertex_corners, X, n, b1, b2, face_vertices[s + j], mode)
+    # The corners' places are each corrected to the surface (arc lengths, third-order
+    # directions), so the face they span need not put X exactly at the chart's origin:
+    # move the chart so that it does.  Otherwise every step would land off by that
+    # offset whatever its length, and many short steps would add it up.
+    _corner_weights(nc, u0, v0, w)
+    ox = 0.0
+    oy = 0.0
+    for j in range(nc):
+        ox += w[j] * cx[j]
+        oy += w[j] * cy[j]
+    for j in range(nc):
+        cx[j] -= ox
+        cy[j] -= oy
+    entry = -1
+    t_entry = 0.0
+    for steps in range(max_faces + 1):
+        s = face_offsets[f]
+        nc = face_offsets[f + 1] - s
+        u, v, inside = locate_in_face(nc, cx, cy, tx, ty, False)
+        if inside:
+            return f, u, v, STATUS_OK, steps
+        best_e = -1
+        best_t = np.inf
+        for j in range(nc):
+            e = s + j
+            if e == entry:
+                continue
+            j2 = (j + 1) % nc
+            sa = cross2(tx, ty, cx[j], cy[j])
+            sb = cross2(tx, ty, cx[j2], cy[j2])
+            if (sa >= 0.0) == (sb >= 0.0):
+                continue
+            tau = sa / (sa - sb)
+            xx = cx[j] + tau * (cx[j2] - cx[j])
+            yy = cy[j] + tau * (cy[j2] - cy[j])
+            t = (xx * tx + yy * ty) / (tx * tx + ty * ty)
+            if t > t_entry - 1e-12 and t < best_t and t > 0.0:
+                best_e = e
+                best_t = t
+        if best_e < 0 and entry < 0:
+            return f, u0, v0, STATUS_STUCK, 0  # the step leaves the start face at once: X is on its edge
+        if best_e < 0 or best_t >= 1.0:
+            u, v, inside = locate_in_face(nc, cx, cy, tx, ty, True)
+            return f, u, v, STATUS_OK, steps
+        tw = twin[best_e]
+        if tw < 0:
+            u, v, inside = locate_in_face(nc, cx, cy, best_t * tx, best_t * ty, True)
+            return f, u, v, STATUS_BOUNDARY, steps
+        j = best_e - s
+        j2 = (j + 1) % nc
+        ax, ay, bx, by = cx[j2], cy[j2], cx[j], cy[j]  # the twin runs the other way
+        g = corner_face[tw]
+        _unfold(P, face_offsets, face_vertices, g, tw, cx, cy, ax, ay, bx, by)
+        f = g
+        entry = tw
+        t_entry = best_t
+    u, v, inside = locate_in_face(face_offsets[f + 1] - face_offsets[f], cx, cy, tx, ty, True)
+    return f, u, v, STATUS_STALLED, max_faces
+
+
+@kernel(parallel=True)
+def trace_steps(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
+                vertex_corners, max_face_size, face, coords, normal, remaining, parts, mode, max_faces):
+    """Trace ``parts`` equal parts of each point's ``remaining`` displacement on the surface.
+
+    Point ``i`` starts at ``coords[i]`` on ``face[i]``; ``remaining[i]`` (3D) is what is
+    left of its displacement, tangent to ``normal[i]`` (the plane it was measured in).
+    Returns the landing ``face``, ``coords``, a status and the faces crossed per point.
+    """
+    A = face.size
+    face_out = face.copy()
+    coords_out = coords.copy()
+    status = np.zeros(A, np.int8)
+    crossed = np.zeros(A, np.int32)
+    for i in prange(A):
+        cx = np.empty(max_face_size)
+        cy = np.empty(max_face_size)
+        w = np.empty(max_face_size)
+        f = face[i]
+        u = coords[i, 0]
+        v = coords[i, 1]
+        r = remaining[i].copy()
+        n_prev = normal[i].copy()
+        for k in range(parts):
+            X, n = _point_and_normal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                     vertex_offsets, vertex_corners, f, u, v, w)
+            r = min_rotate(r, n_prev, n)
+            r = r - dot3(r, n) * n
+            step = r / (parts - k)
+            if norm3(step) == 0.0:
+                break
+            s = face_offsets[f]
+            b1, b2 = tangent_basis(n, P[face_vertices[s + 1]] - P[face_vertices[s]])
+            tx = dot3(step, b1)
+            ty = dot3(step, b2)
+            f1, u1, v1, st, nf = _step(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                       twin, vertex_offsets, vertex_corners, f, u, v, X, n, tx, ty, b1, b2, mode,
+                                       max_faces, cx, cy, w)
+            if st == STATUS_STUCK:
+                # X lies on an edge or a corner of its face and the step points away from
+                # it: start again from each face round the face's corners that X lies on.
+                scale2 = 1e-24 * (dot3(step, step) + 1e-300)
+                s = face_offsets[f]
+                for j in range(face_offsets[f + 1] - s):
+                    q = face_vertices[s + j]
+                    for kk in range(vertex_offsets[q], vertex_offsets[q + 1]):
+                        g = corner_face[vertex_corners[kk]]
+                        if g == f:
+                            continue
+                        ug, vg, e2 = closest_on_face(P, face_offsets, face_vertices, g, X[0], X[1], X[2])
+                        if e2 > scale2 + 1e-24 * dot3(X, X):
+                            continue
+                        f1, u1, v1, st, nf = _step(P, N, face_offsets, face_vertices, corner_face, next_corner,
+                                                   prev_corner, twin, vertex_offsets, vertex_corners, g, ug, vg, X,
+                                                   n, tx, ty, b1, b2, mode, max_faces, cx, cy, w)
+                        if st != STATUS_STUCK:
+                            break
+                    if st != STATUS_STUCK:
+                        break
+                if st == STATUS_STUCK:
+                    f1, u1, v1, st = f, u, v, STATUS_STALLED
+            f, u, v = f1, u1, v1
+            crossed[i] += nf
+            r = r - step
+            n_prev = n
+            if st != STATUS_OK:
+                status[i] = st
+                break
+        face_out[i] = f
+        coords_out[i, 0] = u
+        coords_out[i, 1] = v
+    return face_out, coords_out, status, crossed
