@@ -122,6 +122,20 @@ def _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offset
 
 
 @kernel
+def chart_direction(n, Nq, d, mode):
+    """The direction of ``u_PQ`` in the tangent plane of normal ``n`` for the chord ``d`` to
+    a vertex of normal ``Nq``: ``d`` projected, and in the geodesic mode corrected to third
+    order, ``Π(d) - (h/3) Π(Nq - n)`` with ``h = d·n`` (see the module's notes)."""
+    h = dot3(d, n)
+    dirv = tsub(d, tscale(h, n))
+    if mode == CHART_GEODESIC:
+        dn = tsub(Nq, n)
+        dn = tsub(dn, tscale(dot3(dn, n), n))
+        dirv = tsub(dirv, tscale(h / 3.0, dn))
+    return dirv
+
+
+@kernel
 def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                 vertex_offsets, vertex_corners, p, q, b1, b2, mode, in_ring=False):
     """Chart coordinates ``(x, y, ok)`` of vertex ``q`` in the chart of vertex ``p``.
@@ -139,12 +153,7 @@ def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
     Nq = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
                  vertex_corners, q)
     d = tsub(row(P, q), row(P, p))
-    h = dot3(d, n)
-    dirv = tsub(d, tscale(h, n))
-    if mode == CHART_GEODESIC:
-        dn = tsub(Nq, n)
-        dn = tsub(dn, tscale(dot3(dn, n), n))
-        dirv = tsub(dirv, tscale(h / 3.0, dn))
+    dirv = chart_direction(n, Nq, d, mode)
     chord = norm3(d)
     m = tcross(n, d)
     Lm = norm3(m)

@@ -79,13 +79,11 @@ def closest_on_face(P, face_offsets, face_vertices, f, px, py, pz):
             u, v = a1 + b1, b1
         else:
             u, v = a2, a2 + b2
-        err = 0.0
         for _ in range(8):
             bx = (1 - u) * (1 - v) * P[c0, 0] + u * (1 - v) * P[c1, 0] + u * v * P[c2, 0] + (1 - u) * v * P[c3, 0]
             by = (1 - u) * (1 - v) * P[c0, 1] + u * (1 - v) * P[c1, 1] + u * v * P[c2, 1] + (1 - u) * v * P[c3, 1]
             bz = (1 - u) * (1 - v) * P[c0, 2] + u * (1 - v) * P[c1, 2] + u * v * P[c2, 2] + (1 - u) * v * P[c3, 2]
             rx, ry, rz = px - bx, py - by, pz - bz
-            err = rx * rx + ry * ry + rz * rz
             # The partial derivatives of the patch.
             ux = (1 - v) * (P[c1, 0] - P[c0, 0]) + v * (P[c2, 0] - P[c3, 0])
             uy = (1 - v) * (P[c1, 1] - P[c0, 1]) + v * (P[c2, 1] - P[c3, 1])

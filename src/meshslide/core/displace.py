@@ -128,6 +128,49 @@ def locate_in_face(n, cx, cy, tx, ty, clamp):
 
 
 @kernel
+def unfold_corner(P, a, e3, L3, q, ax, ay, ex, ey, L2):
+    """Chart coordinates of vertex ``q`` of a face laid flat across its edge from vertex
+    ``a`` (3D edge vector ``e3``, length ``L3``; in the chart from ``(ax, ay)`` along
+    ``(ex, ey)``, length ``L2``): ``q`` keeps its 3D distances along and off the edge,
+    scaled to the chart's edge length, on the left of the edge as the face's interior is."""
+    w = P[q] - P[a]
+    x = (w[0] * e3[0] + w[1] * e3[1] + w[2] * e3[2]) / L3
+    r0 = w[0] - x * e3[0] / L3
+    r1 = w[1] - x * e3[1] / L3
+    r2 = w[2] - x * e3[2] / L3
+    y = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    k = L2 / L3
+    return ax + k * (x * ex - y * ey) / L2, ay + k * (x * ey + y * ex) / L2
+
+
+@kernel
+def exit_edge(n, s, entry, t_entry, cx, cy, tx, ty):
+    """The halfedge of the projected face (corners ``cx, cy``, first corner ``s``) by which
+    the segment from the chart origin to ``(tx, ty)`` leaves it first beyond the entry
+    halfedge ``entry`` (at segment parameter ``t_entry``; -1 at the start), and that
+    parameter: ``(halfedge, t)``, ``(-1, inf)`` where it crosses none."""
+    best_e = -1
+    best_t = np.inf
+    for j in range(n):
+        e = s + j
+        if e == entry:
+            continue
+        j2 = (j + 1) % n
+        sa = cross2(tx, ty, cx[j], cy[j])
+        sb = cross2(tx, ty, cx[j2], cy[j2])
+        if (sa >= 0.0) == (sb >= 0.0):
+            continue
+        tau = sa / (sa - sb)
+        X = cx[j] + tau * (cx[j2] - cx[j])
+        Y = cy[j] + tau * (cy[j2] - cy[j])
+        t = (X * tx + Y * ty) / (tx * tx + ty * ty)
+        if t > t_entry - 1e-12 * (entry >= 0) and t < best_t and not (entry < 0 and t <= 0.0):
+            best_e = e
+            best_t = t
+    return best_e, best_t
+
+
+@kernel
 def _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty):
     """Locate ``(tx, ty)`` in the ring face whose corners' chart slots start at ``r``."""
     for j in range(n):
@@ -256,15 +299,7 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
             continue
         if not unfold and not failed[j] and cross2(ex, ey, cx[j] - ax, cy[j] - ay) > 0.0:
             continue
-        w = P[face_vertices[s + j]] - P[a]
-        x = (w[0] * e3[0] + w[1] * e3[1] + w[2] * e3[2]) / L3
-        r0 = w[0] - x * e3[0] / L3
-        r1 = w[1] - x * e3[1] / L3
-        r2 = w[2] - x * e3[2] / L3
-        y = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-        k = L2 / L3
-        cx[j] = ax + k * (x * ex - y * ey) / L2
-        cy[j] = ay + k * (x * ey + y * ex) / L2
+        cx[j], cy[j] = unfold_corner(P, a, e3, L3, face_vertices[s + j], ax, ay, ex, ey, L2)
         if fresh[j] >= 0:
             grow_uv[fresh[j], 0] = cx[j]
             grow_uv[fresh[j], 1] = cy[j]
@@ -495,24 +530,7 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                         result_status = STATUS_OK
                         break
                 # The exit: the edge the line 0 -> T crosses first beyond the entry.
-                best_e = -1
-                best_t = np.inf
-                for j in range(n):
-                    e = s + j
-                    if e == entry:
-                        continue
-                    j2 = (j + 1) % n
-                    sa = cross2(tx, ty, cx[j], cy[j])
-                    sb = cross2(tx, ty, cx[j2], cy[j2])
-                    if (sa >= 0.0) == (sb >= 0.0):
-                        continue
-                    tau = sa / (sa - sb)
-                    X = cx[j] + tau * (cx[j2] - cx[j])
-                    Y = cy[j] + tau * (cy[j2] - cy[j])
-                    t = (X * tx + Y * ty) / (tx * tx + ty * ty)
-                    if t > t_entry - 1e-12 * (entry >= 0) and t < best_t and not (entry < 0 and t <= 0.0):
-                        best_e = e
-                        best_t = t
+                best_e, best_t = exit_edge(n, s, entry, t_entry, cx, cy, tx, ty)
                 if best_e < 0 or best_t >= 1.0 or steps >= max_faces:
                     # Numerically the target is here (or no way on): put it on this face.
                     u, v, inside = locate_in_face(n, cx, cy, tx, ty, True)

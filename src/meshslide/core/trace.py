@@ -20,10 +20,10 @@ import numpy as np
 
 from .._jit import kernel, prange
 from ..mesh.normals import face_normal_at
-from .charts import CHART_GEODESIC, SHARP_COS
+from .charts import CHART_GEODESIC, SHARP_COS, chart_direction
 from .closest import closest_on_face
-from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, locate_in_face
-from .geometry import cross2, dot3, min_rotate, norm3, tangent_basis, tarc_factor, tcross, tscale, tsub, vnormal
+from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, exit_edge, locate_in_face, unfold_corner
+from .geometry import dot3, min_rotate, norm3, tangent_basis, tarc_factor, tcross, tscale, vnormal
 
 __all__ = ["trace_steps"]
 
@@ -95,12 +95,7 @@ def _place(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_cor
                  vertex_corners, q)
     nt = (n[0], n[1], n[2])
     d = (P[q, 0] - X[0], P[q, 1] - X[1], P[q, 2] - X[2])
-    h = dot3(d, nt)
-    dirv = tsub(d, tscale(h, nt))
-    if mode == CHART_GEODESIC:
-        dn = tsub(Nq, nt)
-        dn = tsub(dn, tscale(dot3(dn, nt), nt))
-        dirv = tsub(dirv, tscale(h / 3.0, dn))
+    dirv = chart_direction(nt, Nq, d, mode)
     L = norm3(d)
     m = tcross(nt, d)
     Lm = norm3(m)
@@ -137,16 +132,7 @@ def _unfold(P, face_offsets, face_vertices, g, entry, cx, cy, ax, ay, bx, by):
             cx[j] = ax
             cy[j] = ay
             continue
-        wv = P[face_vertices[s + j]] - P[a]
-        x = (wv[0] * e3[0] + wv[1] * e3[1] + wv[2] * e3[2]) / L3
-        r0 = wv[0] - x * e3[0] / L3
-        r1 = wv[1] - x * e3[1] / L3
-        r2 = wv[2] - x * e3[2] / L3
-        y = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-        k = L2 / L3
-        # The halfedge runs a -> b with the face on its left: the corner goes to the left.
-        cx[j] = ax + k * (x * ex - y * ey) / L2
-        cy[j] = ay + k * (x * ey + y * ex) / L2
+        cx[j], cy[j] = unfold_corner(P, a, e3, L3, face_vertices[s + j], ax, ay, ex, ey, L2)
 
 
 @kernel
@@ -180,24 +166,7 @@ def _step(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corn
         u, v, inside = locate_in_face(nc, cx, cy, tx, ty, False)
         if inside:
             return f, u, v, STATUS_OK, steps
-        best_e = -1
-        best_t = np.inf
-        for j in range(nc):
-            e = s + j
-            if e == entry:
-                continue
-            j2 = (j + 1) % nc
-            sa = cross2(tx, ty, cx[j], cy[j])
-            sb = cross2(tx, ty, cx[j2], cy[j2])
-            if (sa >= 0.0) == (sb >= 0.0):
-                continue
-            tau = sa / (sa - sb)
-            xx = cx[j] + tau * (cx[j2] - cx[j])
-            yy = cy[j] + tau * (cy[j2] - cy[j])
-            t = (xx * tx + yy * ty) / (tx * tx + ty * ty)
-            if t > t_entry - 1e-12 and t < best_t and t > 0.0:
-                best_e = e
-                best_t = t
+        best_e, best_t = exit_edge(nc, s, entry, t_entry, cx, cy, tx, ty)
         if best_e < 0 and entry < 0:
             return f, u0, v0, STATUS_STUCK, 0  # the step leaves the start face at once: X is on its edge
         if best_e < 0 or best_t >= 1.0:

@@ -347,7 +347,6 @@ class BrushApp:
 
     # ------------------------------------------------------------------ worker hooks
     def _on_frame(self, upd: DragUpdate) -> None:
-        s = self.session
         res = upd.result
         self.last_update = upd
         self._normals[res.active] = res.mesh.face_normals[res.face]  # the landing faces, on the original surface
