@@ -170,3 +170,23 @@ def test_strokes_carry_uvs_from_the_reference():
     new_uv, _ = res.carry(uv)
     # On the flat grid the UVs are the positions: carried from the reference, they follow.
     assert np.abs(new_uv[res.active] - strokes.positions[res.active, :2]).max() <= 1e-12
+
+
+@pytest.mark.parametrize("boundary", ["stop", "slide"])
+def test_steps_keep_boundary_vertices_on_the_boundary(boundary):
+    V, F = Z.plane_grid(20, 20, size=1.0)
+    m = ms.Mesh(V, F)
+    h = int(np.argmin(np.linalg.norm(V - [0.3, 0.35, 0.0], axis=1)))
+    d = 0.45 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+    one = ms.slide(m, h, d, radius=0.5, boundary=boundary, steps=1)
+    many = ms.slide(m, h, d, radius=0.5, boundary=boundary, steps=4)
+    rim = m.topology.boundary_vertex[many.active]
+    assert rim.any()
+    # The rim's vertices, and the ones that reach it, are the one-part slide's.
+    edge = rim | (one.status != ms.STATUS_OK)
+    assert np.abs(many.positions[many.active[edge]] - one.positions[one.active[edge]]).max() <= 1e-12
+    P = many.positions[many.active[rim]]
+    assert np.all(np.isclose(np.abs(P[:, :2]).max(axis=1), 0.5, atol=1e-12))
+    # The others: inside the square, on the plane, moved by their part of d.
+    assert np.abs(many.positions[:, 2]).max() <= 1e-15
+    assert np.abs(many.positions[many.active[~edge]] - one.positions[one.active[~edge]]).max() <= 1e-9

@@ -30,7 +30,7 @@ from ..errors import SlideError
 from ..mesh import Mesh
 from .displace import corner_coords
 from .charts import CHARTS
-from .space import MAX_WALK_FACES, DeformationSpace, SlideResult, _check_displacements
+from .space import MAX_WALK_FACES, STATUS_OK, DeformationSpace, SlideResult, _check_displacements
 from .closest import closest_on_face
 from .trace import trace_steps
 
@@ -344,12 +344,25 @@ def _stepped(reference, state, handle, displacement, radius, falloff, weights, s
                                                 t.vertex_corners, t.max_face_size, first.face, first.face_coords,
                                                 np.ascontiguousarray(space._N[act]), np.ascontiguousarray(remaining),
                                                 steps - 1, CHARTS[space.chart], MAX_WALK_FACES)
+    status = np.maximum(first.status, status)
+    walked = first.walked + crossed
+    # Boundary vertices move along their boundary, and a slide that meets a boundary does
+    # what the caller chose (stop or slide along it): both are the one-part slide's,
+    # which the parts traced from inside a face do not know.  Those vertices, and any
+    # whose trace did not finish, take it.
+    edge = t.boundary_vertex[act] | (status != STATUS_OK)
+    if edge.any():
+        whole, _ = _one_step(reference, state, space, d)
+        face[edge] = whole.face[edge]
+        coords[edge] = whole.face_coords[edge]
+        status[edge] = whole.status[edge]
+        walked[edge] = whole.walked[edge]
     moved = reference.evaluate(face, coords)
     P0, f0, c0 = state
     newP, new_f, new_c = P0.copy(), f0.copy(), c0.copy()
     newP[act] = moved
     new_f[act] = face
     new_c[act] = coords
-    res = SlideResult(moved, act, face, coords, first.falloff, first.displacement * steps,
-                      np.maximum(first.status, status), first.walked + crossed, reference, base=P0)
+    res = SlideResult(moved, act, face, coords, first.falloff, first.displacement * steps, status, walked,
+                      reference, base=P0)
     return res, (_frozen(newP), _frozen(new_f), _frozen(new_c))
