@@ -274,3 +274,15 @@ def test_local_normals_give_the_bits_of_the_whole_mesh_normals(case):
     got = np.array([vertex_normal_at(fresh.vertices, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
                                      t.prev_corner, t.vertex_offsets, t.vertex_corners, v) for v in far]).reshape(-1, 3)
     assert np.array_equal(got, whole.vertex_normals[far])
+
+
+def test_a_space_pickles_and_displaces_the_same_after(case):
+    import pickle
+
+    _, m, h, d, r = case
+    space = ms.DeformationSpace(m, h, r)
+    first = space.displace(2.5 * d)  # grows some charts, which travel with the space
+    copy = pickle.loads(pickle.dumps(space))
+    for s in (space, copy):
+        res = s.displace(2.5 * d)
+        assert np.array_equal(res.positions, first.positions) and np.array_equal(res.face, first.face)

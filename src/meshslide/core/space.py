@@ -384,6 +384,17 @@ class DeformationSpace:
         for a in (self.active, self.falloffs, self.frame_sets, self.region_bases):
             a.setflags(write=False)
 
+    def __getstate__(self):
+        # A space travels (to a Dask worker, into a cache) without its lock; the charts
+        # it grew travel with it.
+        state = self.__dict__.copy()
+        del state["_grow_lock"]
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._grow_lock = threading.Lock()
+
     # ------------------------------------------------------------------ single-handle views
     @property
     def handle(self) -> int:
