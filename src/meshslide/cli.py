@@ -288,16 +288,9 @@ def cmd_slide(args, out: _Out) -> int:
                 raise MeshslideError("--steps works with one handle (--handle or --near), not with --handles")
             res = space.displace(np.array(ds, float))
         else:
-            from . import Strokes
-            from .core.strokes import auto_steps
+            from .core.strokes import displace_in_parts
 
-            d = np.asarray(args.displacement, float)
-            if steps == 1 or (steps == "auto" and auto_steps(space, d) == 1):
-                res = space.displace(d)
-            else:
-                opts = dict(chart=args.chart, transport=args.transport, region=args.region, boundary=args.boundary)
-                res = Strokes(mesh, **opts).stroke(space.handle, d, args.radius, args.falloff,
-                                                   _weights(args.weights, mesh), steps=steps)
+            res = displace_in_parts(space, args.displacement, steps)
         seconds = time.perf_counter() - t0
     slid = _slid_mesh(mesh, res, args.carry_uv, out)
     save(args.output, slid)

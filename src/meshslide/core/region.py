@@ -6,7 +6,7 @@ import heapq
 
 import numpy as np
 
-from .._jit import kernel, prange
+from .._jit import kernel
 from ..errors import SlideError, first_ids
 from .falloff import Falloff, evaluate_falloff
 from .geometry import characteristic, norm3
@@ -111,37 +111,22 @@ def ball_region(P, referenced, handle, radius):
     y0 = P[handle, 1]
     z0 = P[handle, 2]
     r2 = radius * radius
-    n_chunks = max(min(V // 4096, 64), 1)
-    counts = np.zeros(n_chunks + 1, np.int64)
-    hits = np.empty(V, np.int64)
-    for c in prange(n_chunks):
-        lo = c * V // n_chunks
-        hi = (c + 1) * V // n_chunks
-        n = 0
-        for v in range(lo, hi):
-            dx = P[v, 0] - x0
-            dy = P[v, 1] - y0
-            dz = P[v, 2] - z0
-            # Squares first, with a margin; the root is taken and compared for the few.
-            if dx * dx + dy * dy + dz * dz < r2 * 1.0000001 and referenced[v]:
-                if np.sqrt(dx * dx + dy * dy + dz * dz) < radius:
-                    hits[lo + n] = v
-                    n += 1
-        counts[c + 1] = n
-    for c in range(n_chunks):
-        counts[c + 1] += counts[c]
-    out = np.empty(counts[n_chunks], np.int64)
-    dist = np.empty(counts[n_chunks])
-    for c in prange(n_chunks):
-        lo = c * V // n_chunks
-        for j in range(counts[c + 1] - counts[c]):
-            v = hits[lo + j]
-            dx = P[v, 0] - x0
-            dy = P[v, 1] - y0
-            dz = P[v, 2] - z0
-            out[counts[c] + j] = v
-            dist[counts[c] + j] = np.sqrt(dx * dx + dy * dy + dz * dz)
-    return out, dist
+    ids = np.empty(V, np.int64)
+    dist = np.empty(V)
+    n = 0
+    for v in range(V):
+        dx = P[v, 0] - x0
+        dy = P[v, 1] - y0
+        dz = P[v, 2] - z0
+        # Squares first, with a margin; the root is taken and compared for the few.
+        q = dx * dx + dy * dy + dz * dz
+        if q < r2 * 1.0000001 and referenced[v]:
+            d = np.sqrt(q)
+            if d < radius:
+                ids[n] = v
+                dist[n] = d
+                n += 1
+    return ids[:n].copy(), dist[:n].copy()
 
 
 def check_handle(mesh, handle) -> int:

@@ -512,14 +512,6 @@ def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cub
     takes one part while the longest vertex displacement is within four edge lengths
     (:func:`~meshslide.core.strokes.auto_steps`), and one more for every four beyond.
     """
-    from .strokes import _check_steps, auto_steps
+    from .strokes import displace_in_parts
 
-    k = _check_steps(steps)
-    if k == 1 or k is None:
-        space = DeformationSpace(mesh, handle, radius, falloff, weights, **options)
-        d = _check_displacements(displacement, 1)[0]
-        if k == 1 or auto_steps(space, d) == 1:
-            return space.displace(displacement)
-    from .strokes import Strokes
-
-    return Strokes(mesh, **options).stroke(handle, displacement, radius, falloff, weights, steps=steps)
+    return displace_in_parts(DeformationSpace(mesh, handle, radius, falloff, weights, **options), displacement, steps)

@@ -34,7 +34,7 @@ from .space import MAX_WALK_FACES, STATUS_OK, DeformationSpace, SlideResult, _ch
 from .closest import closest_on_face
 from .trace import trace_steps
 
-__all__ = ["Strokes", "reproject", "home_locations", "auto_steps", "AUTO_STEP_EDGES"]
+__all__ = ["Strokes", "reproject", "home_locations", "auto_steps", "displace_in_parts", "AUTO_STEP_EDGES"]
 
 # Faces a landing point's search takes in: its seeds (the faces where the corners of
 # the face it landed on lie on the reference) and this many rings of faces round them.
@@ -216,18 +216,22 @@ class Strokes:
         sliding map refers to the reference mesh; its ``positions`` are every vertex's new
         position.
         """
-        res, state = _stepped(self.reference, self._state, handle, displacement, radius, falloff, weights,
-                              _check_steps(steps), self.options)
+        k = _check_steps(steps)
+        space = DeformationSpace(self.mesh, handle, radius, falloff, weights, **self.options)
+        res, state = _stepped(self.reference, self._state, space, _check_displacements(displacement, 1)[0], k)
         self._push(state)
         return res
+
+    def _check_current(self, result: SlideResult) -> None:
+        if result.mesh.topology is not self.reference.topology or not np.array_equal(result.mesh.vertices,
+                                                                                     self.positions):
+            raise SlideError("take_back and commit take a slide computed on this history's current mesh (Strokes.mesh)")
 
     def take_back(self, result: SlideResult) -> SlideResult:
         """A slide computed on :attr:`mesh` (a brush's drag, a gather) with its landing
         points taken back onto the reference: its sliding map then refers to the
         reference and its positions lie on it.  Changes nothing; :meth:`commit` does."""
-        if result.mesh.topology is not self.reference.topology or not np.array_equal(result.mesh.vertices,
-                                                                                     self.positions):
-            raise SlideError("take_back and commit take a slide computed on this history's current mesh (Strokes.mesh)")
+        self._check_current(result)
         return _take_back(self.reference, self._state, result)[0]
 
     def commit(self, result: SlideResult) -> SlideResult:
@@ -235,14 +239,10 @@ class Strokes:
         :meth:`take_back` returned (committed as it is, so the positions are exactly
         those it had).  Returns it relative to the reference."""
         if result.mesh is self.reference and result.base is self.positions:
-            P, f, c = self._state
-            newP, new_f, new_c = result.positions.copy(), f.copy(), c.copy()
-            new_f[result.active] = result.face
-            new_c[result.active] = result.face_coords
-            state = (_frozen(newP), _frozen(new_f), _frozen(new_c))
             res = result
+            state = _state_after(self._state, res.active, res.moved, res.face, res.face_coords)
         else:
-            self.take_back(result)  # checks
+            self._check_current(result)
             res, state = _take_back(self.reference, self._state, result)
         self._push(state)
         return res
@@ -284,6 +284,16 @@ def _frozen(a):
     return a
 
 
+def _state_after(state, act, moved, face, coords):
+    """The state ``(positions, face, face_coords)`` with the active vertices' rows replaced."""
+    P, home_f, home_c = state
+    newP, new_f, new_c = P.copy(), home_f.copy(), home_c.copy()
+    newP[act] = moved
+    new_f[act] = face
+    new_c[act] = coords
+    return _frozen(newP), _frozen(new_f), _frozen(new_c)
+
+
 def _one_step(reference, state, space, d):
     """One slide on the current positions, its landing points taken back to the reference."""
     return _take_back(reference, state, space.displace(d))
@@ -313,21 +323,27 @@ def _take_back(reference, state, res):
     coords[still] = home_c[act[still]]
     moved = reference.evaluate(face, coords)
     moved[still] = P[act[still]]
-    newP = P.copy()
-    newP[act] = moved
-    new_f = home_f.copy()
-    new_f[act] = face
-    new_c = home_c.copy()
-    new_c[act] = coords
     out = SlideResult(moved, act, face, coords, res.falloff, res.displacement, res.status, res.walked, reference,
                       base=P)
-    return out, (_frozen(newP), _frozen(new_f), _frozen(new_c))
+    return out, _state_after(state, act, moved, face, coords)
 
 
-def _stepped(reference, state, handle, displacement, radius, falloff, weights, steps, options):
-    current = reference.with_positions(state[0])
-    space = DeformationSpace(current, handle, radius, falloff, weights, **options)
+def displace_in_parts(space: DeformationSpace, displacement, steps="auto") -> SlideResult:
+    """The slide of ``space`` by ``displacement`` in ``steps`` parts (a whole number, or
+    ``"auto"``: :func:`auto_steps`); one part is ``space.displace``, the paper's slide.
+    What :func:`meshslide.slide` and ``meshslide slide`` do."""
+    k = _check_steps(steps)
     d = _check_displacements(displacement, 1)[0]
+    if k == 1 or (k is None and auto_steps(space, d) == 1):
+        return space.displace(d)
+    mesh = space.mesh
+    face, coords = home_locations(mesh)
+    return _stepped(mesh, (mesh.vertices, face, coords), space, d, k)[0]
+
+
+def _stepped(reference, state, space, d, steps):
+    """A slide of ``space`` (built on the state's positions) by ``d`` in ``steps`` parts
+    (None: automatic), taken back onto the reference: the result and the new state."""
     if steps is None:
         steps = auto_steps(space, d)
     if steps == 1:
@@ -358,11 +374,6 @@ def _stepped(reference, state, handle, displacement, radius, falloff, weights, s
         status[edge] = whole.status[edge]
         walked[edge] = whole.walked[edge]
     moved = reference.evaluate(face, coords)
-    P0, f0, c0 = state
-    newP, new_f, new_c = P0.copy(), f0.copy(), c0.copy()
-    newP[act] = moved
-    new_f[act] = face
-    new_c[act] = coords
     res = SlideResult(moved, act, face, coords, first.falloff, first.displacement * steps, status, walked,
-                      reference, base=P0)
-    return res, (_frozen(newP), _frozen(new_f), _frozen(new_c))
+                      reference, base=state[0])
+    return res, _state_after(state, act, moved, face, coords)
