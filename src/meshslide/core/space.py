@@ -377,9 +377,11 @@ class DeformationSpace:
         self._frames2d = np.einsum("hakx,abx->hakb", self.frame_sets, self.basis)
         self._radial = None
         # What the charts grew beyond the 1-ring (normal curves walked by a drag), kept
-        # for the next drag: up to GROWN_KEPT vertices a chart.
-        self._grown = (np.full((A, GROWN_KEPT), -1, np.int64), np.zeros((A, GROWN_KEPT, 2)),
-                       np.zeros((A, GROWN_KEPT), np.bool_), np.zeros(A, np.int64))
+        # for the next drag: up to GROWN_KEPT vertices a chart.  Only the first
+        # ``count[i]`` entries of row i are ever read, so the rest is left unwritten
+        # (at 77k active vertices, filling it was 31 MB written a stroke).
+        self._grown = (np.empty((A, GROWN_KEPT), np.int64), np.empty((A, GROWN_KEPT, 2)),
+                       np.empty((A, GROWN_KEPT), np.bool_), np.zeros(A, np.int64))
         self._grow_lock = threading.Lock()  # displace from several threads at once: one at a time
         for a in (self.active, self.falloffs, self.frame_sets, self.region_bases):
             a.setflags(write=False)
