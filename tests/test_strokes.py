@@ -190,3 +190,35 @@ def test_steps_keep_boundary_vertices_on_the_boundary(boundary):
     # The others: inside the square, on the plane, moved by their part of d.
     assert np.abs(many.positions[:, 2]).max() <= 1e-15
     assert np.abs(many.positions[many.active[~edge]] - one.positions[one.active[~edge]]).max() <= 1e-9
+
+
+# --------------------------------------------------------------------------- on the real meshes
+
+
+def test_strokes_and_parts_on_the_real_meshes():
+    """The quad Spot (bilinear quads) and the ICT face (open rims): strokes stay on the
+    original surface exactly, and a long slide in parts converges there too."""
+    from conftest import DATA
+
+    for name, handle_near, radius_edges in (("spot_quadrangulated.obj", [0.2, 0.6, 0.3], 8),
+                                             ("generic_neutral_mesh.obj", [0.0, 5.0, 10.0], 10)):
+        m = ms.load(DATA / name)
+        e = m.mean_edge_length
+        h = int(np.argmin(np.linalg.norm(m.vertices - handle_near, axis=1)))
+        strokes = ms.Strokes(m)
+        rng = np.random.default_rng(2)
+        for _ in range(4):
+            n = strokes.mesh.vertex_normals[h]
+            d = np.cross(n, rng.normal(size=3))
+            strokes.stroke(h, 2.0 * e * d / np.linalg.norm(d), radius=radius_edges * e)
+        assert np.array_equal(m.evaluate(strokes.face, strokes.face_coords), strokes.positions)
+        assert np.abs(strokes.positions - m.vertices).max() > e
+        n = m.vertex_normals[h]
+        d = np.cross(n, [0.3, 1.0, 0.2])
+        d *= 0.5 * radius_edges * e / np.linalg.norm(d)
+        parts = {k: ms.slide(m, h, d, radius=radius_edges * e, steps=k) for k in (1, 2, 4, 8)}
+        for res in parts.values():
+            assert np.array_equal(m.evaluate(res.face, res.face_coords), res.positions[res.active])
+            assert np.mean(res.status == ms.STATUS_STALLED) <= 0.02
+        change = [np.abs(parts[2 * k].positions - parts[k].positions).max() for k in (1, 2, 4)]
+        assert change[-1] < change[0], (name, change)
