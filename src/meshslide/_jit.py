@@ -31,10 +31,21 @@ __all__ = ["kernel", "prange"]
 prange = numba.prange
 
 
-def kernel(fn=None, *, parallel: bool = False):
-    """Compile ``fn`` with meshslide's flags; ``parallel=True`` enables ``prange``."""
+def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
+    """Compile ``fn`` with meshslide's flags; ``parallel=True`` enables ``prange``.
+
+    ``nrt=False`` is for the helpers the walking kernels call in their inner loops: they
+    read and write the arrays they are handed but never allocate or keep one, so they
+    need no reference counting.  With numba's runtime on, every call of a function
+    taking arrays increfs and decrefs each of them with a locked (atomic) instruction on
+    entry and exit, and a normal-curve step calls helpers handed ten arrays: half of a
+    walk's time was spent in ``NRT_incref``/``NRT_decref`` (perf), and the walk ran 4.7
+    times faster without them (8.3 -> 1.8 us over eight edges on a quad sphere).  A
+    helper compiled this way that tried to allocate would fail to compile, not misbehave.
+    """
 
     def wrap(f):
-        return numba.njit(cache=True, nogil=True, parallel=parallel, fastmath=False, error_model="numpy")(f)
+        return numba.njit(cache=True, nogil=True, parallel=parallel, fastmath=False, error_model="numpy",
+                          _nrt=nrt)(f)
 
     return wrap if fn is None else wrap(fn)

@@ -45,7 +45,7 @@ SHARP_COS = 0.766044443118978  # cos 40 degrees
 CREASE_COS = 0.6427876096865394  # cos 50 degrees
 
 
-@kernel
+@kernel(nrt=False)
 def is_sharp(N, face_normals, vertex_offsets, vertex_corners, corner_face, p):
     """Whether vertex ``p`` sits on a crease (see ``SHARP_COS``)."""
     for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
@@ -55,7 +55,7 @@ def is_sharp(N, face_normals, vertex_offsets, vertex_corners, corner_face, p):
     return False
 
 
-@kernel
+@kernel(nrt=False)
 def _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offsets, vertex_corners, p,
                 chart_vertex, chart_uv, chart_ok, s):
     """The 1-ring of a crease vertex unfolded by its corner angles: returns the slots used.
@@ -121,7 +121,7 @@ def _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offset
     return used
 
 
-@kernel
+@kernel(nrt=False)
 def chart_direction(n, Nq, d, mode):
     """The direction of ``u_PQ`` in the tangent plane of normal ``n`` for the chord ``d`` to
     a vertex of normal ``Nq``: ``d`` projected, and in the geodesic mode corrected to third
@@ -135,7 +135,7 @@ def chart_direction(n, Nq, d, mode):
     return dirv
 
 
-@kernel
+@kernel(nrt=False)
 def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                 vertex_offsets, vertex_corners, p, q, b1, b2, mode, in_ring=False):
     """Chart coordinates ``(x, y, ok)`` of vertex ``q`` in the chart of vertex ``p``.
@@ -162,9 +162,9 @@ def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
         ok = not (Lm <= 1e-14 * chord or norm3(n) == 0.0)
         L = chord
     else:
-        L, status = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                 vertex_offsets, vertex_corners, p, q, mode == CHART_GEODESIC, np.empty((0, 3)),
-                                 MAX_CURVE_STEPS, MAX_CURVE_STRETCH * chord)
+        L, status, _, _ = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                       twin, vertex_offsets, vertex_corners, p, q, mode == CHART_GEODESIC, d, d, 0,
+                                       MAX_CURVE_STEPS, MAX_CURVE_STRETCH * chord)
         ok = status == WALK_OK
         if not ok:
             L = chord

@@ -14,7 +14,7 @@ from .._jit import kernel
 __all__ = ["closest_on_triangle", "closest_on_face"]
 
 
-@kernel
+@kernel(nrt=False)
 def closest_on_triangle(ax, ay, az, bx, by, bz, cx, cy, cz, px, py, pz):
     """Closest point of triangle abc to p (Ericson, Real-Time Collision Detection 5.1.5):
     ``(u, v, squared distance)`` with the point ``(1-u-v) a + u b + v c``."""
@@ -58,7 +58,7 @@ def closest_on_triangle(ax, ay, az, bx, by, bz, cx, cy, cz, px, py, pz):
     return u, v, (qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2
 
 
-@kernel
+@kernel(nrt=False)
 def closest_on_face(P, face_offsets, face_vertices, f, px, py, pz):
     """Closest point of reference face ``f`` to ``p``: ``(u, v, squared distance)`` in the
     face coordinates of :meth:`Mesh.evaluate` (bilinear quads, centroid-fan n-gons)."""

@@ -34,7 +34,7 @@ EPS = 1e-10  # tolerance on face coordinates for "inside"
 GROW_CAPACITY = 256  # chart vertices a single walk remembers beyond the 1-ring
 
 
-@kernel
+@kernel(nrt=False)
 def corner_coords(n, j):
     """Face coordinates of corner ``j`` of an ``n``-gon."""
     if n == 3:
@@ -54,7 +54,7 @@ def corner_coords(n, j):
     return float(j), 0.0
 
 
-@kernel
+@kernel(nrt=False)
 def locate_in_face(n, cx, cy, tx, ty, clamp):
     """Face coordinates ``(u, v, inside)`` of the chart point ``(tx, ty)`` in a projected face.
 
@@ -127,13 +127,13 @@ def locate_in_face(n, cx, cy, tx, ty, clamp):
     return 0.0, 0.0, False
 
 
-@kernel
+@kernel(nrt=False)
 def unfold_corner(P, a, e3, L3, q, ax, ay, ex, ey, L2):
     """Chart coordinates of vertex ``q`` of a face laid flat across its edge from vertex
     ``a`` (3D edge vector ``e3``, length ``L3``; in the chart from ``(ax, ay)`` along
     ``(ex, ey)``, length ``L2``): ``q`` keeps its 3D distances along and off the edge,
     scaled to the chart's edge length, on the left of the edge as the face's interior is."""
-    w = P[q] - P[a]
+    w = (P[q, 0] - P[a, 0], P[q, 1] - P[a, 1], P[q, 2] - P[a, 2])
     x = (w[0] * e3[0] + w[1] * e3[1] + w[2] * e3[2]) / L3
     r0 = w[0] - x * e3[0] / L3
     r1 = w[1] - x * e3[1] / L3
@@ -143,7 +143,7 @@ def unfold_corner(P, a, e3, L3, q, ax, ay, ex, ey, L2):
     return ax + k * (x * ex - y * ey) / L2, ay + k * (x * ey + y * ex) / L2
 
 
-@kernel
+@kernel(nrt=False)
 def exit_edge(n, s, entry, t_entry, cx, cy, tx, ty):
     """The halfedge of the projected face (corners ``cx, cy``, first corner ``s``) by which
     the segment from the chart origin to ``(tx, ty)`` leaves it first beyond the entry
@@ -170,7 +170,7 @@ def exit_edge(n, s, entry, t_entry, cx, cy, tx, ty):
     return best_e, best_t
 
 
-@kernel
+@kernel(nrt=False)
 def _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty):
     """Locate ``(tx, ty)`` in the ring face whose corners' chart slots start at ``r``."""
     for j in range(n):
@@ -179,7 +179,7 @@ def _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty):
     return locate_in_face(n, cx, cy, tx, ty, False)
 
 
-@kernel
+@kernel(nrt=False)
 def _near_face(n, cx, cy, tx, ty):
     """Whether the chart point lies within 1e-6 of the face's size of the projected face's
     polygon (even-odd rule, so concave chart faces count right)."""
@@ -209,7 +209,7 @@ def _near_face(n, cx, cy, tx, ty):
     return False
 
 
-@kernel
+@kernel(nrt=False)
 def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv, grow_v, grow_uv, n_grow,
                cx, cy, fresh, failed, unfold, keep_v, keep_xy, keep_ok, keep_n, i):
@@ -290,7 +290,8 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
     ey = cy[jb] - ay
     L2 = np.sqrt(ex * ex + ey * ey)
     a = face_vertices[s + ja]
-    e3 = P[face_vertices[s + jb]] - P[a]
+    b = face_vertices[s + jb]
+    e3 = (P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2])
     L3 = np.sqrt(e3[0] * e3[0] + e3[1] * e3[1] + e3[2] * e3[2])
     if L2 == 0.0 or L3 == 0.0:
         return n_grow
@@ -306,7 +307,7 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
     return n_grow
 
 
-@kernel
+@kernel(nrt=False)
 def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                     vertex_offsets, vertex_corners, p, b1, b2, mode, ring_v, ring_uv, grow_v, grow_uv, n_grow,
                     cx, cy, fresh, failed, e, xx, xy, rem, max_faces, keep_v, keep_xy, keep_ok, keep_n, i):

@@ -23,7 +23,7 @@ WALK_LOST = 2  # the curve did not reach its target within its step or length bu
 WALK_DEGENERATE = 3  # no plane: the target lies along the normal, or a zero normal
 
 
-@kernel
+@kernel(nrt=False)
 def dot3(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
@@ -33,7 +33,7 @@ def cross3(a, b):
     return np.array((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
 
 
-@kernel
+@kernel(nrt=False)
 def norm3(a):
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
@@ -75,7 +75,7 @@ def tangent_basis(n, e):
     return b1, b2
 
 
-@kernel
+@kernel(nrt=False)
 def face_has_vertex(face_offsets, face_vertices, f, v):
     for k in range(face_offsets[f], face_offsets[f + 1]):
         if face_vertices[k] == v:
@@ -88,12 +88,12 @@ def face_has_vertex(face_offsets, face_vertices, f, v):
 # ran about 10x slower with arrays).
 
 
-@kernel
+@kernel(nrt=False)
 def row(A, i):
     return (A[i, 0], A[i, 1], A[i, 2])
 
 
-@kernel
+@kernel(nrt=False)
 def vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
             vertex_corners, v):
     """Vertex ``v``'s normal as a tuple: its row of ``N``, or, where the row is zero (a
@@ -108,7 +108,7 @@ def vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_co
     return (x, y, z)
 
 
-@kernel
+@kernel(nrt=False)
 def fnormal(P, FN, face_offsets, face_vertices, f):
     """Face ``f``'s unit normal as a tuple: its row of ``FN``, or computed where that is zero."""
     x = FN[f, 0]
@@ -119,32 +119,32 @@ def fnormal(P, FN, face_offsets, face_vertices, f):
     return (x, y, z)
 
 
-@kernel
+@kernel(nrt=False)
 def tsub(a, b):
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-@kernel
+@kernel(nrt=False)
 def tadd(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
-@kernel
+@kernel(nrt=False)
 def tscale(k, a):
     return (k * a[0], k * a[1], k * a[2])
 
 
-@kernel
+@kernel(nrt=False)
 def tcross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@kernel
+@kernel(nrt=False)
 def tlerp(a, b, t):
     return ((1.0 - t) * a[0] + t * b[0], (1.0 - t) * a[1] + t * b[1], (1.0 - t) * a[2] + t * b[2])
 
 
-@kernel
+@kernel(nrt=False)
 def tunit(a):
     L = norm3(a)
     if L > 0.0:
@@ -152,7 +152,7 @@ def tunit(a):
     return a
 
 
-@kernel
+@kernel(nrt=False)
 def tarc_factor(n1, n2, m, d):
     """Arc length over chord length of the circle arc with chord ``d`` whose end normals,
     seen in the plane with unit normal ``m``, are ``n1`` and ``n2``: ``(φ/2) / sin(φ/2)``.
@@ -188,29 +188,30 @@ def tarc_factor(n1, n2, m, d):
     return math.asin(s) / s
 
 
-@kernel
-def _turn(frame, n1, n2):
-    """Turn each row of ``frame`` by the minimal rotation taking ``n1`` to ``n2`` (tuples)."""
+@kernel(nrt=False)
+def _turn1(v, n1, n2, s, c):
+    a = 2.0 * (n1[0] * v[0] + n1[1] * v[1] + n1[2] * v[2])
+    b = (s[0] * v[0] + s[1] * v[1] + s[2] * v[2]) / (1.0 + c)
+    return (v[0] + a * n2[0] - b * s[0], v[1] + a * n2[1] - b * s[1], v[2] + a * n2[2] - b * s[2])
+
+
+@kernel(nrt=False)
+def _turn(f0, f1, k, n1, n2):
+    """The first ``k`` (0, 1 or 2) of the vectors ``f0``, ``f1`` turned by the minimal
+    rotation taking ``n1`` to ``n2`` (tuples; see :func:`min_rotate`)."""
     c = dot3(n1, n2)
-    if c <= -1.0 + 1e-12:
-        return
-    s0 = n1[0] + n2[0]
-    s1 = n1[1] + n2[1]
-    s2 = n1[2] + n2[2]
-    for k in range(frame.shape[0]):
-        v0 = frame[k, 0]
-        v1 = frame[k, 1]
-        v2 = frame[k, 2]
-        a = 2.0 * (n1[0] * v0 + n1[1] * v1 + n1[2] * v2)
-        b = (s0 * v0 + s1 * v1 + s2 * v2) / (1.0 + c)
-        frame[k, 0] = v0 + a * n2[0] - b * s0
-        frame[k, 1] = v1 + a * n2[1] - b * s1
-        frame[k, 2] = v2 + a * n2[2] - b * s2
+    if k == 0 or c <= -1.0 + 1e-12:
+        return f0, f1
+    s = (n1[0] + n2[0], n1[1] + n2[1], n1[2] + n2[2])
+    f0 = _turn1(f0, n1, n2, s, c)
+    if k > 1:
+        f1 = _turn1(f1, n1, n2, s, c)
+    return f0, f1
 
 
-@kernel
+@kernel(nrt=False)
 def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                 vertex_offsets, vertex_corners, s, t, arc, frame, max_steps, max_length):
+                 vertex_offsets, vertex_corners, s, t, arc, f0, f1, nf, max_steps, max_length):
     """Walk the normal curve from vertex ``s`` to vertex ``t`` (§3.1, Figure 3).
 
     The curve is the mesh cut by the plane through ``P[s]`` spanned by the normal
@@ -220,9 +221,9 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
     its end normals (vertex normals interpolated along the crossed edges) bound, which
     makes the sum exact on spheres and cylinders up to the normals' own error.
 
-    ``frame`` ((k, 3) vectors, updated in place; k may be 0) is carried along: at every
-    crossing it is turned by the minimal rotation between consecutive normals, ending in
-    ``t``'s tangent plane.  On a sphere those normals all lie in the cutting plane, so
+    The first ``nf`` (0, 1 or 2) of the vectors ``f0``, ``f1`` (3-tuples) are carried
+    along: at every crossing they are turned by the minimal rotation between consecutive
+    normals, ending in ``t``'s tangent plane.  On a sphere those normals all lie in the cutting plane, so
     this is parallel transport along the great circle; on a developable surface it is
     exact.
 
@@ -233,9 +234,10 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
 
     Returns
     -------
-    (length, status)
+    (length, status, f0, f1)
         ``status`` is one of ``WALK_OK``, ``WALK_BOUNDARY``, ``WALK_LOST``,
-        ``WALK_DEGENERATE``; the length is then the part walked.
+        ``WALK_DEGENERATE``; the length is then the part walked.  The carried vectors
+        are those of the curve that arrived (unchanged if none did).
     """
     X0 = row(P, s)
     n0 = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
@@ -244,7 +246,7 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
     m = tcross(n0, d)
     Lm = norm3(m)
     if Lm <= 1e-14 * norm3(d) or norm3(n0) == 0.0:
-        return 0.0, WALK_DEGENERATE
+        return 0.0, WALK_DEGENERATE, f0, f1
     m = tscale(1.0 / Lm, m)
     w = tsub(d, tscale(dot3(d, n0), n0))
     # The target in a face around s: the curve is the straight cut from s to t.
@@ -256,13 +258,14 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
                          vertex_corners, t)
             if arc:
                 L *= tarc_factor(n0, Nt, m, d)
-            _turn(frame, n0, Nt)
-            return L, WALK_OK
+            g0, g1 = _turn(f0, f1, nf, n0, Nt)
+            return L, WALK_OK, g0, g1
     # Otherwise the plane leaves s forward (toward t) into one face of its fan, or into
     # several where the fan folds over in the tangent plane: walk each such branch and
     # keep the shortest that arrives.
     best_len = np.inf
-    best_frame = frame.copy()
+    b0 = f0
+    b1 = f1
     fail_len = 0.0
     fail_status = WALK_LOST
     for k in range(vertex_offsets[s], vertex_offsets[s + 1]):
@@ -279,26 +282,26 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
                 tau = sa / (sa - sb)
                 Y = tlerp(Pa, Pb, tau)
                 if dot3(tsub(Y, X0), w) > 0.0:
-                    fr = frame.copy()
-                    L, status = _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner,
-                                             prev_corner, twin, vertex_offsets, vertex_corners, s, t, arc, fr,
-                                             max_steps, min(max_length, best_len), X0, n0, m, w, e, Y, tau)
+                    L, status, g0, g1 = _walk_branch(P, N, face_offsets, face_vertices, corner_face,
+                                                     next_corner, prev_corner, twin, vertex_offsets,
+                                                     vertex_corners, s, t, arc, f0, f1, nf, max_steps,
+                                                     min(max_length, best_len), X0, n0, m, w, e, Y, tau)
                     if status == WALK_OK and L < best_len:
                         best_len = L
-                        best_frame[:] = fr
+                        b0 = g0
+                        b1 = g1
                     elif status != WALK_OK and best_len == np.inf and fail_status == WALK_LOST:
                         fail_len = L
                         fail_status = status
             e = next_corner[e]
     if best_len < np.inf:
-        frame[:] = best_frame
-        return best_len, WALK_OK
-    return fail_len, fail_status
+        return best_len, WALK_OK, b0, b1
+    return fail_len, fail_status, f0, f1
 
 
-@kernel
+@kernel(nrt=False)
 def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
-                 vertex_corners, s, t, arc, frame,
+                 vertex_corners, s, t, arc, f0, f1, nf,
                  max_steps, max_length, X0, n0, m, w, exit_h, X, tau_x):
     """The rest of :func:`normal_curve` from its first crossing ``X`` of edge ``exit_h``."""
     na = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
@@ -310,14 +313,14 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
     if arc:
         seg *= tarc_factor(n0, nX, m, tsub(X, X0))
     length = seg
-    _turn(frame, n0, nX)
+    f0, f1 = _turn(f0, f1, nf, n0, nX)
     u = tsub(X, X0)  # the direction of travel, kept from the last segment of non-zero length
     if norm3(u) == 0.0:
         u = w
     for step in range(max_steps):
         tw = twin[exit_h]
         if tw < 0:
-            return length, WALK_BOUNDARY
+            return length, WALK_BOUNDARY, f0, f1
         # One pass round the face after the entry edge: whether it holds s or t (neither
         # can be an end of the entry edge, which the last face held), and the exit —
         # another edge the plane crosses, the nearest one ahead.  Each corner's side of the
@@ -358,7 +361,7 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         if has_s:
             # The cut closed on itself round s (a strongly curved or coarse patch): t lies
             # on another branch of it.
-            return length, WALK_LOST
+            return length, WALK_LOST, f0, f1
         if has_t:
             Nt = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
                          vertex_corners, t)
@@ -366,10 +369,10 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
             if arc:
                 seg *= tarc_factor(nX, Nt, m, tsub(row(P, t), X))
             length += seg
-            _turn(frame, nX, Nt)
-            return length, WALK_OK
+            f0, f1 = _turn(f0, f1, nf, nX, Nt)
+            return length, WALK_OK, f0, f1
         if best < 0:
-            return length, WALK_LOST
+            return length, WALK_LOST, f0, f1
         na = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
                      vertex_corners, face_vertices[best])
         nb = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
@@ -382,13 +385,13 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         if arc:
             seg *= tarc_factor(nX, n_new, m, step_v)
         length += seg
-        _turn(frame, nX, n_new)
+        f0, f1 = _turn(f0, f1, nf, nX, n_new)
         X = bestY
         nX = n_new
         exit_h = best
         if length > max_length:
-            return length, WALK_LOST
-    return length, WALK_LOST
+            return length, WALK_LOST, f0, f1
+    return length, WALK_LOST, f0, f1
 
 
 @kernel
@@ -426,12 +429,12 @@ def characteristic(P, p, q1, q2, d1, d2):
 # --------------------------------------------------------------------------- locate
 
 
-@kernel
+@kernel(nrt=False)
 def cross2(ax, ay, bx, by):
     return ax * by - ay * bx
 
 
-@kernel
+@kernel(nrt=False)
 def barycentric(px, py, ax, ay, bx, by, cx, cy):
     """(u, v) with p = (1-u-v) a + u b + v c; (nan, nan) for a degenerate triangle."""
     d = cross2(bx - ax, by - ay, cx - ax, cy - ay)
@@ -442,7 +445,7 @@ def barycentric(px, py, ax, ay, bx, by, cx, cy):
     return u, v
 
 
-@kernel
+@kernel(nrt=False)
 def _u_of_v(v, hx, hy, ex, ey, fx, fy, gx, gy):
     denx = ex + gx * v
     deny = ey + gy * v
@@ -451,13 +454,13 @@ def _u_of_v(v, hx, hy, ex, ey, fx, fy, gx, gy):
     return (hy - fy * v) / deny if deny != 0.0 else np.nan
 
 
-@kernel
+@kernel(nrt=False)
 def _outside(u, v):
     """How far (u, v) lies outside the unit square (0 inside; nan stays nan)."""
     return max(max(-u, u - 1.0), max(max(-v, v - 1.0), 0.0))
 
 
-@kernel
+@kernel(nrt=False)
 def inverse_bilinear(px, py, ax, ay, bx, by, cx, cy, dx, dy):
     """(u, v) with p = (1-u)(1-v) a + u(1-v) b + uv c + (1-u)v d.
 

@@ -42,7 +42,7 @@ SEARCH_RINGS = 2
 MAX_CANDIDATES = 512
 
 
-@kernel
+@kernel(nrt=False)
 def _add_unique(cand, m, f):
     """Append face ``f`` to the first ``m`` candidates unless it is there (or they are full)."""
     for j in range(m):

@@ -30,7 +30,7 @@ __all__ = ["trace_steps"]
 STATUS_STUCK = -1  # internal: the step points out of the face it starts on
 
 
-@kernel
+@kernel(nrt=False)
 def _corner_weights(n, u, v, w):
     """The weight of each of an ``n``-gon's corners at face coordinates ``(u, v)`` into ``w``."""
     if n == 3:
@@ -86,7 +86,7 @@ def _point_and_normal(P, N, face_offsets, face_vertices, corner_face, next_corne
     return X, nn
 
 
-@kernel
+@kernel(nrt=False)
 def _place(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
            vertex_corners, X, n, b1, b2, q, mode):
     """Chart coordinates of vertex ``q`` seen from the point ``X`` with normal ``n``, as a
@@ -107,7 +107,7 @@ def _place(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_cor
     return L * dot3(dirv, b1) / Ld, L * dot3(dirv, b2) / Ld
 
 
-@kernel
+@kernel(nrt=False)
 def _unfold(P, face_offsets, face_vertices, g, entry, cx, cy, ax, ay, bx, by):
     """Chart coordinates of the corners of face ``g`` entered by halfedge ``entry`` (its
     ends already at ``(ax, ay)`` -> ``(bx, by)``): the face laid flat across the edge."""
@@ -123,7 +123,8 @@ def _unfold(P, face_offsets, face_vertices, g, entry, cx, cy, ax, ay, bx, by):
     ey = by - ay
     L2 = np.sqrt(ex * ex + ey * ey)
     a = face_vertices[s + ja]
-    e3 = P[face_vertices[s + jb]] - P[a]
+    b = face_vertices[s + jb]
+    e3 = (P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2])
     L3 = np.sqrt(e3[0] * e3[0] + e3[1] * e3[1] + e3[2] * e3[2])
     for j in range(n):
         if j == ja or j == jb:
@@ -135,7 +136,7 @@ def _unfold(P, face_offsets, face_vertices, g, entry, cx, cy, ax, ay, bx, by):
         cx[j], cy[j] = unfold_corner(P, a, e3, L3, face_vertices[s + j], ax, ay, ex, ey, L2)
 
 
-@kernel
+@kernel(nrt=False)
 def _step(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
           vertex_corners, f, u0, v0, X, n, tx, ty, b1, b2, mode, max_faces, cx, cy, w):
     """Locate the chart point ``(tx, ty)`` of the point ``X`` (at ``(u0, v0)`` on face

@@ -38,7 +38,8 @@ import heapq
 import numpy as np
 
 from .._jit import kernel, prange
-from .geometry import WALK_OK, characteristic, cross3, dot3, min_rotate, norm3, normal_curve
+from .geometry import (WALK_OK, characteristic, cross3, dot3, min_rotate, norm3, normal_curve, row, tadd, tcross,
+                       tscale, tsub)
 
 TRANSPORT_PAPER = 0
 TRANSPORT_NORMAL_CURVE = 1
@@ -62,6 +63,17 @@ def _orthonormal_frame(n, a1):
     return a1, cross3(n, a1)
 
 
+@kernel(nrt=False)
+def _unit_in_plane(n, a):
+    """``a`` projected into the plane of unit ``n`` and normalised (tuples; zero stays zero)."""
+    d = dot3(a, n)
+    a = (a[0] - d * n[0], a[1] - d * n[1], a[2] - d * n[2])
+    L = norm3(a)
+    if L == 0.0:
+        return a
+    return (a[0] / L, a[1] / L, a[2] / L)
+
+
 @kernel(parallel=True)
 def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                          vertex_offsets, vertex_corners, handle, a1, active, max_steps, stretch):
@@ -69,39 +81,37 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
     out = np.zeros((A, 3))
     ok = np.zeros(A, np.bool_)
     lengths = np.zeros(A)
+    t1 = (a1[0], a1[1], a1[2])
+    Xh = row(P, handle)
     for i in prange(A):
         p = active[i]
         if p == handle:
-            out[i] = a1
+            out[i, 0], out[i, 1], out[i, 2] = t1
             ok[i] = True
             continue
-        frame = np.empty((1, 3))
-        frame[0] = a1
-        chord = norm3(P[p] - P[handle])
-        L, status = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                 vertex_offsets, vertex_corners, handle, p, False, frame,
-                                 max_steps, stretch * chord)
-        if status == WALK_OK:
-            f1, _ = _orthonormal_frame(N[p], frame[0])
-            out[i] = f1
-            ok[i] = norm3(f1) > 0.0
-            lengths[i] = L
-            continue
-        # Second chance: the normal curve of p towards the handle.  Rotations are
-        # orthogonal, so carrying p's own basis (c1, c2) to the handle and reading a1
-        # in the carried pair gives a1' = (a1·c1') c1 + (a1·c2') c2.
-        c1, c2 = _orthonormal_frame(N[p], a1)
-        if norm3(c1) == 0.0:
-            continue
-        back = np.empty((2, 3))
-        back[0] = c1
-        back[1] = c2
-        L, status = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                 vertex_offsets, vertex_corners, p, handle, False, back, max_steps, stretch * chord)
+        # Frames are carried as tuples: an array per vertex cost an allocation and its
+        # reference counting in every helper it passed through.
+        chord = norm3(tsub(row(P, p), Xh))
+        L, status, g, _ = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                       twin, vertex_offsets, vertex_corners, handle, p, False, t1, t1, 1,
+                                       max_steps, stretch * chord)
+        n = row(N, p)
         if status != WALK_OK:
-            continue
-        f1, _ = _orthonormal_frame(N[p], dot3(a1, back[0]) * c1 + dot3(a1, back[1]) * c2)
-        out[i] = f1
+            # Second chance: the normal curve of p towards the handle.  Rotations are
+            # orthogonal, so carrying p's own basis (c1, c2) to the handle and reading a1
+            # in the carried pair gives a1' = (a1·c1') c1 + (a1·c2') c2.
+            c1 = _unit_in_plane(n, t1)
+            if norm3(c1) == 0.0:
+                continue
+            c2 = tcross(n, c1)
+            L, status, e1, e2 = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
+                                             prev_corner, twin, vertex_offsets, vertex_corners, p, handle, False,
+                                             c1, c2, 2, max_steps, stretch * chord)
+            if status != WALK_OK:
+                continue
+            g = tadd(tscale(dot3(t1, e1), c1), tscale(dot3(t1, e2), c2))
+        f1 = _unit_in_plane(n, g)
+        out[i, 0], out[i, 1], out[i, 2] = f1
         ok[i] = norm3(f1) > 0.0
         lengths[i] = L
     return out, ok, lengths

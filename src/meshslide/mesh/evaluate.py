@@ -21,7 +21,7 @@ from .._jit import kernel
 __all__ = ["evaluate_points", "point_on_face", "corner_weights"]
 
 
-@kernel
+@kernel(nrt=False)
 def point_on_face(P, face_offsets, face_vertices, f, u, v):
     """The 3D point at face coordinates ``(u, v)`` of face ``f``; returns (x, y, z)."""
     s = face_offsets[f]

@@ -26,7 +26,7 @@ from .._jit import kernel, prange
 __all__ = ["face_vector_areas", "vertex_normals", "unit_rows", "local_normals", "vertex_normal_at", "face_normal_at"]
 
 
-@kernel
+@kernel(nrt=False)
 def _newell(P, face_offsets, face_vertices, f):
     """Face ``f``'s vector area, ``(x, y, z)``."""
     s = face_offsets[f]
@@ -48,7 +48,7 @@ def _newell(P, face_offsets, face_vertices, f):
     return 0.5 * x, 0.5 * y, 0.5 * z
 
 
-@kernel
+@kernel(nrt=False)
 def _unit(x, y, z):
     L = math.sqrt(x * x + y * y + z * z)
     if L > 0.0:
@@ -56,14 +56,14 @@ def _unit(x, y, z):
     return 0.0, 0.0, 0.0
 
 
-@kernel
+@kernel(nrt=False)
 def face_normal_at(P, face_offsets, face_vertices, f):
     """Face ``f``'s unit normal, bit for bit the row of :func:`face_vector_areas` made unit."""
     x, y, z = _newell(P, face_offsets, face_vertices, f)
     return _unit(x, y, z)
 
 
-@kernel
+@kernel(nrt=False)
 def _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
                 vertex_corners, face_normals, v, inline):
     """Vertex ``v``'s unit normal from its fan; ``inline`` computes the face normals on the
@@ -92,13 +92,13 @@ def _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner, prev_c
     return _unit(x, y, z)
 
 
-@kernel
+@kernel(nrt=False)
 def vertex_normal_at(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
                      vertex_corners, v):
     """Vertex ``v``'s unit normal computed from the positions alone, bit for bit the row of
     :func:`vertex_normals`."""
     return _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                       vertex_corners, np.zeros((0, 3)), v, True)
+                       vertex_corners, P, v, True)  # P stands in for the face normals it does not read
 
 
 @kernel(parallel=True)
