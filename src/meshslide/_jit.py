@@ -24,11 +24,40 @@ import os
 if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
     os.environ["GOMP_SPINCOUNT"] = os.environ.get("MESHSLIDE_SPINCOUNT", "30000")
 
+from contextlib import contextmanager  # noqa: E402
+
 import numba  # noqa: E402
 
-__all__ = ["kernel", "prange"]
+__all__ = ["kernel", "prange", "threads_for", "PARALLEL_MIN_WORK"]
 
 prange = numba.prange
+
+# Below this many active vertices a slide's parallel kernels run on the calling thread
+# alone.  Waking the pool's threads for a kernel costs what a kernel on a few thousand
+# vertices costs, and on a shared virtual machine far more: a prange launch measured
+# 5-7 us back to back on one day and 0.6-2.6 ms on another (the idle vCPU has to be
+# scheduled again), when a 500-vertex stroke of ten kernels is 2-10 ms in all.  Measured
+# on the 221k-vertex sphere (NUMBA_NUM_THREADS=2 against 1, medians, one session):
+# 500 active 24 ms two threads / 9.9 ms one; 4.4k active 79 / 64 ms; 20k active 368 /
+# 425 ms; 77k active 1.42 / 2.03 s.
+PARALLEL_MIN_WORK = 8192
+
+
+@contextmanager
+def threads_for(work: int):
+    """The kernels run inside on one thread when ``work`` (active vertices) is below
+    ``PARALLEL_MIN_WORK``, else on numba's configured threads.  Results do not depend on
+    the thread count (every parallel loop writes rows of its own); the setting is numba's
+    per calling thread, so threads of a viewer or a bake do not affect each other."""
+    n = numba.get_num_threads()
+    if work >= PARALLEL_MIN_WORK or n == 1:
+        yield
+        return
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(n)
 
 
 def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):

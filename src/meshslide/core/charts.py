@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel, prange
-from .geometry import WALK_OK, dot3, norm3, normal_curve, row, tangent_basis, tarc_factor, tcross, tscale, tsub, vnormal
+from .geometry import WALK_OK, dot3, norm3, normal_curve, row, tangent_basis_t, tarc_factor, tcross, tscale, tsub, vnormal
 
 CHART_PAPER = 0
 CHART_GEODESIC = 1
@@ -221,10 +221,10 @@ def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_fa
         p = active[i]
         s = offsets[i]
         h0 = vertex_corners[vertex_offsets[p]]
-        e = P[face_vertices[next_corner[h0]]] - P[p]
-        b1, b2 = tangent_basis(N[p], e)
-        basis[i, 0] = b1
-        basis[i, 1] = b2
+        # Tuples, not arrays: an array here was an allocation per vertex.
+        b1, b2 = tangent_basis_t(row(N, p), tsub(row(P, face_vertices[next_corner[h0]]), row(P, p)))
+        basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2] = b1
+        basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2] = b2
         if is_sharp(N, face_normals, vertex_offsets, vertex_corners, corner_face, p):
             n_used[i] = _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offsets,
                                     vertex_corners, p, chart_vertex, chart_uv, chart_ok, s)
@@ -316,3 +316,20 @@ def toward(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_cor
         for k in range(3):
             u3[i, k] = (x * basis[i, 0, k] + y * basis[i, 1, k]) / L
     return u2, dist, u3
+
+
+@kernel
+def in_chart(frame_sets, basis):
+    """Vectors ``frame_sets`` (H, A, 2, 3) in the chart coordinates of the active vertex
+    they belong to, (H, A, 2, 2): their dot products with its basis ``(A, 2, 3)``.
+    (``np.einsum`` took 0.6 us a vertex for these three-term sums, a tenth of a small
+    stroke.)"""
+    H, A = frame_sets.shape[0], frame_sets.shape[1]
+    out = np.empty((H, A, 2, 2))
+    for h in range(H):
+        for i in range(A):
+            for k in range(2):
+                for j in range(2):
+                    out[h, i, k, j] = (frame_sets[h, i, k, 0] * basis[i, j, 0] + frame_sets[h, i, k, 1] * basis[i, j, 1]
+                                       + frame_sets[h, i, k, 2] * basis[i, j, 2])
+    return out

@@ -368,6 +368,28 @@ def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
     return f, u, v, n_grow
 
 
+@kernel
+def vertex_displacements(d, region_bases, falloffs, frames2d, frames3d):
+    """Equations 5-7 for every active vertex, summed over the handles: each handle's
+    displacement ``d[h]`` read in its region basis, ``(s, t) = (d·a1, d·a2)``, then
+    ``falloff × (s a1' + t a2')`` in the vertex's chart coordinates (``frames2d``,
+    (H, A, 2, 2)) and in 3D (``frames3d``, (H, A, 2, 3)).  Returns (A, 2) and (A, 3).
+    (One pass: the same in numpy took a dozen temporaries, about the floor's cost again.)"""
+    H, A = falloffs.shape[0], falloffs.shape[1]
+    targets = np.zeros((A, 2))
+    dp = np.zeros((A, 3))
+    for h in range(H):
+        s = d[h, 0] * region_bases[h, 0, 0] + d[h, 1] * region_bases[h, 0, 1] + d[h, 2] * region_bases[h, 0, 2]
+        t = d[h, 0] * region_bases[h, 1, 0] + d[h, 1] * region_bases[h, 1, 1] + d[h, 2] * region_bases[h, 1, 2]
+        for i in range(A):
+            w = falloffs[h, i]
+            for j in range(2):
+                targets[i, j] += w * (s * frames2d[h, i, 0, j] + t * frames2d[h, i, 1, j])
+            for j in range(3):
+                dp[i, j] += w * (s * frames3d[h, i, 0, j] + t * frames3d[h, i, 1, j])
+    return targets, dp
+
+
 @kernel(parallel=True)
 def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                    vertex_offsets, vertex_corners, max_face_size, active, basis,

@@ -53,26 +53,34 @@ def min_rotate(v, n1, n2):
     return v + 2.0 * dot3(n1, v) * n2 - (dot3(s, v) / (1.0 + c)) * s
 
 
-@kernel
-def tangent_basis(n, e):
+@kernel(nrt=False)
+def tangent_basis_t(n, e):
     """An orthonormal basis ``(b1, b2)`` of the plane normal to ``n``: ``b1`` along ``e``
-    projected (Gram-Schmidt, as the paper's note to equation 3 suggests), ``b2 = n × b1``."""
-    b1 = e - dot3(e, n) * n
+    projected (Gram-Schmidt, as the paper's note to equation 3 suggests), ``b2 = n × b1``
+    (3-tuples in and out)."""
+    d = n[0] * e[0] + n[1] * e[1] + n[2] * e[2]
+    b1 = (e[0] - d * n[0], e[1] - d * n[1], e[2] - d * n[2])
     L = norm3(b1)
     if L < 1e-300:
         # e along n: take the axis least aligned with n.
-        a = np.zeros(3)
         k = 0
         if abs(n[1]) < abs(n[k]):
             k = 1
         if abs(n[2]) < abs(n[k]):
             k = 2
-        a[k] = 1.0
-        b1 = a - dot3(a, n) * n
+        a = (1.0 if k == 0 else 0.0, 1.0 if k == 1 else 0.0, 1.0 if k == 2 else 0.0)
+        d = n[0] * a[0] + n[1] * a[1] + n[2] * a[2]
+        b1 = (a[0] - d * n[0], a[1] - d * n[1], a[2] - d * n[2])
         L = norm3(b1)
-    b1 = b1 / L
-    b2 = cross3(n, b1)
-    return b1, b2
+    b1 = (b1[0] / L, b1[1] / L, b1[2] / L)
+    return b1, tcross(n, b1)
+
+
+@kernel
+def tangent_basis(n, e):
+    """:func:`tangent_basis_t` on and into arrays."""
+    b1, b2 = tangent_basis_t((n[0], n[1], n[2]), (e[0], e[1], e[2]))
+    return np.array(b1), np.array(b2)
 
 
 @kernel(nrt=False)
@@ -317,6 +325,15 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
     u = tsub(X, X0)  # the direction of travel, kept from the last segment of non-zero length
     if norm3(u) == 0.0:
         u = w
+    # The farthest any point of t's faces lies from t (a corner, faces being polygons).
+    Pt = row(P, t)
+    t_reach = 0.0
+    for k in range(vertex_offsets[t], vertex_offsets[t + 1]):
+        f = corner_face[vertex_corners[k]]
+        for c in range(face_offsets[f], face_offsets[f + 1]):
+            dq = tsub(row(P, face_vertices[c]), Pt)
+            t_reach = max(t_reach, dot3(dq, dq))
+    t_reach = math.sqrt(t_reach)
     for step in range(max_steps):
         tw = twin[exit_h]
         if tw < 0:
@@ -389,7 +406,13 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         X = bestY
         nX = n_new
         exit_h = best
-        if length > max_length:
+        # Past the budget, or too far from t to enter one of its faces within it (every
+        # segment is at least its chord): a curve that strays (into an eye socket, round
+        # a limb) stops here instead of at the budget.  Only walks that could not arrive
+        # are cut, so which arrive, and their lengths, are unchanged.
+        reach = max_length - length + t_reach
+        dt = tsub(Pt, X)
+        if length > max_length or dot3(dt, dt) > reach * reach:
             return length, WALK_LOST, f0, f1
     return length, WALK_LOST, f0, f1
 

@@ -22,12 +22,13 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
+from .._jit import threads_for
 from ..errors import SlideError, first_ids
 from ..mesh import Mesh
 from ..mesh.evaluate import evaluate_points
 from ..mesh.normals import local_normals
-from .charts import CHARTS, build_ring_charts, toward
-from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, locate_targets
+from .charts import CHARTS, build_ring_charts, in_chart, toward
+from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, locate_targets, vertex_displacements
 from .falloff import Falloff
 from .geometry import tangent_basis
 from .region import REGIONS, check_handle, support_region
@@ -337,8 +338,6 @@ class DeformationSpace:
             raise SlideError(f"unknown boundary mode {boundary!r}; expected one of {list(BOUNDARY_MODES)}")
         self.mesh = mesh
         self.chart, self.transport, self.region, self.boundary = chart, transport, region, boundary
-        P = mesh.vertices
-        t = mesh.topology
         regions = []
         for h in handles:
             v = check_handle(mesh, h.vertex)
@@ -346,6 +345,13 @@ class DeformationSpace:
             regions.append((v, active, f))
         self.handles = tuple(r[0] for r in regions)
         self.active = np.unique(np.concatenate([r[1] for r in regions])).astype(np.int64)
+        with threads_for(self.active.size):
+            self._build_space(mesh, regions, chart, transport)
+
+    def _build_space(self, mesh, regions, chart, transport):
+        """Normals, charts (§3.1) and the carried region bases (§3.2) of the active vertices."""
+        P = mesh.vertices
+        t = mesh.topology
         N, FN = _normals_near(mesh, self.handles, self.active, owner=self)
         self._N, self._FN = N, FN
         zero = self.active[np.linalg.norm(N[self.active], axis=1) == 0]
@@ -353,7 +359,7 @@ class DeformationSpace:
         if zero.size or no_normal:
             bad = zero if zero.size else np.array(no_normal)
             raise SlideError(f"vertices {first_ids(bad)} have no normal (all their faces are degenerate); cannot slide them")
-        A, H = self.active.size, len(handles)
+        A, H = self.active.size, len(regions)
         self._mode = CHARTS[chart]
         self._max_face = t.max_face_size
         (self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self.chart_ok,
@@ -374,7 +380,7 @@ class DeformationSpace:
             self.frame_sets[k, idx] = frames
             self._settled[k, idx] = settled
         # Each handle's carried basis in each vertex's chart coordinates: (H, A, 2, 2).
-        self._frames2d = np.einsum("hakx,abx->hakb", self.frame_sets, self.basis)
+        self._frames2d = in_chart(self.frame_sets, self.basis)
         self._radial = None
         # What the charts grew beyond the 1-ring (normal curves walked by a drag), kept
         # for the next drag: up to GROWN_KEPT vertices a chart.  Only the first
@@ -441,11 +447,7 @@ class DeformationSpace:
         SlideResult
         """
         d = _check_displacements(displacement, len(self.handles))
-        st = np.einsum("hx,hkx->hk", d, self.region_bases)  # equations 5 and 6, per handle
-        # Equation 7, summed over the handles, in chart coordinates and in 3D.
-        w = self.falloffs[:, :, None]
-        targets = (w * (st[:, None, 0, None] * self._frames2d[:, :, 0] + st[:, None, 1, None] * self._frames2d[:, :, 1])).sum(axis=0)
-        dp = (w * (st[:, None, 0, None] * self.frame_sets[:, :, 0] + st[:, None, 1, None] * self.frame_sets[:, :, 1])).sum(axis=0)
+        targets, dp = vertex_displacements(d, self.region_bases, self.falloffs, self._frames2d, self.frame_sets)
         return self._locate(targets, dp)
 
     def displace_radial(self, amount) -> SlideResult:
@@ -481,17 +483,18 @@ class DeformationSpace:
         distance along it (H, A), and the same direction in 3D (H, A, 3)."""
         m = self.mesh
         t = m.topology
-        out = [toward(m.vertices, self._N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
-                      t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, self.active, self.basis, h,
-                      self._mode) for h in self.handles]
+        with threads_for(self.active.size):
+            out = [toward(m.vertices, self._N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
+                          t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, self.active, self.basis, h,
+                          self._mode) for h in self.handles]
         return tuple(np.stack([o[k] for o in out]) for k in range(3))
 
     def _locate(self, targets, dp) -> SlideResult:
         m = self.mesh
         tp = m.topology
-        with self._grow_lock:
+        with self._grow_lock, threads_for(self.active.size):
             face, coords, status, walked = self._locate_kernel(m, tp, targets)
-        moved = evaluate_points(m.vertices, tp.face_offsets, tp.face_vertices, face, coords)
+            moved = evaluate_points(m.vertices, tp.face_offsets, tp.face_vertices, face, coords)
         return SlideResult(moved, self.active, face, coords, self.falloff, dp, status, walked, m)
 
     def _locate_kernel(self, m, tp, targets):

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from .._jit import kernel, prange
+from .._jit import kernel, prange, threads_for
 from ..errors import SlideError
 from ..mesh import Mesh
 from .displace import corner_coords
@@ -98,9 +98,10 @@ def reproject(reference: Mesh, points, seed_offsets, seeds, rings: int = SEARCH_
     """
     t = reference.topology
     X = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-    return _reproject(reference.vertices, t.face_offsets, t.face_vertices, t.corner_face, t.twin, X,
-                      np.ascontiguousarray(seed_offsets, dtype=np.int64), np.ascontiguousarray(seeds, dtype=np.int64),
-                      int(rings))
+    with threads_for(X.shape[0]):
+        return _reproject(reference.vertices, t.face_offsets, t.face_vertices, t.corner_face, t.twin, X,
+                          np.ascontiguousarray(seed_offsets, dtype=np.int64),
+                          np.ascontiguousarray(seeds, dtype=np.int64), int(rings))
 
 
 @kernel
@@ -355,11 +356,12 @@ def _stepped(reference, state, space, d, steps):
     remaining = first.displacement * (steps - 1)  # d_p is linear in d
     t = reference.topology
     N = reference.vertex_normals  # the reference's, once for all its strokes
-    face, coords, status, crossed = trace_steps(reference.vertices, N, t.face_offsets, t.face_vertices, t.corner_face,
-                                                t.next_corner, t.prev_corner, t.twin, t.vertex_offsets,
-                                                t.vertex_corners, t.max_face_size, first.face, first.face_coords,
-                                                np.ascontiguousarray(space._N[act]), np.ascontiguousarray(remaining),
-                                                steps - 1, CHARTS[space.chart], MAX_WALK_FACES)
+    with threads_for(act.size * (steps - 1)):
+        face, coords, status, crossed = trace_steps(
+            reference.vertices, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
+            t.twin, t.vertex_offsets, t.vertex_corners, t.max_face_size, first.face, first.face_coords,
+            np.ascontiguousarray(space._N[act]), np.ascontiguousarray(remaining), steps - 1, CHARTS[space.chart],
+            MAX_WALK_FACES)
     status = np.maximum(first.status, status)
     walked = first.walked + crossed
     # Boundary vertices move along their boundary, and a slide that meets a boundary does
