@@ -28,9 +28,10 @@ from contextlib import contextmanager  # noqa: E402
 
 import numba  # noqa: E402
 
-__all__ = ["kernel", "prange", "threads_for", "PARALLEL_MIN_WORK"]
+__all__ = ["kernel", "prange", "get_num_threads", "threads_for", "PARALLEL_MIN_WORK"]
 
 prange = numba.prange
+get_num_threads = numba.get_num_threads  # also in compiled code: the threads a parallel kernel runs on
 
 # Below this many active vertices a slide's parallel kernels run on the calling thread
 # alone.  Waking the pool's threads for a kernel costs what a kernel on a few thousand

@@ -137,14 +137,15 @@ def chart_direction(n, Nq, d, mode):
 
 @kernel(nrt=False)
 def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                vertex_offsets, vertex_corners, p, q, b1, b2, mode, in_ring=False):
+                vertex_offsets, vertex_corners, p, q, b1, b2, mode, in_ring, cache_ids, cache_normals):
     """Chart coordinates ``(x, y, ok)`` of vertex ``q`` in the chart of vertex ``p``.
 
     ``ok`` is False where the normal curve did not reach ``q`` (an open boundary or a
     fold in between); the chord, arc-corrected in the geodesic mode, stands in for its
     length then.  ``in_ring`` says that ``q`` is a corner of a face round ``p``: the
     normal curve is then the chord itself, and the walk that would find that out is
-    skipped (it was half the cost of a ring chart).
+    skipped (it was half the cost of a ring chart).  ``cache_ids``, ``cache_normals``: the
+    calling thread's cache of normals computed on the spot (see ``normal_curve``).
     """
     if q == p:
         return 0.0, 0.0, True
@@ -164,7 +165,7 @@ def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
     else:
         L, status, _, _ = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
                                        twin, vertex_offsets, vertex_corners, p, q, mode == CHART_GEODESIC, d, d, 0,
-                                       MAX_CURVE_STEPS, MAX_CURVE_STRETCH * chord)
+                                       MAX_CURVE_STEPS, MAX_CURVE_STRETCH * chord, cache_ids, cache_normals)
         ok = status == WALK_OK
         if not ok:
             L = chord
@@ -217,6 +218,8 @@ def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_fa
     chart_ok = np.ones(K, np.bool_)
     basis = np.zeros((A, 2, 3))
     n_used = np.zeros(A, np.int64)
+    no_ids = np.empty(0, np.int64)  # ring points walk no curve: no normals cache
+    no_normals = np.empty((0, 3))
     for i in prange(A):
         p = active[i]
         s = offsets[i]
@@ -243,7 +246,8 @@ def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_fa
                 if seen:
                     continue
                 x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                       twin, vertex_offsets, vertex_corners, p, q, b1, b2, mode, True)
+                                       twin, vertex_offsets, vertex_corners, p, q, b1, b2, mode, True, no_ids,
+                                       no_normals)
                 chart_vertex[s + used] = q
                 chart_uv[s + used, 0] = x
                 chart_uv[s + used, 1] = y
@@ -301,12 +305,15 @@ def toward(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_cor
     u2 = np.zeros((A, 2))
     dist = np.zeros(A)
     u3 = np.zeros((A, 3))
+    no_ids = np.empty(0, np.int64)
+    no_normals = np.empty((0, 3))
     for i in prange(A):
         p = active[i]
         if p == target:
             continue
         x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                               vertex_offsets, vertex_corners, p, target, basis[i, 0], basis[i, 1], mode)
+                               vertex_offsets, vertex_corners, p, target, basis[i, 0], basis[i, 1], mode, False,
+                               no_ids, no_normals)
         L = np.sqrt(x * x + y * y)
         if L == 0.0:
             continue

@@ -24,7 +24,7 @@ import numpy as np
 
 from .._jit import kernel, prange
 from .charts import CREASE_COS, chart_point
-from .geometry import barycentric, cross2, dot3, fnormal, inverse_bilinear
+from .geometry import NORMALS_CACHE, barycentric, cross2, dot3, fnormal, inverse_bilinear
 
 STATUS_OK = 0
 STATUS_BOUNDARY = 1
@@ -212,7 +212,7 @@ def _near_face(n, cx, cy, tx, ty):
 @kernel(nrt=False)
 def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv, grow_v, grow_uv, n_grow,
-               cx, cy, fresh, failed, unfold, keep_v, keep_xy, keep_ok, keep_n, i):
+               cx, cy, fresh, failed, unfold, keep_v, keep_xy, keep_ok, keep_n, i, cache_ids, cache_normals):
     """Chart coordinates of the corners of face ``f`` into ``cx, cy``; returns the new ``n_grow``.
 
     A corner new to the chart gets its coordinates from its normal curve.  Where that
@@ -262,7 +262,8 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
                     break
             if not hit:
                 x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                       twin, vertex_offsets, vertex_corners, p, q, b1, b2, mode)
+                                       twin, vertex_offsets, vertex_corners, p, q, b1, b2, mode, False,
+                                       cache_ids, cache_normals)
                 kn = keep_n[i]
                 if kn < keep_v.shape[1]:
                     keep_v[i, kn] = q
@@ -310,7 +311,7 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
 @kernel(nrt=False)
 def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                     vertex_offsets, vertex_corners, p, b1, b2, mode, ring_v, ring_uv, grow_v, grow_uv, n_grow,
-                    cx, cy, fresh, failed, e, xx, xy, rem, max_faces, keep_v, keep_xy, keep_ok, keep_n, i):
+                    cx, cy, fresh, failed, e, xx, xy, rem, max_faces, keep_v, keep_xy, keep_ok, keep_n, i, cache_ids, cache_normals):
     """Slide along the open boundary from the chart point ``(xx, xy)`` on boundary halfedge
     ``e`` by the signed length ``rem`` (positive: the halfedge's own direction, the loop's
     order; negative: against it), crossing from boundary edge to boundary edge.
@@ -325,7 +326,7 @@ def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
         n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                             vertex_offsets, vertex_corners, p, b1, b2, mode, f, -1, ring_v, ring_uv,
                             grow_v, grow_uv, n_grow, cx, cy, fresh, failed, False, keep_v, keep_xy, keep_ok,
-                            keep_n, i)
+                            keep_n, i, cache_ids, cache_normals)
         ja = e - s
         jb = (ja + 1) % n
         ax = cx[ja]
@@ -394,8 +395,9 @@ def vertex_displacements(d, region_bases, falloffs, frames2d, frames3d):
 def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                    vertex_offsets, vertex_corners, max_face_size, active, basis,
                    chart_offsets, chart_vertex, chart_uv, ring_offsets, ring_slots, targets, mode, max_faces,
-                   boundary_slide, keep_v, keep_xy, keep_ok, keep_n):
-    """Locate every active vertex's target ``targets[i]`` (chart coordinates) on the mesh.
+                   boundary_slide, keep_v, keep_xy, keep_ok, keep_n, n_threads):
+    """Locate every active vertex's target ``targets[i]`` (chart coordinates) on the mesh,
+    on ``n_threads`` threads.
 
     A vertex on an open boundary moves along the boundary by its target's component
     along the boundary's tangent (so the outline stays an outline).  A target beyond
@@ -415,8 +417,9 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
     coords_out = np.empty((A, 2))
     status = np.zeros(A, np.int8)
     walked = np.zeros(A, np.int32)
-    # Scratch arrays per chunk of vertices, not per vertex (an allocation each).
-    n_chunks = min(A, 256)
+    # Scratch arrays per chunk of vertices, not per vertex (an allocation each); eight
+    # chunks a thread balance the load (256 chunks were a third of a 64-vertex drag).
+    n_chunks = max(1, min(A, 8 * n_threads))
     for chunk in prange(n_chunks):
         cx = np.empty(max_face_size)
         cy = np.empty(max_face_size)
@@ -424,6 +427,8 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
         failed = np.empty(max_face_size, np.bool_)
         grow_v = np.empty(GROW_CAPACITY, np.int64)
         grow_uv = np.empty((GROW_CAPACITY, 2))
+        cache_ids = np.full(NORMALS_CACHE, -1, np.int64)  # normals computed on the spot, this chunk's
+        cache_normals = np.empty((NORMALS_CACHE, 3))
         for i in range(chunk * A // n_chunks, (chunk + 1) * A // n_chunks):
             p = active[i]
             tx = targets[i, 0]
@@ -469,7 +474,7 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                                                   prev_corner, twin, vertex_offsets, vertex_corners, p, b1, b2, mode,
                                                   ring_v, ring_uv, grow_v, grow_uv, n_grow, cx, cy, fresh, failed,
                                                   e0, 0.0, 0.0, rem, max_faces, keep_v, keep_xy, keep_ok,
-                                                  keep_n, i)
+                                                  keep_n, i, cache_ids, cache_normals)
                 face_out[i] = f
                 coords_out[i, 0] = u
                 coords_out[i, 1] = v
@@ -543,7 +548,7 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                 n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                                     vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv,
                                     grow_v, grow_uv, n_grow, cx, cy, fresh, failed, creased, keep_v, keep_xy,
-                                    keep_ok, keep_n, i)
+                                    keep_ok, keep_n, i, cache_ids, cache_normals)
                 if entry >= 0:
                     u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
                     if inside:
@@ -582,7 +587,7 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                                                           vertex_corners, p, b1, b2, mode, ring_v, ring_uv,
                                                           grow_v, grow_uv, n_grow, cx, cy, fresh, failed,
                                                           best_e, xx, xy, rem, max_faces, keep_v, keep_xy,
-                                                          keep_ok, keep_n, i)
+                                                          keep_ok, keep_n, i, cache_ids, cache_normals)
                     else:
                         u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
                     face_out[i] = f

@@ -21,6 +21,9 @@ WALK_OK = 0
 WALK_BOUNDARY = 1  # the curve reached an open boundary before its target
 WALK_LOST = 2  # the curve did not reach its target within its step or length budget
 WALK_DEGENERATE = 3  # no plane: the target lies along the normal, or a zero normal
+# Slots of a thread's cache of vertex normals computed on the spot (vnormal_cached): a
+# power of two; 512 keep 16 KB a chunk of walks.
+NORMALS_CACHE = 512
 
 
 @kernel(nrt=False)
@@ -114,6 +117,35 @@ def vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_co
         return vertex_normal_at(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
                                 vertex_offsets, vertex_corners, v)
     return (x, y, z)
+
+
+@kernel(nrt=False)
+def vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                   vertex_corners, v, cache_ids, cache_normals):
+    """:func:`vnormal`, keeping the normals it computes in a small direct-mapped cache
+    (``cache_ids`` (C,), -1 where empty, C a power of two; ``cache_normals`` (C, 3)) that
+    one thread owns; C = 0 keeps none.  Normal curves that stray beyond the filled normals
+    (into an eye socket) pass the same few vertices again and again, and computing their
+    normals each time was half their cost on the ICT brow."""
+    x = N[v, 0]
+    y = N[v, 1]
+    z = N[v, 2]
+    if not (x == 0.0 and y == 0.0 and z == 0.0):
+        return (x, y, z)
+    C = cache_ids.size
+    if C == 0:
+        return vertex_normal_at(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                vertex_offsets, vertex_corners, v)
+    slot = v & (C - 1)
+    if cache_ids[slot] == v:
+        return (cache_normals[slot, 0], cache_normals[slot, 1], cache_normals[slot, 2])
+    n = vertex_normal_at(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                         vertex_corners, v)
+    cache_ids[slot] = v
+    cache_normals[slot, 0] = n[0]
+    cache_normals[slot, 1] = n[1]
+    cache_normals[slot, 2] = n[2]
+    return n
 
 
 @kernel(nrt=False)
@@ -219,7 +251,8 @@ def _turn(f0, f1, k, n1, n2):
 
 @kernel(nrt=False)
 def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                 vertex_offsets, vertex_corners, s, t, arc, f0, f1, nf, max_steps, max_length):
+                 vertex_offsets, vertex_corners, s, t, arc, f0, f1, nf, max_steps, max_length, cache_ids,
+                 cache_normals):
     """Walk the normal curve from vertex ``s`` to vertex ``t`` (§3.1, Figure 3).
 
     The curve is the mesh cut by the plane through ``P[s]`` spanned by the normal
@@ -240,6 +273,9 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
     Where the plane leaves ``s`` forward into several faces (a fan that folds over in
     the tangent plane) every branch is walked and the shortest that arrives is kept.
 
+    ``cache_ids``, ``cache_normals``: the calling thread's cache of the normals computed
+    on the spot (:func:`vnormal_cached`; empty arrays for none).
+
     Returns
     -------
     (length, status, f0, f1)
@@ -248,8 +284,8 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         are those of the curve that arrived (unchanged if none did).
     """
     X0 = row(P, s)
-    n0 = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                 vertex_corners, s)
+    n0 = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                        vertex_offsets, vertex_corners, s, cache_ids, cache_normals)
     d = tsub(row(P, t), X0)
     m = tcross(n0, d)
     Lm = norm3(m)
@@ -262,8 +298,8 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         f = corner_face[vertex_corners[k]]
         if face_has_vertex(face_offsets, face_vertices, f, t):
             L = norm3(d)
-            Nt = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                         vertex_corners, t)
+            Nt = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                vertex_offsets, vertex_corners, t, cache_ids, cache_normals)
             if arc:
                 L *= tarc_factor(n0, Nt, m, d)
             g0, g1 = _turn(f0, f1, nf, n0, Nt)
@@ -293,7 +329,8 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
                     L, status, g0, g1 = _walk_branch(P, N, face_offsets, face_vertices, corner_face,
                                                      next_corner, prev_corner, twin, vertex_offsets,
                                                      vertex_corners, s, t, arc, f0, f1, nf, max_steps,
-                                                     min(max_length, best_len), X0, n0, m, w, e, Y, tau)
+                                                     min(max_length, best_len), X0, n0, m, w, e, Y, tau,
+                                                     cache_ids, cache_normals)
                     if status == WALK_OK and L < best_len:
                         best_len = L
                         b0 = g0
@@ -310,12 +347,12 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
 @kernel(nrt=False)
 def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
                  vertex_corners, s, t, arc, f0, f1, nf,
-                 max_steps, max_length, X0, n0, m, w, exit_h, X, tau_x):
+                 max_steps, max_length, X0, n0, m, w, exit_h, X, tau_x, cache_ids, cache_normals):
     """The rest of :func:`normal_curve` from its first crossing ``X`` of edge ``exit_h``."""
-    na = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                 vertex_corners, face_vertices[exit_h])
-    nb = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                 vertex_corners, face_vertices[next_corner[exit_h]])
+    na = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                        vertex_offsets, vertex_corners, face_vertices[exit_h], cache_ids, cache_normals)
+    nb = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                        vertex_offsets, vertex_corners, face_vertices[next_corner[exit_h]], cache_ids, cache_normals)
     nX = tunit(tlerp(na, nb, tau_x))
     seg = norm3(tsub(X, X0))
     if arc:
@@ -380,8 +417,8 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
             # on another branch of it.
             return length, WALK_LOST, f0, f1
         if has_t:
-            Nt = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                         vertex_corners, t)
+            Nt = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                vertex_offsets, vertex_corners, t, cache_ids, cache_normals)
             seg = norm3(tsub(row(P, t), X))
             if arc:
                 seg *= tarc_factor(nX, Nt, m, tsub(row(P, t), X))
@@ -390,10 +427,10 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
             return length, WALK_OK, f0, f1
         if best < 0:
             return length, WALK_LOST, f0, f1
-        na = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                     vertex_corners, face_vertices[best])
-        nb = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                     vertex_corners, face_vertices[next_corner[best]])
+        na = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                            vertex_offsets, vertex_corners, face_vertices[best], cache_ids, cache_normals)
+        nb = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                            vertex_offsets, vertex_corners, face_vertices[next_corner[best]], cache_ids, cache_normals)
         n_new = tunit(tlerp(na, nb, best_tau))
         step_v = tsub(bestY, X)
         seg = norm3(step_v)

@@ -22,7 +22,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from .._jit import threads_for
+from .._jit import get_num_threads, threads_for
 from ..errors import SlideError, first_ids
 from ..mesh import Mesh
 from ..mesh.evaluate import evaluate_points
@@ -503,7 +503,7 @@ class DeformationSpace:
             tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, self._max_face, self.active,
             self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self._ring_offsets, self._ring_slots,
             np.ascontiguousarray(targets),
-            self._mode, MAX_WALK_FACES, self.boundary == "slide", *self._grown)
+            self._mode, MAX_WALK_FACES, self.boundary == "slide", *self._grown, get_num_threads())
 
 
 def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, *, steps="auto",

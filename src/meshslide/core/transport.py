@@ -37,9 +37,9 @@ import heapq
 
 import numpy as np
 
-from .._jit import kernel, prange
-from .geometry import (WALK_OK, characteristic, cross3, dot3, min_rotate, norm3, normal_curve, row, tadd, tcross,
-                       tscale, tsub)
+from .._jit import get_num_threads, kernel, prange
+from .geometry import (NORMALS_CACHE, WALK_OK, characteristic, cross3, dot3, min_rotate, norm3, normal_curve, row,
+                       tadd, tcross, tscale, tsub)
 
 TRANSPORT_PAPER = 0
 TRANSPORT_NORMAL_CURVE = 1
@@ -76,44 +76,51 @@ def _unit_in_plane(n, a):
 
 @kernel(parallel=True)
 def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                         vertex_offsets, vertex_corners, handle, a1, active, max_steps, stretch):
+                         vertex_offsets, vertex_corners, handle, a1, active, max_steps, stretch, n_threads):
     A = active.size
     out = np.zeros((A, 3))
     ok = np.zeros(A, np.bool_)
     lengths = np.zeros(A)
     t1 = (a1[0], a1[1], a1[2])
     Xh = row(P, handle)
-    for i in prange(A):
-        p = active[i]
-        if p == handle:
-            out[i, 0], out[i, 1], out[i, 2] = t1
-            ok[i] = True
-            continue
-        # Frames are carried as tuples: an array per vertex cost an allocation and its
-        # reference counting in every helper it passed through.
-        chord = norm3(tsub(row(P, p), Xh))
-        L, status, g, _ = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                       twin, vertex_offsets, vertex_corners, handle, p, False, t1, t1, 1,
-                                       max_steps, stretch * chord)
-        n = row(N, p)
-        if status != WALK_OK:
-            # Second chance: the normal curve of p towards the handle.  Rotations are
-            # orthogonal, so carrying p's own basis (c1, c2) to the handle and reading a1
-            # in the carried pair gives a1' = (a1·c1') c1 + (a1·c2') c2.
-            c1 = _unit_in_plane(n, t1)
-            if norm3(c1) == 0.0:
+    # Chunks of consecutive vertices, each with its own cache of the normals its curves
+    # compute beyond the filled ones (neighbouring vertices' curves stray alike).
+    n_chunks = max(1, min(A, 8 * n_threads))
+    for chunk in prange(n_chunks):
+        cache_ids = np.full(NORMALS_CACHE, -1, np.int64)
+        cache_normals = np.empty((NORMALS_CACHE, 3))
+        for i in range(chunk * A // n_chunks, (chunk + 1) * A // n_chunks):
+            p = active[i]
+            if p == handle:
+                out[i, 0], out[i, 1], out[i, 2] = t1
+                ok[i] = True
                 continue
-            c2 = tcross(n, c1)
-            L, status, e1, e2 = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
-                                             prev_corner, twin, vertex_offsets, vertex_corners, p, handle, False,
-                                             c1, c2, 2, max_steps, stretch * chord)
+            # Frames are carried as tuples: an array per vertex cost an allocation and its
+            # reference counting in every helper it passed through.
+            chord = norm3(tsub(row(P, p), Xh))
+            L, status, g, _ = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
+                                           prev_corner, twin, vertex_offsets, vertex_corners, handle, p, False, t1,
+                                           t1, 1, max_steps, stretch * chord, cache_ids, cache_normals)
+            n = row(N, p)
             if status != WALK_OK:
-                continue
-            g = tadd(tscale(dot3(t1, e1), c1), tscale(dot3(t1, e2), c2))
-        f1 = _unit_in_plane(n, g)
-        out[i, 0], out[i, 1], out[i, 2] = f1
-        ok[i] = norm3(f1) > 0.0
-        lengths[i] = L
+                # Second chance: the normal curve of p towards the handle.  Rotations are
+                # orthogonal, so carrying p's own basis (c1, c2) to the handle and reading
+                # a1 in the carried pair gives a1' = (a1·c1') c1 + (a1·c2') c2.
+                c1 = _unit_in_plane(n, t1)
+                if norm3(c1) == 0.0:
+                    continue
+                c2 = tcross(n, c1)
+                L, status, e1, e2 = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
+                                                 prev_corner, twin, vertex_offsets, vertex_corners, p, handle,
+                                                 False, c1, c2, 2, max_steps, stretch * chord, cache_ids,
+                                                 cache_normals)
+                if status != WALK_OK:
+                    continue
+                g = tadd(tscale(dot3(t1, e1), c1), tscale(dot3(t1, e2), c2))
+            f1 = _unit_in_plane(n, g)
+            out[i, 0], out[i, 1], out[i, 2] = f1
+            ok[i] = norm3(f1) > 0.0
+            lengths[i] = L
     return out, ok, lengths
 
 
@@ -337,7 +344,7 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
         near = np.flatnonzero(np.linalg.norm(P[active] - P[handle], axis=1) < seed_edges * mesh.mean_edge_length)
         f0, ok0, L0 = _normal_curve_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face,
                                            t.next_corner, t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners,
-                                           handle, a1, active[near], max_steps, stretch)
+                                           handle, a1, active[near], max_steps, stretch, get_num_threads())
         seed = near[ok0]
         frames, ok, _ = _upwind_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face,
                                        t.next_corner, t.prev_corner, t.vertex_offsets, t.vertex_corners,
@@ -348,7 +355,7 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
             rest = active[settled]
             f2, ok2, _ = _normal_curve_frames(mesh.vertices, N, t.face_offsets, t.face_vertices, t.corner_face,
                                            t.next_corner, t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners,
-                                           handle, a1, rest, max_steps, stretch)
+                                           handle, a1, rest, max_steps, stretch, get_num_threads())
             frames[settled] = f2
             ok[settled] = ok2
             if not ok.all():
@@ -358,7 +365,7 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
         return np.stack([frames, f2], axis=1), settled
     frames, ok, _ = _normal_curve_frames(mesh.vertices, N, t.face_offsets, t.face_vertices, t.corner_face,
                                       t.next_corner, t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners,
-                                      handle, a1, active, max_steps, stretch)
+                                      handle, a1, active, max_steps, stretch, get_num_threads())
     settled = ~ok
     if settled.any():
         _settle_upwind(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner,

@@ -57,7 +57,9 @@ def _check_vertices(vertices) -> np.ndarray:
     # One sum finds any NaN or infinity (they survive a sum; a finite overflow is checked
     # again row by row): numpy's vectorised sum is bandwidth-bound, a tenth of the time of
     # the elementwise test it stands in front of (and half a compiled loop's).
-    if not np.isfinite(V.sum()):
+    with np.errstate(over="ignore"):  # huge finite coordinates may overflow the sum; checked below
+        total = V.sum()
+    if not np.isfinite(total):
         bad = np.flatnonzero(~np.isfinite(V).all(axis=1))
         if bad.size:
             raise MeshError(f"vertex {int(bad[0])} has a NaN or infinite coordinate {V[bad[0]].tolist()}; bad vertices: {first_ids(bad)}")
