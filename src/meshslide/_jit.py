@@ -31,7 +31,10 @@ import numba  # noqa: E402
 __all__ = ["kernel", "prange", "get_num_threads", "threads_for", "PARALLEL_MIN_WORK"]
 
 prange = numba.prange
-get_num_threads = numba.get_num_threads  # also in compiled code: the threads a parallel kernel runs on
+# The threads the calling thread's parallel kernels run on, read in Python and handed to
+# kernels that size their chunks by it (called inside a kernel it would stop the
+# kernel from being cached).
+get_num_threads = numba.get_num_threads
 
 # Below this many active vertices a slide's parallel kernels run on the calling thread
 # alone.  Waking the pool's threads for a kernel costs what a kernel on a few thousand

@@ -29,7 +29,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel, prange
-from .geometry import WALK_OK, dot3, norm3, normal_curve, row, tangent_basis_t, tarc_factor, tcross, tscale, tsub, vnormal
+from .geometry import (WALK_OK, dot3, norm3, normal_curve, row, tangent_basis_t, tarc_factor, tcross, tscale, tsub,
+                       vnormal)
 
 CHART_PAPER = 0
 CHART_GEODESIC = 1

@@ -311,7 +311,8 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
 @kernel(nrt=False)
 def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                     vertex_offsets, vertex_corners, p, b1, b2, mode, ring_v, ring_uv, grow_v, grow_uv, n_grow,
-                    cx, cy, fresh, failed, e, xx, xy, rem, max_faces, keep_v, keep_xy, keep_ok, keep_n, i, cache_ids, cache_normals):
+                    cx, cy, fresh, failed, e, xx, xy, rem, max_faces, keep_v, keep_xy, keep_ok, keep_n, i, cache_ids,
+                    cache_normals):
     """Slide along the open boundary from the chart point ``(xx, xy)`` on boundary halfedge
     ``e`` by the signed length ``rem`` (positive: the halfedge's own direction, the loop's
     order; negative: against it), crossing from boundary edge to boundary edge.

@@ -127,15 +127,10 @@ def vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, 
     one thread owns; C = 0 keeps none.  Normal curves that stray beyond the filled normals
     (into an eye socket) pass the same few vertices again and again, and computing their
     normals each time was half their cost on the ICT brow."""
-    x = N[v, 0]
-    y = N[v, 1]
-    z = N[v, 2]
-    if not (x == 0.0 and y == 0.0 and z == 0.0):
-        return (x, y, z)
     C = cache_ids.size
-    if C == 0:
-        return vertex_normal_at(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                vertex_offsets, vertex_corners, v)
+    if C == 0 or not (N[v, 0] == 0.0 and N[v, 1] == 0.0 and N[v, 2] == 0.0):
+        return vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                       vertex_corners, v)
     slot = v & (C - 1)
     if cache_ids[slot] == v:
         return (cache_normals[slot, 0], cache_normals[slot, 1], cache_normals[slot, 2])
@@ -264,9 +259,9 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
 
     The first ``nf`` (0, 1 or 2) of the vectors ``f0``, ``f1`` (3-tuples) are carried
     along: at every crossing they are turned by the minimal rotation between consecutive
-    normals, ending in ``t``'s tangent plane.  On a sphere those normals all lie in the cutting plane, so
-    this is parallel transport along the great circle; on a developable surface it is
-    exact.
+    normals, ending in ``t``'s tangent plane.  On a sphere those normals all lie in the
+    cutting plane, so this is parallel transport along the great circle; on a
+    developable surface it is exact.
 
     A vertex exactly on the plane counts as lying on its positive side (symbolic
     perturbation), so a curve through a vertex crosses one of its edges at an end.
