@@ -1,5 +1,6 @@
 """Properties of the slide that hold on any mesh (STYLE.md's list), and bad input."""
 
+import importlib
 import os
 import subprocess
 import sys
@@ -195,6 +196,53 @@ def test_results_do_not_depend_on_the_thread_count(tmp_path):
         env = dict(os.environ, NUMBA_NUM_THREADS=threads)
         subprocess.run([sys.executable, "-c", code, f"t{threads}.npy"], check=True, cwd=root, env=env)
     assert np.array_equal(np.load(tmp_path / "t1.npy"), np.load(tmp_path / "t2.npy"))
+
+
+def test_threads_follow_the_measured_launch_cost(monkeypatch):
+    """A slide runs on the pool when the launches cost less than the threads save, on
+    the calling thread otherwise; either way the results are the same bits."""
+    import numba
+
+    from meshslide import _jit
+
+    cost = _jit.launch_seconds()
+    assert 0.0 < cost < 1.0 and _jit.launch_seconds() == cost  # measured once, then kept
+    n = numba.get_num_threads()
+    if n < 2:
+        pytest.skip("numba has one thread here")
+    V, F = Z.quad_sphere(16)
+    m = ms.Mesh(V, F)
+    inside = []
+    real = _jit.threads_for
+
+    def spy(*args, **kw):
+        cm = real(*args, **kw)
+
+        class Watch:
+            def __enter__(self):
+                cm.__enter__()
+                inside.append(numba.get_num_threads())
+
+            def __exit__(self, *exc):
+                return cm.__exit__(*exc)
+        return Watch()
+
+    results = {}
+    for label, seconds in (("cheap", 1e-12), ("dear", 1.0)):
+        monkeypatch.setattr(_jit, "launch_seconds", lambda n=None, s=seconds: s)
+        inside.clear()
+        with _jit.threads_for(10_000):
+            assert numba.get_num_threads() == (n if label == "cheap" else 1)
+        with _jit.threads_for(_jit.PARALLEL_MIN_WORK - 1):  # too little work to wake threads for
+            assert numba.get_num_threads() == 1
+        assert numba.get_num_threads() == n
+        for mod in ("meshslide.core.space", "meshslide.core.region"):
+            if hasattr(importlib.import_module(mod), "threads_for"):
+                monkeypatch.setattr(f"{mod}.threads_for", spy)
+        r = ms.slide(m, 700, [0.05, 0.1, 0.02], radius=0.9)
+        assert inside and set(inside) == {n if label == "cheap" else 1}
+        results[label] = np.c_[r.positions[r.active], r.face_coords, r.face]
+    assert np.array_equal(results["cheap"], results["dear"])
 
 
 # --------------------------------------------------------------------------- bad input

@@ -24,11 +24,13 @@ import os
 if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
     os.environ["GOMP_SPINCOUNT"] = os.environ.get("MESHSLIDE_SPINCOUNT", "30000")
 
+import time  # noqa: E402
 from contextlib import contextmanager  # noqa: E402
 
 import numba  # noqa: E402
+import numpy as np  # noqa: E402
 
-__all__ = ["kernel", "prange", "get_num_threads", "threads_for", "PARALLEL_MIN_WORK"]
+__all__ = ["kernel", "prange", "get_num_threads", "threads_for", "launch_seconds", "PARALLEL_MIN_WORK"]
 
 prange = numba.prange
 # The threads the calling thread's parallel kernels run on, read in Python and handed to
@@ -36,25 +38,58 @@ prange = numba.prange
 # kernel from being cached).
 get_num_threads = numba.get_num_threads
 
-# Below this many active vertices a slide's parallel kernels run on the calling thread
-# alone.  Waking the pool's threads for a kernel costs what a kernel on a few thousand
-# vertices costs, and on a shared virtual machine far more: a prange launch measured
-# 5-7 us back to back on one day and 0.6-2.6 ms on another (the idle vCPU has to be
-# scheduled again), when a 500-vertex stroke of ten kernels is 2-10 ms in all.  Measured
-# on the 221k-vertex sphere (NUMBA_NUM_THREADS=2 against 1, medians, one session):
-# 500 active 24 ms two threads / 9.9 ms one; 4.4k active 79 / 64 ms; 20k active 368 /
-# 425 ms; 77k active 1.42 / 2.03 s.
-PARALLEL_MIN_WORK = 8192
+# Whether a slide's parallel kernels wake the pool's threads or run on the calling
+# thread is decided by what a launch costs now, measured: back to back it was 3-7 us on
+# most days and 0.6-2.6 ms on others (a shared virtual machine whose idle vCPU has to be
+# scheduled again), when a 500-vertex stroke of ten kernels is 2-10 ms in all.  A fixed
+# threshold was wrong on one kind of day or the other (8192 active vertices, set on a
+# slow day, made the 4.4k-vertex stroke of the 221k-vertex sphere 25 ms where two
+# threads took 17 ms on a quick one).  The work runs in parallel when the time two
+# threads save on it exceeds twice the launches' cost; below PARALLEL_MIN_WORK items
+# it never does (waking threads for a handful of vertices buys nothing measurable).
+PARALLEL_MIN_WORK = 64
+LAUNCH_REMEASURE = 10.0  # seconds a measured launch cost is trusted
+_launch_cost: dict = {}  # thread count -> (seconds a launch, when measured)
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _wake(out):  # an empty parallel loop: what a launch costs beyond its work
+    for i in numba.prange(out.size):
+        out[i] = i
+
+
+def launch_seconds(n: int | None = None) -> float:
+    """What one parallel loop's launch costs on ``n`` (default: the calling thread's)
+    threads: the best of three empty launches, measured again after ``LAUNCH_REMEASURE``
+    seconds (the first of the three pays the wake-up of sleeping threads)."""
+    n = numba.get_num_threads() if n is None else n
+    now = time.monotonic()
+    cost, when = _launch_cost.get(n, (None, -np.inf))
+    if cost is None or now - when > LAUNCH_REMEASURE:
+        out = np.empty(2 * n)
+        best = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            _wake(out)
+            best = min(best, time.perf_counter() - t0)
+        cost = best
+        _launch_cost[n] = (cost, now)
+    return cost
 
 
 @contextmanager
-def threads_for(work: int):
-    """The kernels run inside on one thread when ``work`` (active vertices) is below
-    ``PARALLEL_MIN_WORK``, else on numba's configured threads.  Results do not depend on
-    the thread count (every parallel loop writes rows of its own); the setting is numba's
-    per calling thread, so threads of a viewer or a bake do not affect each other."""
+def threads_for(work: int, item_seconds: float = 4e-6, launches: int = 10):
+    """Run the kernels inside on numba's configured threads when that pays, else on the
+    calling thread alone.  ``work`` items (active vertices) of about ``item_seconds``
+    each on one thread (a space's build: 2-8 us a vertex; a drag's locate: 0.3 us),
+    done in ``launches`` parallel loops: they run in parallel when the time the threads
+    save exceeds twice what the launches cost now (:func:`launch_seconds`).  Results
+    do not depend on the thread count (every parallel loop writes rows of its own); the
+    setting is numba's per calling thread, so threads of a viewer or a bake do not
+    affect each other."""
     n = numba.get_num_threads()
-    if work >= PARALLEL_MIN_WORK or n == 1:
+    if n == 1 or (work >= PARALLEL_MIN_WORK and
+                  work * item_seconds * (1.0 - 1.0 / n) > 2.0 * launches * launch_seconds(n)):
         yield
         return
     numba.set_num_threads(1)

@@ -483,7 +483,8 @@ class DeformationSpace:
         distance along it (H, A), and the same direction in 3D (H, A, 3)."""
         m = self.mesh
         t = m.topology
-        with threads_for(self.active.size):
+        # A normal curve a vertex and handle (about 2 us), one parallel loop a handle.
+        with threads_for(self.active.size * len(self.handles), 2e-6, len(self.handles)):
             out = [toward(m.vertices, self._N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
                           t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, self.active, self.basis, h,
                           self._mode) for h in self.handles]
@@ -492,7 +493,8 @@ class DeformationSpace:
     def _locate(self, targets, dp) -> SlideResult:
         m = self.mesh
         tp = m.topology
-        with self._grow_lock, threads_for(self.active.size):
+        # A drag: the locate and the evaluation, about 0.3 us a vertex in two parallel loops.
+        with self._grow_lock, threads_for(self.active.size, 3e-7, 2):
             face, coords, status, walked = self._locate_kernel(m, tp, targets)
             moved = evaluate_points(m.vertices, tp.face_offsets, tp.face_vertices, face, coords)
         return SlideResult(moved, self.active, face, coords, self.falloff, dp, status, walked, m)

@@ -98,7 +98,7 @@ def reproject(reference: Mesh, points, seed_offsets, seeds, rings: int = SEARCH_
     """
     t = reference.topology
     X = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-    with threads_for(X.shape[0]):
+    with threads_for(X.shape[0], 1e-6, 1):  # a local search a point, one loop
         return _reproject(reference.vertices, t.face_offsets, t.face_vertices, t.corner_face, t.twin, X,
                           np.ascontiguousarray(seed_offsets, dtype=np.int64),
                           np.ascontiguousarray(seeds, dtype=np.int64), int(rings))
@@ -356,7 +356,7 @@ def _stepped(reference, state, space, d, steps):
     remaining = first.displacement * (steps - 1)  # d_p is linear in d
     t = reference.topology
     N = reference.vertex_normals  # the reference's, once for all its strokes
-    with threads_for(act.size * (steps - 1)):
+    with threads_for(act.size * (steps - 1), 1e-6, 1):  # a traced step a vertex, one loop
         face, coords, status, crossed = trace_steps(
             reference.vertices, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
             t.twin, t.vertex_offsets, t.vertex_corners, t.max_face_size, first.face, first.face_coords,

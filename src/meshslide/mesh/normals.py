@@ -171,7 +171,7 @@ def _fill_normals(P, face_offsets, face_vertices, corner_face, next_corner, prev
 # when the space that held it goes.
 _POOLS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 _POOL_LOCK = threading.Lock()
-POOL_MIN_VERTICES = 50_000  # below this a fresh array costs nothing worth keeping buffers for
+POOL_MIN_VERTICES = 10_000  # below this a fresh array costs nothing worth keeping buffers for (koala, 50k: 0.22 ms a stroke)
 POOL_SIZE = 4
 
 
