@@ -1,6 +1,5 @@
 """Properties of the slide that hold on any mesh (STYLE.md's list), and bad input."""
 
-import importlib
 import os
 import subprocess
 import sys
@@ -236,9 +235,7 @@ def test_threads_follow_the_measured_launch_cost(monkeypatch):
         with _jit.threads_for(_jit.PARALLEL_MIN_WORK - 1):  # too little work to wake threads for
             assert numba.get_num_threads() == 1
         assert numba.get_num_threads() == n
-        for mod in ("meshslide.core.space", "meshslide.core.region"):
-            if hasattr(importlib.import_module(mod), "threads_for"):
-                monkeypatch.setattr(f"{mod}.threads_for", spy)
+        monkeypatch.setattr("meshslide.core.space.threads_for", spy)
         r = ms.slide(m, 700, [0.05, 0.1, 0.02], radius=0.9)
         assert inside and set(inside) == {n if label == "cheap" else 1}
         results[label] = np.c_[r.positions[r.active], r.face_coords, r.face]

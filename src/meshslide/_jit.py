@@ -52,12 +52,6 @@ LAUNCH_REMEASURE = 10.0  # seconds a measured launch cost is trusted
 _launch_cost: dict = {}  # thread count -> (seconds a launch, when measured)
 
 
-@numba.njit(parallel=True, cache=True, nogil=True)
-def _wake(out):  # an empty parallel loop: what a launch costs beyond its work
-    for i in numba.prange(out.size):
-        out[i] = i
-
-
 def launch_seconds(n: int | None = None) -> float:
     """What one parallel loop's launch costs on ``n`` (default: the calling thread's)
     threads: the best of three empty launches, measured again after ``LAUNCH_REMEASURE``
@@ -117,3 +111,9 @@ def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
                           _nrt=nrt)(f)
 
     return wrap if fn is None else wrap(fn)
+
+
+@kernel(parallel=True)
+def _wake(out):  # an empty parallel loop: what a launch costs beyond its work
+    for i in prange(out.size):
+        out[i] = i
