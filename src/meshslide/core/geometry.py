@@ -340,6 +340,54 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
 
 
 @kernel(nrt=False)
+def cross_face(P, face_vertices, next_corner, tw, m, X0, X, u, s, t):
+    """One pass round the face entered by halfedge ``tw`` of a normal curve (the plane
+    through ``X0`` with unit normal ``m``) at ``X``, travelling along ``u``.
+
+    Returns ``(has_s, has_t, exit, tau, Y)``: whether the face holds ``s``, whether it
+    holds ``t`` (neither can be an end of the entry edge, which the last face held), and
+    the exit — another edge the plane crosses, the nearest one ahead — with its
+    crossing ``Y = lerp(a, b, tau)`` (``exit`` -1 if the plane leaves by no other edge).
+    Each corner's side of the plane is computed once and handed on to the next edge
+    (one pass instead of two scans and a loop that took every corner twice: a third off
+    the walk).
+    """
+    has_s = False
+    has_t = False
+    best = -1
+    best_ahead = np.inf
+    best_tau = 0.0
+    bestY = X
+    e = next_corner[tw]
+    a = face_vertices[e]
+    Pa = row(P, a)
+    sa = dot3(m, tsub(Pa, X0))
+    while e != tw:
+        en = next_corner[e]
+        b = face_vertices[en]
+        Pb = row(P, b)
+        sb = dot3(m, tsub(Pb, X0))
+        if en != tw:
+            if b == s:
+                has_s = True
+            elif b == t:
+                has_t = True
+        if (sa >= 0.0) != (sb >= 0.0):
+            tau = sa / (sa - sb)
+            Y = tlerp(Pa, Pb, tau)
+            ahead = dot3(tsub(Y, X), u)
+            if best < 0 or (ahead > 0.0 and (best_ahead <= 0.0 or ahead < best_ahead)):
+                best = e
+                best_ahead = ahead
+                best_tau = tau
+                bestY = Y
+        e = en
+        Pa = Pb
+        sa = sb
+    return has_s, has_t, best, best_tau, bestY
+
+
+@kernel(nrt=False)
 def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
                  vertex_corners, s, t, arc, f0, f1, nf,
                  max_steps, max_length, X0, n0, m, w, exit_h, X, tau_x, cache_ids, cache_normals):
@@ -370,43 +418,7 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         tw = twin[exit_h]
         if tw < 0:
             return length, WALK_BOUNDARY, f0, f1
-        # One pass round the face after the entry edge: whether it holds s or t (neither
-        # can be an end of the entry edge, which the last face held), and the exit —
-        # another edge the plane crosses, the nearest one ahead.  Each corner's side of the
-        # plane is computed once and handed on to the next edge (one pass instead of two
-        # scans and a loop that took every corner twice: a third off the walk).
-        has_s = False
-        has_t = False
-        best = -1
-        best_ahead = np.inf
-        best_tau = 0.0
-        bestY = X
-        e = next_corner[tw]
-        a = face_vertices[e]
-        Pa = row(P, a)
-        sa = dot3(m, tsub(Pa, X0))
-        while e != tw:
-            en = next_corner[e]
-            b = face_vertices[en]
-            Pb = row(P, b)
-            sb = dot3(m, tsub(Pb, X0))
-            if en != tw:
-                if b == s:
-                    has_s = True
-                elif b == t:
-                    has_t = True
-            if (sa >= 0.0) != (sb >= 0.0):
-                tau = sa / (sa - sb)
-                Y = tlerp(Pa, Pb, tau)
-                ahead = dot3(tsub(Y, X), u)
-                if best < 0 or (ahead > 0.0 and (best_ahead <= 0.0 or ahead < best_ahead)):
-                    best = e
-                    best_ahead = ahead
-                    best_tau = tau
-                    bestY = Y
-            e = en
-            Pa = Pb
-            sa = sb
+        has_s, has_t, best, best_tau, bestY = cross_face(P, face_vertices, next_corner, tw, m, X0, X, u, s, t)
         if has_s:
             # The cut closed on itself round s (a strongly curved or coarse patch): t lies
             # on another branch of it.

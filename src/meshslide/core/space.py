@@ -32,7 +32,7 @@ from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, locate_targets
 from .falloff import Falloff
 from .geometry import tangent_basis
 from .region import REGIONS, check_handle, support_region
-from .transport import TRANSPORTS, carry_region_basis
+from .transport import DEFAULT_TRANSPORT, TRANSPORTS, carry_region_basis
 
 __all__ = ["DeformationSpace", "Handle", "SlideResult", "slide", "STATUS_OK", "STATUS_BOUNDARY", "STATUS_STALLED",
            "BOUNDARY_MODES"]
@@ -271,7 +271,7 @@ class DeformationSpace:
     chart : {"geodesic", "paper"}
         How chart coordinates are computed from normal curves (see
         :mod:`meshslide.core.charts`).
-    transport : {"normal-curve", "upwind", "paper"}
+    transport : {"fan", "normal-curve", "upwind", "paper"}
         How the region basis reaches each active vertex (see
         :mod:`meshslide.core.transport`).
     region : {"ball", "surface"}
@@ -294,7 +294,7 @@ class DeformationSpace:
     """
 
     def __init__(self, mesh: Mesh, handle, radius=None, falloff: Falloff = "cubic", weights=None, *,
-                 chart: str = "geodesic", transport: str = "normal-curve", region: str = "ball",
+                 chart: str = "geodesic", transport: str = DEFAULT_TRANSPORT, region: str = "ball",
                  boundary: str = "stop"):
         self._build(mesh, [Handle(handle, radius, falloff, weights)], chart, transport, region, boundary)
 
@@ -319,7 +319,7 @@ class DeformationSpace:
         if not hs:
             raise SlideError("from_handles needs at least one handle")
         self = cls.__new__(cls)
-        self._build(mesh, hs, options.pop("chart", "geodesic"), options.pop("transport", "normal-curve"),
+        self._build(mesh, hs, options.pop("chart", "geodesic"), options.pop("transport", DEFAULT_TRANSPORT),
                     options.pop("region", "ball"), options.pop("boundary", "stop"))
         if options:
             raise SlideError(f"unknown options {sorted(options)}; expected chart, transport, region, boundary")

@@ -34,22 +34,37 @@ its representation ``{a1', a2'}`` in its own tangent plane, so that one displace
 from __future__ import annotations
 
 import heapq
+import math
+import threading
 
 import numpy as np
 
 from .._jit import get_num_threads, kernel, prange
-from .geometry import (NORMALS_CACHE, WALK_OK, characteristic, cross3, dot3, min_rotate, norm3, normal_curve, row,
-                       tadd, tcross, tscale, tsub)
+from .geometry import (NORMALS_CACHE, WALK_OK, _turn, characteristic, cross3, cross_face, dot3, min_rotate, norm3,
+                       normal_curve, row, tadd, tcross, tlerp, tscale, tsub, tunit, vnormal, vnormal_cached)
 
 TRANSPORT_PAPER = 0
 TRANSPORT_NORMAL_CURVE = 1
 TRANSPORT_UPWIND = 2
-TRANSPORTS = {"paper": TRANSPORT_PAPER, "normal-curve": TRANSPORT_NORMAL_CURVE, "upwind": TRANSPORT_UPWIND}
+TRANSPORT_FAN = 3
+DEFAULT_TRANSPORT = "fan"
+TRANSPORTS = {"paper": TRANSPORT_PAPER, "normal-curve": TRANSPORT_NORMAL_CURVE, "upwind": TRANSPORT_UPWIND,
+              "fan": TRANSPORT_FAN}
 # A normal curve from the handle gives up when it is this many times longer than the
 # chord to its vertex (a curve that long has gone round a fold; the vertex is settled
 # from its neighbours instead).  4 and 2 gave the same curves on every mesh of the
 # tests; 2 halves what a curve that does not arrive costs.
 TRANSPORT_STRETCH = 2.0
+# The fan (transport="fan"): its curves are at most FAN_SPACING of the handle's edge
+# lengths apart at the region's rim, and a vertex takes the fan's frame only where the
+# points of the two curves either side of it at its distance lie within FAN_TOLERANCE
+# times that spacing of it (else it walks its own curve).  On Blub 90 % of them lie
+# within 0.63 of the handle's edge lengths, and those that had gone round its fin 3.2 to 9.  Below FAN_MIN_ACTIVE active vertices a curve a vertex is as cheap.
+FAN_SPACING = 1.0
+FAN_TOLERANCE = 1.5
+FAN_MIN_ACTIVE = 64
+FAN_OFFSET = 0.5 * (math.sqrt(5.0) - 1.0)  # see _fan_plan
+FAN_ROOM = 4.0
 
 
 @kernel
@@ -123,6 +138,345 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
             lengths[i] = L
     return out, ok, lengths
 
+
+@kernel
+def _fan_plan(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+              vertex_corners, handle, a1, active, spacing):
+    """The fan of normal curves that serves the active vertices, and where each sits in it.
+
+    The directions of the corners of the handle's faces cut the circle round the handle
+    into gaps; each gap gets curves evenly spaced in it, the fewest, by powers of two,
+    that put them no more than ``spacing`` of the handle's edge lengths apart at the
+    farthest active vertex, the first FAN_OFFSET of a spacing in (so that no curve runs
+    along a mirror line of a regular mesh, through its vertices, where rounding would
+    pick the faces it crosses).  So the fan is the mesh's own, not that of the basis ``a1`` (which
+    follows the vertex numbering): renumbering or rotating the mesh gives the same
+    curves; and a region that grows or shrinks keeps them until its radius doubles or
+    halves (what a vertex gets never depends on where the region's rim runs).
+
+    Returns ``(angles, sector, alpha, chord, reach, e)``: the curves' directions as
+    angles round the handle's normal from ``a1``; vertex ``i`` lies between curves
+    ``sector[i]`` and ``sector[i] + 1`` (cyclically), the fraction ``alpha[i]`` of the
+    way, at distance ``chord[i]`` from the handle; curve ``k`` must reach the distance
+    ``reach[k]``; ``e`` is the mean length of the handle's edges.
+    """
+    A = active.size
+    two_pi = 2.0 * math.pi
+    X0 = row(P, handle)
+    n0 = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                 vertex_corners, handle)
+    e1 = _unit_in_plane(n0, (a1[0], a1[1], a1[2]))
+    e2 = tcross(n0, e1)
+    theta = np.empty(A)
+    chord = np.empty(A)
+    r_max = 0.0
+    for i in range(A):
+        d = tsub(row(P, active[i]), X0)
+        theta[i] = math.atan2(dot3(d, e2), dot3(d, e1)) % two_pi
+        chord[i] = norm3(d)
+        r_max = max(r_max, chord[i])
+    # The handle's corners: their directions, and its edges' mean length.
+    n_ring = 0
+    for k in range(vertex_offsets[handle], vertex_offsets[handle + 1]):
+        f = corner_face[vertex_corners[k]]
+        n_ring += face_offsets[f + 1] - face_offsets[f] - 1
+    ring = np.empty(n_ring)
+    n_ring = 0
+    e = 0.0
+    for k in range(vertex_offsets[handle], vertex_offsets[handle + 1]):
+        h = vertex_corners[k]
+        e += norm3(tsub(row(P, face_vertices[next_corner[h]]), X0))
+        c = next_corner[h]
+        while c != h:
+            d = tsub(row(P, face_vertices[c]), X0)
+            ring[n_ring] = math.atan2(dot3(d, e2), dot3(d, e1)) % two_pi
+            n_ring += 1
+            c = next_corner[c]
+    e /= max(vertex_offsets[handle + 1] - vertex_offsets[handle], 1)
+    ring = np.sort(ring)
+    keep = np.ones(ring.size, np.bool_)
+    keep[1:] = ring[1:] != ring[:-1]  # a corner shared by two faces, seen from both
+    anchors = ring[keep]
+    G = anchors.size
+    width = np.empty(G)
+    for g in range(G):
+        width[g] = (anchors[(g + 1) % G] - anchors[g]) % two_pi if G > 1 else two_pi
+    parts = np.ones(G, np.int64)
+    base = np.zeros(G + 1, np.int64)
+    for g in range(G):
+        x = width[g] * r_max / (spacing * e) if e > 0.0 else 1.0
+        while parts[g] < x:
+            parts[g] *= 2
+        base[g + 1] = base[g] + parts[g]
+    K = base[G]
+    angles = np.empty(K)
+    for g in range(G):
+        for j in range(parts[g]):
+            angles[base[g] + j] = (anchors[g] + (j + FAN_OFFSET) * width[g] / parts[g]) % two_pi
+    sector = np.empty(A, np.int64)
+    alpha = np.zeros(A)
+    reach = np.zeros(K)
+    for i in range(A):
+        g = np.searchsorted(anchors, theta[i], side="right") - 1
+        if g < 0:
+            g = G - 1
+        x = 0.0
+        if width[g] > 0.0:
+            x = ((theta[i] - anchors[g]) % two_pi) / width[g] * parts[g] - FAN_OFFSET
+        k0 = (base[g] + int(math.floor(x))) % K
+        k1 = (k0 + 1) % K
+        span = (angles[k1] - angles[k0]) % two_pi if K > 1 else two_pi
+        sector[i] = k0
+        alpha[i] = min(((theta[i] - angles[k0]) % two_pi) / span, 1.0) if span > 0.0 else 0.0
+        reach[k0] = max(reach[k0], chord[i])
+        reach[k1] = max(reach[k1], chord[i])
+    return angles, sector, alpha, chord, reach, e
+
+
+# Columns of a crossing kept by the fan (one row of ``samples``): distance from the
+# handle, the largest distance so far on its curve, length walked, point, frame, normal.
+_S_CHORD, _S_REACHED, _S_LENGTH, _S_X, _S_F, _S_N = 0, 1, 2, 3, 6, 9
+FAN_COLUMNS = 12
+
+
+@kernel(nrt=False)
+def _keep(samples, r, c, reached, length, X, f, n):
+    samples[r, _S_CHORD] = c
+    samples[r, _S_REACHED] = reached
+    samples[r, _S_LENGTH] = length
+    for j in range(3):
+        samples[r, _S_X + j] = X[j]
+        samples[r, _S_F + j] = f[j]
+        samples[r, _S_N + j] = n[j]
+
+
+@kernel(nrt=False)
+def _sample(samples, r, col):
+    return (samples[r, col], samples[r, col + 1], samples[r, col + 2])
+
+
+@kernel(parallel=True)
+def _fan_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
+              vertex_corners, handle, a1, angles, reach, stretch, offsets, samples, n_threads):
+    """The fan's normal curves from the handle, each walked once with the frame carried.
+
+    Curve ``k`` is the normal curve in the half-plane of the handle's normal and the
+    direction at the angle ``angles[k]`` from ``a1``, walked as
+    :func:`~meshslide.core.geometry.normal_curve` walks one (the same crossings, the same
+    turns of the frame) but towards no vertex: until it is ``reach[k]`` from the handle,
+    ``stretch`` times that long, at a boundary, back at the handle, or out of room.
+    Its crossings, the handle first, go to rows ``offsets[k]`` to ``offsets[k + 1]`` of
+    ``samples`` (columns ``_S_*``); returns how many each curve kept.
+    """
+    K = reach.size
+    count = np.zeros(K, np.int64)
+    X0 = row(P, handle)
+    n0 = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                 vertex_corners, handle)
+    e1 = _unit_in_plane(n0, (a1[0], a1[1], a1[2]))
+    e2 = tcross(n0, e1)
+    # Chunks of consecutive curves, each with its own cache of the normals its curves
+    # compute beyond the filled ones (as in _normal_curve_frames).
+    n_chunks = max(1, min(K, 8 * n_threads))
+    for chunk in prange(n_chunks):
+        cache_ids = np.full(NORMALS_CACHE, -1, np.int64)
+        cache_normals = np.empty((NORMALS_CACHE, 3))
+        for k in range(chunk * K // n_chunks, (chunk + 1) * K // n_chunks):
+            w = tadd(tscale(math.cos(angles[k]), e1), tscale(math.sin(angles[k]), e2))
+            count[k] = _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                                  vertex_offsets, vertex_corners, handle, X0, n0, e1, w, reach[k], stretch,
+                                  offsets[k], offsets[k + 1], samples, cache_ids, cache_normals)
+    return count
+
+
+@kernel(nrt=False)
+def _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
+               vertex_corners, handle, X0, n0, e1, w, reach, stretch, r, r_end, samples, cache_ids, cache_normals):
+    """One curve of :func:`_fan_walk`, in the direction ``w``, kept in rows ``r`` to
+    ``r_end`` of ``samples``: how many rows it kept."""
+    m = tunit(tcross(n0, w))
+    _keep(samples, r, 0.0, 0.0, 0.0, X0, e1, n0)
+    n = 1
+    room = r_end - r
+    # The first crossing: the edge opposite the handle that the half-plane cuts (the
+    # most nearly straight ahead where the fan folds over in the tangent plane).
+    exit_h = -1
+    tau = 0.0
+    Y = X0
+    best_cos = -np.inf
+    for kk in range(vertex_offsets[handle], vertex_offsets[handle + 1]):
+        h = vertex_corners[kk]
+        e = next_corner[h]
+        while next_corner[e] != h:
+            Pa = row(P, face_vertices[e])
+            Pb = row(P, face_vertices[next_corner[e]])
+            sa = dot3(m, tsub(Pa, X0))
+            sb = dot3(m, tsub(Pb, X0))
+            if (sa >= 0.0) != (sb >= 0.0):
+                t = sa / (sa - sb)
+                Z = tlerp(Pa, Pb, t)
+                dz = tsub(Z, X0)
+                lz = norm3(dz)
+                c = dot3(dz, w) / lz if lz > 0.0 else -np.inf
+                if c > 0.0 and c > best_cos:
+                    best_cos = c
+                    exit_h = e
+                    tau = t
+                    Y = Z
+            e = next_corner[e]
+    if exit_h < 0 or reach == 0.0:
+        return n
+    f = e1
+    nX = n0
+    Xc = X0
+    length = 0.0
+    reached = 0.0
+    u = w
+    budget = stretch * reach
+    while True:
+        na = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                            vertex_offsets, vertex_corners, face_vertices[exit_h], cache_ids, cache_normals)
+        nb = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                            vertex_offsets, vertex_corners, face_vertices[next_corner[exit_h]], cache_ids,
+                            cache_normals)
+        nY = tunit(tlerp(na, nb, tau))
+        step_v = tsub(Y, Xc)
+        seg = norm3(step_v)
+        if seg > 0.0:
+            u = step_v
+        length += seg
+        f, _ = _turn(f, f, 1, nX, nY)
+        Xc = Y
+        nX = nY
+        c = norm3(tsub(Y, X0))
+        reached = max(reached, c)
+        _keep(samples, r + n, c, reached, length, Y, f, nY)
+        n += 1
+        if c >= reach or length > budget or n == room:
+            return n
+        tw = twin[exit_h]
+        if tw < 0:
+            return n
+        has_s, _, best, tau, Y = cross_face(P, face_vertices, next_corner, tw, m, X0, Xc, u, handle, -1)
+        if has_s or best < 0:
+            return n
+        exit_h = best
+
+
+@kernel(nrt=False)
+def _fan_at(samples, start, n, c, nv):
+    """The fan's curve kept in rows ``start`` to ``start + n`` of ``samples`` at distance
+    ``c`` from the handle: ``(found, point, frame, length)``, between its first two
+    crossings that bracket ``c``, the frame in the tangent plane of normal ``nv``.
+
+    The first crossing at least ``c`` away is the first whose largest distance so far is,
+    found by bisection on that column (it never decreases).  The two crossings' frames are
+    each turned into the plane of ``nv`` before they are weighted: weighted sums of
+    vectors in one plane are rotations and scalings there, so the result turns with the
+    handle's basis whatever basis the vertex numbering gives it.
+    """
+    lo = start + 1
+    hi = start + n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if samples[mid, _S_REACHED] >= c:
+            hi = mid
+        else:
+            lo = mid + 1
+    z = (0.0, 0.0, 0.0)
+    if lo == start + n:
+        return False, z, z, 0.0
+    c0 = samples[lo - 1, _S_CHORD]
+    c1 = samples[lo, _S_CHORD]
+    t = (c - c0) / (c1 - c0) if c1 > c0 else 1.0
+    Xt = tlerp(_sample(samples, lo - 1, _S_X), _sample(samples, lo, _S_X), t)
+    Fa = _sample(samples, lo - 1, _S_F)
+    Fb = _sample(samples, lo, _S_F)
+    Fa, _ = _turn(Fa, Fa, 1, _sample(samples, lo - 1, _S_N), nv)
+    Fb, _ = _turn(Fb, Fb, 1, _sample(samples, lo, _S_N), nv)
+    Lt = (1.0 - t) * samples[lo - 1, _S_LENGTH] + t * samples[lo, _S_LENGTH]
+    return True, Xt, tlerp(Fa, Fb, t), Lt
+
+
+@kernel(parallel=True)
+def _fan_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                vertex_corners, handle, a1, active, sector, alpha, chord, offsets, samples, count, stretch, tol):
+    """Each active vertex's frame from the two curves of the fan on either side of it:
+    each curve's frame at the vertex's distance from the handle turned into the vertex's
+    tangent plane, the two weighted by the vertex's angle between them.  ``ok`` is False
+    where a curve does not get that far within its budget (``stretch`` times the
+    distance) or either curve's point there is further than ``tol`` from the vertex (the
+    curves either side of it went different ways, round a fold or a fin)."""
+    A = active.size
+    K = count.size
+    out = np.zeros((A, 3))
+    ok = np.zeros(A, np.bool_)
+    t1 = (a1[0], a1[1], a1[2])
+    for i in prange(A):
+        p = active[i]
+        if p == handle:
+            out[i, 0], out[i, 1], out[i, 2] = t1
+            ok[i] = True
+            continue
+        c = chord[i]
+        k0 = sector[i]
+        k1 = (k0 + 1) % K
+        a = alpha[i]
+        n = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                    vertex_corners, p)
+        found0, X0, G0, L0 = _fan_at(samples, offsets[k0], count[k0], c, n)
+        found1, X1, G1, L1 = _fan_at(samples, offsets[k1], count[k1], c, n)
+        if not (found0 and found1) or max(L0, L1) > stretch * c:
+            continue
+        Xp = row(P, p)
+        if max(norm3(tsub(X0, Xp)), norm3(tsub(X1, Xp))) > tol:
+            continue
+        f1 = _unit_in_plane(n, tlerp(G0, G1, a))
+        out[i, 0], out[i, 1], out[i, 2] = f1
+        ok[i] = norm3(f1) > 0.0
+    return out, ok
+
+
+# Buffers for the fan's crossings, kept between strokes (a fresh one paid its page faults
+# every stroke: ~1 ms for the 4.4k-vertex region of the 221k sphere); none over
+# FAN_POOL_BYTES is kept.
+_FAN_POOL: list = []
+_FAN_POOL_LOCK = threading.Lock()
+FAN_POOL_BYTES = 32 << 20
+FAN_POOL_SIZE = 2
+
+
+def fan_frames(mesh, N, handle, a1, active, stretch=TRANSPORT_STRETCH, spacing=FAN_SPACING, tolerance=FAN_TOLERANCE):
+    """The first frame vectors ``a1'`` of the fan transport, (A, 3), and where they hold (A,) bool."""
+    t = mesh.topology
+    P = mesh.vertices
+    angles, sector, alpha, chord, reach, e = _fan_plan(P, N, t.face_offsets, t.face_vertices, t.corner_face,
+                                                       t.next_corner, t.prev_corner, t.vertex_offsets,
+                                                       t.vertex_corners, handle, a1, active, spacing)
+    # Room for the crossings of each curve: FAN_ROOM a mean edge length of its reach (a quad
+    # mesh crossed along its diagonals makes 1.4).  A curve out of room stops; the
+    # vertices beyond walk their own curves.
+    room = np.ceil(FAN_ROOM * reach / e).astype(np.int64) + 8 if e > 0.0 else np.full(reach.size, 8, np.int64)
+    offsets = np.zeros(reach.size + 1, np.int64)
+    np.cumsum(room, out=offsets[1:])
+    rows = int(offsets[-1])
+    with _FAN_POOL_LOCK:
+        buf = _FAN_POOL.pop() if _FAN_POOL else np.empty(0)
+    if buf.size < rows * FAN_COLUMNS:
+        buf = np.empty(max(rows * FAN_COLUMNS, buf.size * 3 // 2))
+    try:
+        samples = buf[:rows * FAN_COLUMNS].reshape(rows, FAN_COLUMNS)
+        count = _fan_walk(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
+                          t.twin, t.vertex_offsets, t.vertex_corners, handle, a1, angles, reach, stretch, offsets,
+                          samples, get_num_threads())
+        return _fan_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
+                           t.vertex_offsets, t.vertex_corners, handle, a1, active, sector, alpha, chord, offsets,
+                           samples, count, stretch, tolerance * spacing * e)
+    finally:
+        if buf.nbytes <= FAN_POOL_BYTES:
+            with _FAN_POOL_LOCK:
+                if len(_FAN_POOL) < FAN_POOL_SIZE:
+                    _FAN_POOL.append(buf)
 
 @kernel
 def _settle_upwind(P, N, face_vertices, next_corner, prev_corner, vertex_offsets, vertex_corners,
@@ -363,9 +717,19 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
                                t.vertex_offsets, t.vertex_corners, handle, a1, active, local, frames, ok)
         f2 = np.cross(N[active], frames)
         return np.stack([frames, f2], axis=1), settled
-    frames, ok, _ = _normal_curve_frames(mesh.vertices, N, t.face_offsets, t.face_vertices, t.corner_face,
-                                      t.next_corner, t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners,
-                                      handle, a1, active, max_steps, stretch, get_num_threads())
+    if mode == TRANSPORT_FAN and active.size >= FAN_MIN_ACTIVE:
+        frames, ok = fan_frames(mesh, N, handle, a1, active, stretch)
+        walk = ~ok
+        if walk.any():
+            frames[walk], ok[walk], _ = _normal_curve_frames(
+                mesh.vertices, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
+                t.twin, t.vertex_offsets, t.vertex_corners, handle, a1, active[walk], max_steps, stretch,
+                get_num_threads())
+    else:
+        frames, ok, _ = _normal_curve_frames(mesh.vertices, N, t.face_offsets, t.face_vertices, t.corner_face,
+                                          t.next_corner, t.prev_corner, t.twin, t.vertex_offsets,
+                                          t.vertex_corners, handle, a1, active, max_steps, stretch,
+                                          get_num_threads())
     settled = ~ok
     if settled.any():
         _settle_upwind(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner,
