@@ -128,3 +128,37 @@ def test_hand_wrist_boundary_stops_the_slide():
         f = res.face[i]
         corners = np.arange(t.face_offsets[f], t.face_offsets[f + 1])
         assert np.any(t.twin[corners] < 0)
+
+
+def test_the_fan_agrees_with_a_curve_a_vertex_and_walks_where_it_does_not_hold(mesh, monkeypatch):
+    """The fan's frames against each vertex's own normal curve: close where the fan holds
+    (the 99th percentile of the angle under 5 degrees; on Spot's coarse control mesh,
+    where curves of 8 edge lengths bend round its whole head and the fan holds for a few
+    dozen vertices, the median under 1), and where it does
+    not the vertex walks its own curve and gets that curve's frame bit for bit; with no
+    tolerance at all every vertex walks, and the space is the normal-curve one."""
+    from meshslide.core import transport as T
+
+    name, m = mesh
+    e = m.mean_edge_length
+    walked_somewhere = False
+    for h in _handles(m, 3, seed=0):
+        h = int(h)
+        fan = ms.DeformationSpace(m, h, 8 * e)
+        own = ms.DeformationSpace(m, h, 8 * e, transport="normal-curve")
+        _, held = T.fan_frames(m, fan._N, h, fan.region_bases[0, 0], fan.active)
+        arrived = ~own._settled[0]
+        walked = ~held & arrived
+        walked_somewhere |= bool(walked.any())
+        assert np.array_equal(fan.frames[walked], own.frames[walked])
+        both = held & arrived
+        c = np.clip(np.einsum("ij,ij->i", fan.frames[both, 0], own.frames[both, 0]), -1.0, 1.0)
+        angle = np.degrees(np.arccos(c))
+        if "control" in name:  # a few dozen vertices, where single curves wind round the head
+            assert np.median(angle) < 1.0, h
+        else:
+            assert np.percentile(angle, 99) < 5.0, h
+    assert walked_somewhere
+    monkeypatch.setattr(T, "FAN_TOLERANCE", -1.0)
+    fan = ms.DeformationSpace(m, h, 8 * e)
+    assert np.array_equal(fan.frame_sets, own.frame_sets)

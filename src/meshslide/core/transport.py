@@ -3,7 +3,7 @@ every active vertex.
 
 The region basis ``{a1, a2}`` is the handle's tangent basis.  Each active vertex needs
 its representation ``{a1', a2'}`` in its own tangent plane, so that one displacement
-``(s, t)`` means the same direction everywhere (equation 7).  Two ways, chosen by
+``(s, t)`` means the same direction everywhere (equation 7).  Four ways, chosen by
 ``transport=``:
 
 ``"paper"``
@@ -12,7 +12,7 @@ its representation ``{a1', a2'}`` in its own tangent plane, so that one displace
     its tangent plane (the garbled equation 4), then Gram-Schmidt.  The frame follows
     the staircase of the breadth-first rings and drifts: on a quad sphere about 0.85°
     mean / 3.7° max off parallel transport over a region of radius 0.7R.
-``"normal-curve"`` (the default)
+``"normal-curve"``
     The frame is carried from the handle along the normal curve to each vertex (the
     same curve §3.1 uses for lengths), turned at every crossed edge by the minimal
     rotation between consecutive normals.  On a sphere the normal curves from the
@@ -24,6 +24,16 @@ its representation ``{a1', a2'}`` in its own tangent plane, so that one displace
     of distance from the handle, from the frames of its already-settled neighbours
     carried by the minimal rotation between the two vertex normals; a vertex that no
     path reaches (another component) takes the handle's frame projected into its plane.
+``"fan"`` (the default)
+    The same curves, a fan of them: normal curves from the handle in directions at
+    most an edge length apart at the region's rim, each walked once, and every vertex
+    reads its frame off the two on either side of it at its distance from the handle.
+    A region of radius ``R`` edge lengths walks about ``2πR²`` crossings instead of
+    ``πR³·2/3`` (the 4.4k-vertex region of the 221k sphere: 2.2 ms against 11 ms); the
+    frames are within 0.001° of the normal-curve ones on the reference surfaces and
+    0.05° mean on the koala.  Where the two curves either side of a vertex do not both
+    pass close to it with its normal (round a fold, a fin, over an eyelid) the vertex
+    walks its own curve, and is settled as above where that fails too.
 ``"upwind"``
     A fast-marching front over the active vertices from the handle, each vertex given
     the frame of the update that set its marched distance (see ``_upwind_frames``).
@@ -55,16 +65,30 @@ TRANSPORTS = {"paper": TRANSPORT_PAPER, "normal-curve": TRANSPORT_NORMAL_CURVE, 
 # from its neighbours instead).  4 and 2 gave the same curves on every mesh of the
 # tests; 2 halves what a curve that does not arrive costs.
 TRANSPORT_STRETCH = 2.0
-# The fan (transport="fan"): its curves are at most FAN_SPACING of the handle's edge
-# lengths apart at the region's rim, and a vertex takes the fan's frame only where the
-# points of the two curves either side of it at its distance lie within FAN_TOLERANCE
-# times that spacing of it (else it walks its own curve).  On Blub 90 % of them lie
-# within 0.63 of the handle's edge lengths, and those that had gone round its fin 3.2 to 9.  Below FAN_MIN_ACTIVE active vertices a curve a vertex is as cheap.
+# The fan (transport="fan", see _fan_plan and _fan_frames).  Its curves are at most
+# FAN_SPACING of the handle's edge lengths apart at the region's rim.  A vertex takes the
+# fan's frame where the points of the two curves either side of it, at its distance from
+# the handle, lie within FAN_TOLERANCE times that spacing of it, their normals within
+# acos(FAN_NORMAL_COS) = 26 degrees of its own, and their frames, turned into its
+# plane, within 5 degrees of each other (FAN_FRAME_COS: the fan resolves the turning of
+# the frame there); elsewhere it walks its own curve.  On the test meshes (24 regions of
+# 8 edge lengths, tests/data) 30 % of the vertices whose curves arrive walk them so, and
+# for 99 % of the others the fan's frame is within 2.6 degrees of their own curve's
+# (Spot's coarse control mesh: 14); without the frames' test 21 % walked and the quad
+# Spot's 99th percentile was 3.7, with 1.5 edge lengths and 60 degrees 13 % and 19
+# (curves that had passed round its ear).  On the benchmark's meshes few walk: none of
+# the 221k sphere's 4.4k, 26 of the koala's 1000, 190 of Blub's 2000.  Below
+# FAN_MIN_ACTIVE active vertices a curve a vertex costs no more.  A curve has room for
+# FAN_ROOM crossings a handle's edge length of its reach (a quad mesh crossed along its
+# diagonals makes 1.4; with 3, 27 of the koala's 1000 vertices lay beyond their curves'
+# room).
 FAN_SPACING = 1.0
-FAN_TOLERANCE = 1.5
+FAN_TOLERANCE = 1.0
+FAN_NORMAL_COS = 0.9
+FAN_FRAME_COS = math.cos(math.radians(5.0))
 FAN_MIN_ACTIVE = 64
-FAN_OFFSET = 0.5 * (math.sqrt(5.0) - 1.0)  # see _fan_plan
 FAN_ROOM = 4.0
+FAN_OFFSET = 0.5 * (math.sqrt(5.0) - 1.0)  # see _fan_plan
 
 
 @kernel
@@ -366,8 +390,9 @@ def _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
 @kernel(nrt=False)
 def _fan_at(samples, start, n, c, nv):
     """The fan's curve kept in rows ``start`` to ``start + n`` of ``samples`` at distance
-    ``c`` from the handle: ``(found, point, frame, length)``, between its first two
-    crossings that bracket ``c``, the frame in the tangent plane of normal ``nv``.
+    ``c`` from the handle: ``(found, point, frame, length, cos)``, between its first two
+    crossings that bracket ``c``, the frame turned into the tangent plane of normal
+    ``nv``, ``cos`` the cosine between ``nv`` and the curve's normal there.
 
     The first crossing at least ``c`` away is the first whose largest distance so far is,
     found by bisection on that column (it never decreases).  The two crossings' frames are
@@ -385,7 +410,7 @@ def _fan_at(samples, start, n, c, nv):
             lo = mid + 1
     z = (0.0, 0.0, 0.0)
     if lo == start + n:
-        return False, z, z, 0.0
+        return False, z, z, 0.0, -1.0
     c0 = samples[lo - 1, _S_CHORD]
     c1 = samples[lo, _S_CHORD]
     t = (c - c0) / (c1 - c0) if c1 > c0 else 1.0
@@ -395,18 +420,22 @@ def _fan_at(samples, start, n, c, nv):
     Fa, _ = _turn(Fa, Fa, 1, _sample(samples, lo - 1, _S_N), nv)
     Fb, _ = _turn(Fb, Fb, 1, _sample(samples, lo, _S_N), nv)
     Lt = (1.0 - t) * samples[lo - 1, _S_LENGTH] + t * samples[lo, _S_LENGTH]
-    return True, Xt, tlerp(Fa, Fb, t), Lt
+    Nt = tunit(tlerp(_sample(samples, lo - 1, _S_N), _sample(samples, lo, _S_N), t))
+    return True, Xt, tlerp(Fa, Fb, t), Lt, dot3(Nt, nv)
 
 
 @kernel(parallel=True)
 def _fan_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                vertex_corners, handle, a1, active, sector, alpha, chord, offsets, samples, count, stretch, tol):
+                vertex_corners, handle, a1, active, sector, alpha, chord, offsets, samples, count, stretch, tol,
+                min_cos, min_frame_cos):
     """Each active vertex's frame from the two curves of the fan on either side of it:
     each curve's frame at the vertex's distance from the handle turned into the vertex's
     tangent plane, the two weighted by the vertex's angle between them.  ``ok`` is False
     where a curve does not get that far within its budget (``stretch`` times the
-    distance) or either curve's point there is further than ``tol`` from the vertex (the
-    curves either side of it went different ways, round a fold or a fin)."""
+    distance), or either curve's point there is further than ``tol`` from the vertex or
+    its normal's cosine to the vertex's below ``min_cos`` (the curves either side of it went
+    different ways, round a fold or a fin, or pass over another sheet of the surface: an
+    eyelid over the eyeball, the other side of an ear)."""
     A = active.size
     K = count.size
     out = np.zeros((A, 3))
@@ -424,12 +453,14 @@ def _fan_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
         a = alpha[i]
         n = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
                     vertex_corners, p)
-        found0, X0, G0, L0 = _fan_at(samples, offsets[k0], count[k0], c, n)
-        found1, X1, G1, L1 = _fan_at(samples, offsets[k1], count[k1], c, n)
-        if not (found0 and found1) or max(L0, L1) > stretch * c:
+        found0, X0, G0, L0, cos0 = _fan_at(samples, offsets[k0], count[k0], c, n)
+        found1, X1, G1, L1, cos1 = _fan_at(samples, offsets[k1], count[k1], c, n)
+        if not (found0 and found1) or max(L0, L1) > stretch * c or min(cos0, cos1) < min_cos:
             continue
         Xp = row(P, p)
         if max(norm3(tsub(X0, Xp)), norm3(tsub(X1, Xp))) > tol:
+            continue
+        if dot3(G0, G1) < min_frame_cos * norm3(G0) * norm3(G1):
             continue
         f1 = _unit_in_plane(n, tlerp(G0, G1, a))
         out[i, 0], out[i, 1], out[i, 2] = f1
@@ -446,16 +477,15 @@ FAN_POOL_BYTES = 32 << 20
 FAN_POOL_SIZE = 2
 
 
-def fan_frames(mesh, N, handle, a1, active, stretch=TRANSPORT_STRETCH, spacing=FAN_SPACING, tolerance=FAN_TOLERANCE):
+def fan_frames(mesh, N, handle, a1, active, stretch=TRANSPORT_STRETCH, spacing=FAN_SPACING, tolerance=FAN_TOLERANCE,
+               min_cos=FAN_NORMAL_COS, min_frame_cos=FAN_FRAME_COS):
     """The first frame vectors ``a1'`` of the fan transport, (A, 3), and where they hold (A,) bool."""
     t = mesh.topology
     P = mesh.vertices
     angles, sector, alpha, chord, reach, e = _fan_plan(P, N, t.face_offsets, t.face_vertices, t.corner_face,
                                                        t.next_corner, t.prev_corner, t.vertex_offsets,
                                                        t.vertex_corners, handle, a1, active, spacing)
-    # Room for the crossings of each curve: FAN_ROOM a mean edge length of its reach (a quad
-    # mesh crossed along its diagonals makes 1.4).  A curve out of room stops; the
-    # vertices beyond walk their own curves.
+    # A curve out of room stops there; the vertices beyond walk their own curves.
     room = np.ceil(FAN_ROOM * reach / e).astype(np.int64) + 8 if e > 0.0 else np.full(reach.size, 8, np.int64)
     offsets = np.zeros(reach.size + 1, np.int64)
     np.cumsum(room, out=offsets[1:])
@@ -471,7 +501,7 @@ def fan_frames(mesh, N, handle, a1, active, stretch=TRANSPORT_STRETCH, spacing=F
                           samples, get_num_threads())
         return _fan_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
                            t.vertex_offsets, t.vertex_corners, handle, a1, active, sector, alpha, chord, offsets,
-                           samples, count, stretch, tolerance * spacing * e)
+                           samples, count, stretch, tolerance * spacing * e, min_cos, min_frame_cos)
     finally:
         if buf.nbytes <= FAN_POOL_BYTES:
             with _FAN_POOL_LOCK:
@@ -718,7 +748,8 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
         f2 = np.cross(N[active], frames)
         return np.stack([frames, f2], axis=1), settled
     if mode == TRANSPORT_FAN and active.size >= FAN_MIN_ACTIVE:
-        frames, ok = fan_frames(mesh, N, handle, a1, active, stretch)
+        frames, ok = fan_frames(mesh, N, handle, a1, active, stretch, FAN_SPACING, FAN_TOLERANCE, FAN_NORMAL_COS,
+                                FAN_FRAME_COS)
         walk = ~ok
         if walk.any():
             frames[walk], ok[walk], _ = _normal_curve_frames(
