@@ -23,24 +23,26 @@ def main() -> None:
     lines = ["# Accuracy against the continuous reference", "",
              "Tangential error / |d_p| in percent (mean / max over active vertices with falloff > 0.1),",
              "|d| = 1.5 edge lengths.  `chart`: `geodesic` (default) or `paper`; `transport`:",
-             "`normal-curve` (default) or `paper`.  *chart part* replaces the carried basis by the",
+             "`fan` (default), `normal-curve`, `upwind` or `paper`.  *chart part* replaces the carried basis by the",
              "exact parallel transport, so what remains is the chart and locate steps alone; the",
              "transport columns give the carried basis's angle to exact parallel transport.", "",
-             "| case | target | default | chart part | paper chart | paper transport | paper (both) | upwind transport | transport angle, default (°) | transport angle, upwind (°) | transport angle, paper (°) |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| case | target | default | chart part | paper chart | paper transport | paper (both) | normal-curve transport | upwind transport | transport angle, default (°) | transport angle, normal-curve (°) | transport angle, upwind (°) | transport angle, paper (°) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for label, name, kw, mean, worst in A.CASES:
         d = A.measure(name, **kw)
         c = A.measure(name, exact_transport=True, **kw)
         pc = A.measure(name, chart="paper", **kw)
         pt = A.measure(name, transport="paper", **kw)
         pb = A.measure(name, chart="paper", transport="paper", **kw)
+        nc = A.measure(name, transport="normal-curve", **kw)
         uw = A.measure(name, transport="upwind", **kw)
+        tn = A.transport_angle(name, transport="normal-curve", **kw)
         tu = A.transport_angle(name, transport="upwind", **kw)
         ta = A.transport_angle(name, **kw)
         tp = A.transport_angle(name, transport="paper", **kw)
         target = f"{100 * mean:.3g} / {100 * worst:.3g}"
-        lines.append(f"| {label} | {target} | {pct(d)} | {pct(c)} | {pct(pc)} | {pct(pt)} | {pct(pb)} | {pct(uw)} | "
-                     f"{ta['mean']:.4f} / {ta['max']:.4f} | {tu['mean']:.4f} / {tu['max']:.4f} | {tp['mean']:.3f} / {tp['max']:.3f} |")
+        lines.append(f"| {label} | {target} | {pct(d)} | {pct(c)} | {pct(pc)} | {pct(pt)} | {pct(pb)} | {pct(nc)} | {pct(uw)} | "
+                     f"{ta['mean']:.4f} / {ta['max']:.4f} | {tn['mean']:.4f} / {tn['max']:.4f} | {tu['mean']:.4f} / {tu['max']:.4f} | {tp['mean']:.3f} / {tp['max']:.3f} |")
     lines += ["", "## Convergence (default options)", "",
               "| case | resolution | mean % | max % |", "| --- | --- | --- | --- |"]
     for name, label, ns, kw in [("cylinder", "cylinder, 45° (n around)", (16, 32, 64, 128), {"angle": 45.0}),

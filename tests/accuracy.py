@@ -85,14 +85,14 @@ def exact_frames(name, V, h, a1, ids, normals):
     return np.stack([t1, np.cross(n, t1)], axis=1)
 
 
-def transport_angle(name, *, transport="normal-curve", **kw):
+def transport_angle(name, *, transport=None, **kw):
     """Angle (degrees) between the carried region basis and exact parallel transport:
     mean and max over the vertices with falloff > 0.1."""
     import meshslide as ms
 
     V, F, h, d, r, ref, proj = case(name, **kw)
     mesh = ms.Mesh(V, F)
-    space = ms.DeformationSpace(mesh, h, r, transport=transport)
+    space = ms.DeformationSpace(mesh, h, r, **({} if transport is None else {"transport": transport}))
     ex = exact_frames(name, V, h, space.region_basis[0], space.active, mesh.vertex_normals)
     c = np.clip(np.einsum("ij,ij->i", ex[:, 0], space.frames[:, 0]), -1, 1)
     s = np.einsum("ij,ij->i", np.cross(ex[:, 0], space.frames[:, 0]), mesh.vertex_normals[space.active])
@@ -100,7 +100,7 @@ def transport_angle(name, *, transport="normal-curve", **kw):
     return {"mean": float(ang.mean()), "max": float(ang.max())}
 
 
-def measure(name, *, chart="geodesic", transport="normal-curve", exact_transport=False, **kw):
+def measure(name, *, chart="geodesic", transport=None, exact_transport=False, **kw):
     """Tangential error statistics of one case (see ``CASES``).
 
     With ``exact_transport`` the carried basis is replaced by the closed-form parallel
@@ -110,7 +110,7 @@ def measure(name, *, chart="geodesic", transport="normal-curve", exact_transport
 
     V, F, h, d, r, ref, proj = case(name, **kw)
     mesh = ms.Mesh(V, F)
-    space = ms.DeformationSpace(mesh, h, r, chart=chart, transport=transport)
+    space = ms.DeformationSpace(mesh, h, r, chart=chart, **({} if transport is None else {"transport": transport}))
     if exact_transport:
         exact = exact_frames(name, V, h, space.region_basis[0], space.active, mesh.vertex_normals)
         space._frames2d = np.einsum("akx,abx->akb", exact, space.basis)[None]

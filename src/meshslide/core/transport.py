@@ -747,20 +747,23 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
                                t.vertex_offsets, t.vertex_corners, handle, a1, active, local, frames, ok)
         f2 = np.cross(N[active], frames)
         return np.stack([frames, f2], axis=1), settled
+    # A normal curve never leaves the handle's component: vertices on others (an eyeball
+    # inside the ball round a brow) are not walked to, and are settled as their failed
+    # curves would have left them (on the ICT brow: 188 of 512, walking 1 ms a frame).
+    component = t.vertex_component
+    reached = component[active] == component[handle]
     if mode == TRANSPORT_FAN and active.size >= FAN_MIN_ACTIVE:
         frames, ok = fan_frames(mesh, N, handle, a1, active, stretch, FAN_SPACING, FAN_TOLERANCE, FAN_NORMAL_COS,
                                 FAN_FRAME_COS)
-        walk = ~ok
-        if walk.any():
-            frames[walk], ok[walk], _ = _normal_curve_frames(
-                mesh.vertices, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
-                t.twin, t.vertex_offsets, t.vertex_corners, handle, a1, active[walk], max_steps, stretch,
-                get_num_threads())
+        ok &= reached
+        walk = ~ok & reached
     else:
-        frames, ok, _ = _normal_curve_frames(mesh.vertices, N, t.face_offsets, t.face_vertices, t.corner_face,
-                                          t.next_corner, t.prev_corner, t.twin, t.vertex_offsets,
-                                          t.vertex_corners, handle, a1, active, max_steps, stretch,
-                                          get_num_threads())
+        frames, ok = np.zeros((active.size, 3)), np.zeros(active.size, bool)
+        walk = reached
+    if walk.any():
+        frames[walk], ok[walk], _ = _normal_curve_frames(
+            mesh.vertices, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner, t.twin,
+            t.vertex_offsets, t.vertex_corners, handle, a1, active[walk], max_steps, stretch, get_num_threads())
     settled = ~ok
     if settled.any():
         _settle_upwind(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner,

@@ -94,7 +94,15 @@ class Topology:
 
     def components(self) -> np.ndarray:
         """(V,) int64: the connected component of each vertex (unreferenced vertices get their own)."""
-        return _components(self.n_vertices, self.face_vertices, self.next_corner)
+        return self.vertex_component.copy()
+
+    @cached_property
+    def vertex_component(self) -> np.ndarray:
+        """(V,) int64, read-only: :meth:`components`, computed once for the topology (a
+        normal curve never reaches another component, so the transport does not walk there)."""
+        c = _components(self.n_vertices, self.face_vertices, self.next_corner)
+        c.setflags(write=False)
+        return c
 
 
 def _readonly(*arrays):
