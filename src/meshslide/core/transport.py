@@ -288,12 +288,18 @@ def _fan_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
     direction at the angle ``angles[k]`` from ``a1``, walked as
     :func:`~meshslide.core.geometry.normal_curve` walks one (the same crossings, the same
     turns of the frame) but towards no vertex: until it is ``reach[k]`` from the handle,
-    ``stretch`` times that long, at a boundary, back at the handle, or out of room.
-    Its crossings, the handle first, go to rows ``offsets[k]`` to ``offsets[k + 1]`` of
-    ``samples`` (columns ``_S_*``); returns how many each curve kept.
+    ``stretch`` times that long, at a boundary, back at the handle, or out of room
+    (``room[k]`` rows).  Its crossings, the handle first, go to ``count[k]`` rows of
+    ``samples`` (columns ``_S_*``) from ``start[k]``; returns ``(start, count)``.
+
+    The curves of a chunk are kept one after another from the chunk's first row
+    (``offsets``, the cumulative rooms), so the rows written are contiguous, which a
+    fresh buffer pays for in pages touched; where each curve starts depends on the
+    chunking, what it keeps does not.
     """
     K = reach.size
     count = np.zeros(K, np.int64)
+    start = np.zeros(K, np.int64)
     X0 = row(P, handle)
     n0 = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
                  vertex_corners, handle)
@@ -305,12 +311,16 @@ def _fan_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
     for chunk in prange(n_chunks):
         cache_ids = np.full(NORMALS_CACHE, -1, np.int64)
         cache_normals = np.empty((NORMALS_CACHE, 3))
-        for k in range(chunk * K // n_chunks, (chunk + 1) * K // n_chunks):
+        k0 = chunk * K // n_chunks
+        r = offsets[k0]
+        for k in range(k0, (chunk + 1) * K // n_chunks):
             w = tadd(tscale(math.cos(angles[k]), e1), tscale(math.sin(angles[k]), e2))
+            start[k] = r
             count[k] = _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
                                   vertex_offsets, vertex_corners, handle, X0, n0, e1, w, reach[k], stretch,
-                                  offsets[k], offsets[k + 1], samples, cache_ids, cache_normals)
-    return count
+                                  r, r + offsets[k + 1] - offsets[k], samples, cache_ids, cache_normals)
+            r += count[k]
+    return start, count
 
 
 @kernel(nrt=False)
@@ -426,7 +436,7 @@ def _fan_at(samples, start, n, c, nv):
 
 @kernel(parallel=True)
 def _fan_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                vertex_corners, handle, a1, active, sector, alpha, chord, offsets, samples, count, stretch, tol,
+                vertex_corners, handle, a1, active, sector, alpha, chord, start, samples, count, stretch, tol,
                 min_cos, min_frame_cos):
     """Each active vertex's frame from the two curves of the fan on either side of it:
     each curve's frame at the vertex's distance from the handle turned into the vertex's
@@ -453,8 +463,8 @@ def _fan_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
         a = alpha[i]
         n = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
                     vertex_corners, p)
-        found0, X0, G0, L0, cos0 = _fan_at(samples, offsets[k0], count[k0], c, n)
-        found1, X1, G1, L1, cos1 = _fan_at(samples, offsets[k1], count[k1], c, n)
+        found0, X0, G0, L0, cos0 = _fan_at(samples, start[k0], count[k0], c, n)
+        found1, X1, G1, L1, cos1 = _fan_at(samples, start[k1], count[k1], c, n)
         if not (found0 and found1) or max(L0, L1) > stretch * c or min(cos0, cos1) < min_cos:
             continue
         Xp = row(P, p)
@@ -468,12 +478,13 @@ def _fan_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
     return out, ok
 
 
-# Buffers for the fan's crossings, kept between strokes (a fresh one paid its page faults
-# every stroke: ~1 ms for the 4.4k-vertex region of the 221k sphere); none over
-# FAN_POOL_BYTES is kept.
+# Buffers for the fan's crossings, kept between strokes: a fresh one pays for every page
+# it touches (~1 ms for the 4.4k-vertex region of the 221k sphere, and for the 77k one
+# 27 ms of a 47 ms walk on one thread, 45 of 66 on two, the page faults taking turns).
+# Only the pages written are resident; none over FAN_POOL_BYTES is kept.
 _FAN_POOL: list = []
 _FAN_POOL_LOCK = threading.Lock()
-FAN_POOL_BYTES = 32 << 20
+FAN_POOL_BYTES = 128 << 20
 FAN_POOL_SIZE = 2
 
 
@@ -496,11 +507,11 @@ def fan_frames(mesh, N, handle, a1, active, stretch=TRANSPORT_STRETCH, spacing=F
         buf = np.empty(max(rows * FAN_COLUMNS, buf.size * 3 // 2))
     try:
         samples = buf[:rows * FAN_COLUMNS].reshape(rows, FAN_COLUMNS)
-        count = _fan_walk(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
-                          t.twin, t.vertex_offsets, t.vertex_corners, handle, a1, angles, reach, stretch, offsets,
-                          samples, get_num_threads())
+        start, count = _fan_walk(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
+                                 t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, handle, a1, angles, reach,
+                                 stretch, offsets, samples, get_num_threads())
         return _fan_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
-                           t.vertex_offsets, t.vertex_corners, handle, a1, active, sector, alpha, chord, offsets,
+                           t.vertex_offsets, t.vertex_corners, handle, a1, active, sector, alpha, chord, start,
                            samples, count, stretch, tolerance * spacing * e, min_cos, min_frame_cos)
     finally:
         if buf.nbytes <= FAN_POOL_BYTES:
