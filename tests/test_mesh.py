@@ -141,6 +141,20 @@ def test_with_positions_shares_the_topology_and_arrays_are_read_only():
         m.with_positions(V[:3])
 
 
+def test_with_positions_shares_attributes_nobody_can_change_and_copies_the_rest():
+    V, F = Z.quad_sphere(4)
+    w = np.arange(V.shape[0], dtype=float)
+    m = ms.Mesh(V, F, vertex_data={"w": w})
+    w[0] = 99.0  # the caller's array, still writable: the mesh kept a copy
+    assert m.vertex_data["w"][0] == 0.0
+    m2 = m.with_positions(V * 2)
+    assert m2.vertex_data["w"] is m.vertex_data["w"]  # read-only and its own: shared
+    mine = np.ones(V.shape[0])
+    m3 = m.with_positions(V, vertex_data={"w": mine})
+    mine[:] = 5.0
+    assert np.all(m3.vertex_data["w"] == 1.0) and not m3.vertex_data["w"].flags.writeable
+
+
 def test_input_arrays_are_never_modified_or_aliased():
     V, F = Z.plane_grid(3, 3)
     V0, F0 = V.copy(), F.copy()

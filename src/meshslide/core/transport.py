@@ -530,28 +530,34 @@ def _settle_upwind(P, N, face_vertices, next_corner, prev_corner, vertex_offsets
     two normals.  Unreached ones get the handle's frame projected into their plane.
     """
     A = active.size
+    Xh = row(P, handle)
     dist = np.empty(A)
     for i in range(A):
-        dist[i] = norm3(P[active[i]] - P[handle])
+        dist[i] = norm3(tsub(row(P, active[i]), Xh))
     order = np.argsort(dist)
+    t1 = (a1[0], a1[1], a1[2])
+    nh = row(N, handle)
     for r in range(A):
         i = order[r]
         if ok[i]:
             continue
         p = active[i]
-        acc = np.zeros(3)
+        n = row(N, p)
+        # Tuples, not arrays: an array per neighbour was most of this on the ICT brow.
+        acc = (0.0, 0.0, 0.0)
         for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
             h = vertex_corners[k]
             for q in (face_vertices[next_corner[h]], face_vertices[prev_corner[h]]):
                 j = local[q]
                 if j >= 0 and ok[j]:
-                    acc += min_rotate(frames[j], N[q], N[p])
+                    g, _ = _turn(row(frames, j), t1, 1, row(N, q), n)
+                    acc = tadd(acc, g)
         if norm3(acc) == 0.0:
-            acc = a1.copy()
-        f1, _ = _orthonormal_frame(N[p], acc)
+            acc = t1
+        f1 = _unit_in_plane(n, acc)
         if norm3(f1) == 0.0:
-            f1, _ = _orthonormal_frame(N[p], a1 + cross3(N[handle], a1))
-        frames[i] = f1
+            f1 = _unit_in_plane(n, tadd(t1, tcross(nh, t1)))
+        frames[i, 0], frames[i, 1], frames[i, 2] = f1
         ok[i] = True
 
 

@@ -145,8 +145,12 @@ class Mesh:
             a = np.asarray(value)
             if a.ndim == 0 or a.shape[0] != n:
                 raise MeshError(f"{what} attribute {name!r} must have {n} rows (one per {what}); got shape {a.shape}")
-            a = a.copy()
-            a.setflags(write=False)
+            # Shared when nobody can change it (read-only, owning its data: what this made
+            # before), as positions are; a stroke's with_positions copied the ICT head's
+            # UVs and normals every time (0.12 ms).
+            if a.flags.writeable or not a.flags.owndata:
+                a = a.copy()
+                a.setflags(write=False)
             out[name] = a
         return out
 
