@@ -206,3 +206,14 @@ def test_carry_uv_keeps_the_texture_on_the_surface(tmp_path, capsys):
 def test_view_refuses_a_bad_file_before_serving(tmp_path, capsys):
     code, _, err = run(["view", tmp_path / "nope.obj"], capsys)
     assert code == 2 and "no such file" in err and err.count("\n") == 1
+
+
+def test_the_transport_option_offers_the_engines_transports_and_its_default():
+    """The parser is built without importing the kernels, so it names the transports
+    itself: they must be the engine's, default first among equals."""
+    from meshslide.cli import _parser
+    from meshslide.core.transport import DEFAULT_TRANSPORT, TRANSPORTS
+
+    sub = next(a for a in _parser()._actions if a.dest == "command").choices["slide"]
+    opt = next(a for a in sub._actions if a.dest == "transport")
+    assert sorted(opt.choices) == sorted(TRANSPORTS) and opt.default == DEFAULT_TRANSPORT
