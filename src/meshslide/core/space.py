@@ -344,7 +344,10 @@ class DeformationSpace:
             active, f = support_region(mesh, v, h.radius, h.falloff, h.weights, region)
             regions.append((v, active, f))
         self.handles = tuple(r[0] for r in regions)
-        self.active = np.unique(np.concatenate([r[1] for r in regions])).astype(np.int64)
+        # A region's ids come sorted and distinct; several are merged (np.unique was
+        # 40 us of a 512-vertex stroke for nothing when there is one).
+        self.active = (regions[0][1].astype(np.int64, copy=False) if len(regions) == 1
+                       else np.unique(np.concatenate([r[1] for r in regions])).astype(np.int64))
         with threads_for(self.active.size):
             self._build_space(mesh, regions, chart, transport)
 

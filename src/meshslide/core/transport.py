@@ -521,10 +521,12 @@ def fan_frames(mesh, N, handle, a1, active, stretch=TRANSPORT_STRETCH, spacing=F
 
 @kernel
 def _settle_upwind(P, N, face_vertices, next_corner, prev_corner, vertex_offsets, vertex_corners,
-                   handle, a1, active, local, frames, ok):
+                   handle, a1, active, frames, ok):
     """Give a frame to every active vertex whose normal curve failed (see module notes).
 
-    ``local[v]`` is the index of vertex ``v`` in ``active`` or -1.  Vertices are taken
+    ``active`` is sorted, and a neighbour's place in it found by bisection (an index of
+    every vertex of the mesh was an O(V) fill a stroke: 0.2 ms on 221k vertices for the
+    few vertices settled).  Vertices are taken
     in order of distance from the handle; each averages the frames of its settled
     neighbours (active ones, by an edge) carried by the minimal rotation between the
     two normals.  Unreached ones get the handle's frame projected into their plane.
@@ -548,8 +550,8 @@ def _settle_upwind(P, N, face_vertices, next_corner, prev_corner, vertex_offsets
         for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
             h = vertex_corners[k]
             for q in (face_vertices[next_corner[h]], face_vertices[prev_corner[h]]):
-                j = local[q]
-                if j >= 0 and ok[j]:
+                j = np.searchsorted(active, q)
+                if j < A and active[j] == q and ok[j]:
                     g, _ = _turn(row(frames, j), t1, 1, row(N, q), n)
                     acc = tadd(acc, g)
         if norm3(acc) == 0.0:
@@ -723,8 +725,23 @@ def _upwind_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, 
     return frames, done, dist
 
 
+@kernel
+def _with_a2(N, active, a1):
+    """The carried bases (A, 2, 3): each ``a1'`` and ``a2' = n × a1'`` (np.cross and
+    np.stack were 60 us of a 512-vertex stroke)."""
+    A = active.size
+    out = np.empty((A, 2, 3))
+    for i in range(A):
+        n = row(N, active[i])
+        f = row(a1, i)
+        out[i, 0, 0], out[i, 0, 1], out[i, 0, 2] = f
+        out[i, 1, 0], out[i, 1, 1], out[i, 1, 2] = tcross(n, f)
+    return out
+
+
 def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096, stretch=None, seed_edges=3.0):
-    """The region basis ``{a1', a2'}`` at every active vertex, as (A, 2, 3) float64."""
+    """The region basis ``{a1', a2'}`` at every active vertex ``active`` (sorted, as every
+    region is), as (A, 2, 3) float64, and which vertices were settled (A,) bool."""
     stretch = TRANSPORT_STRETCH if stretch is None else stretch
     t = mesh.topology
     V = mesh.n_vertices
@@ -761,9 +778,8 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
             ok[settled] = ok2
             if not ok.all():
                 _settle_upwind(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner,
-                               t.vertex_offsets, t.vertex_corners, handle, a1, active, local, frames, ok)
-        f2 = np.cross(N[active], frames)
-        return np.stack([frames, f2], axis=1), settled
+                               t.vertex_offsets, t.vertex_corners, handle, a1, active, frames, ok)
+        return _with_a2(N, active, frames), settled
     # A normal curve never leaves the handle's component: vertices on others (an eyeball
     # inside the ball round a brow) are not walked to, and are settled as their failed
     # curves would have left them (on the ICT brow: 188 of 512, walking 1 ms a frame).
@@ -784,6 +800,5 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
     settled = ~ok
     if settled.any():
         _settle_upwind(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner,
-                       t.vertex_offsets, t.vertex_corners, handle, a1, active, local_ids(), frames, ok)
-    f2 = np.cross(N[active], frames)
-    return np.stack([frames, f2], axis=1), settled
+                       t.vertex_offsets, t.vertex_corners, handle, a1, active, frames, ok)
+    return _with_a2(N, active, frames), settled
