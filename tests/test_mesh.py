@@ -238,3 +238,27 @@ def test_evaluate_rejects_bad_input():
         m.evaluate([0], [[np.nan, 0]])
     with pytest.raises(MeshError, match="integers"):
         m.evaluate([0.5], [[0, 0]])
+
+
+def test_per_region_keeps_the_last_few_results_per_topology_read_only():
+    from meshslide.mesh.connectivity import PerRegion
+
+    V, F = Z.quad_sphere(4)
+    t = ms.Mesh(V, F).topology
+    made = []
+
+    def make(topology, ids):
+        made.append(ids.copy())
+        return (ids * 2, np.array([topology.n_vertices]))
+
+    kept = PerRegion(make, size=2, max_ids=5)
+    a = np.array([1, 2, 3])
+    first = kept(t, a)
+    assert kept(t, a.copy()) is first and len(made) == 1  # equal ids: the kept result
+    assert not first[0].flags.writeable
+    kept(t, np.array([4])), kept(t, np.array([5]))  # two more: the first is dropped
+    assert kept(t, a) is not first and len(made) == 4
+    big = np.arange(6)  # more ids than kept
+    assert kept(t, big) is not kept(t, big)
+    other = ms.Mesh(V, F).topology  # another topology keeps its own
+    assert kept(other, a) is not kept(t, a)

@@ -58,8 +58,9 @@ def is_sharp(N, face_normals, vertex_offsets, vertex_corners, corner_face, p):
 
 @kernel(nrt=False)
 def _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offsets, vertex_corners, p,
-                chart_vertex, chart_uv, chart_ok, s):
-    """The 1-ring of a crease vertex unfolded by its corner angles: returns the slots used.
+                chart_vertex, chart_uv, chart_ok, s, s_end):
+    """The 1-ring of a crease vertex unfolded by its corner angles, into its chart's slots
+    ``s`` to ``s_end`` (the layout's, :func:`ring_layout`).
 
     Where the surface folds sharply the tangent plane is a poor picture of the ring (a
     cube edge vertex's faces are foreshortened by cos 45°), so the ring is laid out
@@ -85,10 +86,11 @@ def _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offset
     scale = 1.0
     if twin[vertex_corners[k0]] >= 0 and total > 0.0:
         scale = 2.0 * np.pi / total
-    chart_vertex[s] = p
     chart_uv[s, 0] = 0.0
     chart_uv[s, 1] = 0.0
-    used = 1
+    chart_ok[s] = True
+    for j in range(s + 1, s_end):
+        chart_ok[j] = False  # not placed yet: a corner shared by two faces takes its first place
     phi = 0.0
     for k in range(k0, k1):
         h = vertex_corners[k]
@@ -104,22 +106,17 @@ def _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offset
             alpha = np.arctan2(norm3(tcross(ea, eq)), dot3(ea, eq))
             if jj == n - 1:
                 theta = alpha
-            seen = False
-            for j in range(s, s + used):
-                if chart_vertex[j] == q:
-                    seen = True
-                    break
-            if seen:
+            j = s + 1
+            while j < s_end and chart_vertex[j] != q:
+                j += 1
+            if j == s_end or chart_ok[j]:
                 continue
             L = norm3(eq)
             ang = phi + alpha * scale
-            chart_vertex[s + used] = q
-            chart_uv[s + used, 0] = L * np.cos(ang)
-            chart_uv[s + used, 1] = L * np.sin(ang)
-            chart_ok[s + used] = True
-            used += 1
+            chart_uv[j, 0] = L * np.cos(ang)
+            chart_uv[j, 1] = L * np.sin(ang)
+            chart_ok[j] = True
         phi += theta * scale
-    return used
 
 
 @kernel(nrt=False)
@@ -179,23 +176,18 @@ def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
 
 
 @kernel(parallel=True)
-def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                      vertex_offsets, vertex_corners, active, mode):
-    """The 1-ring charts of the active vertices.
+def ring_layout(face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners, active):
+    """Which vertices the 1-ring chart of each active vertex holds, and where: what the
+    charts' shape is, from the connectivity alone (so a space can keep it for the next
+    stroke or frame on the same region, :func:`meshslide.core.space._ring_layout`).
 
     Returns
     -------
-    basis : (A, 2, 3) float64
-        Each active vertex's tangent basis ``{b1, b2}`` (equation 3): ``b1`` is its
-        first fan edge projected into the tangent plane, ``b2 = n × b1``.
     chart_offsets : (A + 1,) int64
     chart_vertex : (K,) int64
-    chart_uv : (K, 2) float64
-        Vertex ``chart_vertex[k]`` sits at ``chart_uv[k]`` in the chart of active vertex
-        ``i`` for ``k`` in ``chart_offsets[i]:chart_offsets[i+1]``: the distinct corners
-        of the faces around it, itself first at (0, 0).
-    chart_ok : (K,) bool
-        False where the normal curve failed and the chord stood in.
+        The chart of active vertex ``i`` holds the vertices ``chart_vertex[k]`` for ``k``
+        in ``chart_offsets[i]:chart_offsets[i+1]``: the distinct corners of the faces
+        around it, itself first, then in fan order and each face's corner order.
     ring_offsets : (A + 1,) int64
     ring_slots : (R,) int64
         For active vertex ``i``, the chart slot of every corner of every face round it, in
@@ -211,89 +203,88 @@ def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_fa
             c += face_offsets[f + 1] - face_offsets[f] - 1
         counts[i] = c
     offsets = np.zeros(A + 1, np.int64)
+    ring_offsets = np.zeros(A + 1, np.int64)
     for i in range(A):
         offsets[i + 1] = offsets[i] + counts[i]
-    K = offsets[A]
-    chart_vertex = np.full(K, -1, np.int64)
-    chart_uv = np.zeros((K, 2))
-    chart_ok = np.ones(K, np.bool_)
-    basis = np.zeros((A, 2, 3))
+        ring_offsets[i + 1] = ring_offsets[i] + counts[i] - 1 + (vertex_offsets[active[i] + 1]
+                                                                - vertex_offsets[active[i]])
+    chart_vertex = np.full(offsets[A], -1, np.int64)
+    ring_slots = np.empty(ring_offsets[A], np.int64)
     n_used = np.zeros(A, np.int64)
-    no_ids = np.empty(0, np.int64)  # ring points walk no curve: no normals cache
-    no_normals = np.empty((0, 3))
     for i in prange(A):
         p = active[i]
         s = offsets[i]
-        h0 = vertex_corners[vertex_offsets[p]]
-        # Tuples, not arrays: an array here was an allocation per vertex.
-        b1, b2 = tangent_basis_t(row(N, p), tsub(row(P, face_vertices[next_corner[h0]]), row(P, p)))
-        basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2] = b1
-        basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2] = b2
-        if is_sharp(N, face_normals, vertex_offsets, vertex_corners, corner_face, p):
-            n_used[i] = _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offsets,
-                                    vertex_corners, p, chart_vertex, chart_uv, chart_ok, s)
-            continue
         chart_vertex[s] = p
         used = 1
+        r = ring_offsets[i]
         for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
             f = corner_face[vertex_corners[k]]
             for c in range(face_offsets[f], face_offsets[f + 1]):
                 q = face_vertices[c]
-                seen = False
-                for j in range(s, s + used):
-                    if chart_vertex[j] == q:
-                        seen = True
-                        break
-                if seen:
-                    continue
-                x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                       twin, vertex_offsets, vertex_corners, p, q, b1, b2, mode, True, no_ids,
-                                       no_normals)
-                chart_vertex[s + used] = q
-                chart_uv[s + used, 0] = x
-                chart_uv[s + used, 1] = y
-                chart_ok[s + used] = ok
-                used += 1
+                j = s
+                while j < s + used and chart_vertex[j] != q:
+                    j += 1
+                if j == s + used:
+                    chart_vertex[j] = q
+                    used += 1
+                ring_slots[r] = j - s  # the place in the chart; made absolute below
+                r += 1
         n_used[i] = used
     # Compact: vertices shared by several faces of the ring were counted more than once.
     new_offsets = np.zeros(A + 1, np.int64)
     for i in range(A):
         new_offsets[i + 1] = new_offsets[i] + n_used[i]
     cv = np.empty(new_offsets[A], np.int64)
-    cu = np.empty((new_offsets[A], 2))
-    co = np.empty(new_offsets[A], np.bool_)
     for i in prange(A):
         for j in range(n_used[i]):
             cv[new_offsets[i] + j] = chart_vertex[offsets[i] + j]
-            cu[new_offsets[i] + j] = chart_uv[offsets[i] + j]
-            co[new_offsets[i] + j] = chart_ok[offsets[i] + j]
-    # Where each corner of each face round the vertex sits in its chart list, in fan
-    # order: the displacement reads the ring's projected faces straight from these
-    # slots instead of searching the list for every corner.
-    ring_offsets = np.zeros(A + 1, np.int64)
-    for i in range(A):
-        p = active[i]
-        c = 0
-        for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
-            f = corner_face[vertex_corners[k]]
-            c += face_offsets[f + 1] - face_offsets[f]
-        ring_offsets[i + 1] = ring_offsets[i] + c
-    ring_slots = np.empty(ring_offsets[A], np.int64)
+        for r in range(ring_offsets[i], ring_offsets[i + 1]):
+            ring_slots[r] += new_offsets[i]
+    return new_offsets, cv, ring_offsets, ring_slots
+
+
+@kernel(parallel=True)
+def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                      vertex_offsets, vertex_corners, active, mode, chart_offsets, chart_vertex):
+    """The 1-ring charts of the active vertices, in the layout :func:`ring_layout` made.
+
+    Returns
+    -------
+    basis : (A, 2, 3) float64
+        Each active vertex's tangent basis ``{b1, b2}`` (equation 3): ``b1`` is its
+        first fan edge projected into the tangent plane, ``b2 = n × b1``.
+    chart_uv : (K, 2) float64
+        Vertex ``chart_vertex[k]`` sits at ``chart_uv[k]`` in its chart.
+    chart_ok : (K,) bool
+        False where the normal curve failed and the chord stood in.
+    """
+    A = active.size
+    K = chart_vertex.size
+    chart_uv = np.zeros((K, 2))
+    chart_ok = np.ones(K, np.bool_)
+    basis = np.zeros((A, 2, 3))
+    no_ids = np.empty(0, np.int64)  # ring points walk no curve: no normals cache
+    no_normals = np.empty((0, 3))
     for i in prange(A):
         p = active[i]
-        r = ring_offsets[i]
-        for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
-            f = corner_face[vertex_corners[k]]
-            for c in range(face_offsets[f], face_offsets[f + 1]):
-                q = face_vertices[c]
-                slot = new_offsets[i]
-                for j in range(new_offsets[i], new_offsets[i + 1]):
-                    if cv[j] == q:
-                        slot = j
-                        break
-                ring_slots[r] = slot
-                r += 1
-    return basis, new_offsets, cv, cu, co, ring_offsets, ring_slots
+        s = chart_offsets[i]
+        h0 = vertex_corners[vertex_offsets[p]]
+        # Tuples, not arrays: an array here was an allocation per vertex.
+        b1, b2 = tangent_basis_t(row(N, p), tsub(row(P, face_vertices[next_corner[h0]]), row(P, p)))
+        basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2] = b1
+        basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2] = b2
+        if is_sharp(N, face_normals, vertex_offsets, vertex_corners, corner_face, p):
+            _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offsets, vertex_corners, p,
+                        chart_vertex, chart_uv, chart_ok, s, chart_offsets[i + 1])
+            continue
+        for j in range(s + 1, chart_offsets[i + 1]):
+            x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                   twin, vertex_offsets, vertex_corners, p, chart_vertex[j], b1, b2, mode, True,
+                                   no_ids, no_normals)
+            chart_uv[j, 0] = x
+            chart_uv[j, 1] = y
+            chart_ok[j] = ok
+    return basis, chart_uv, chart_ok
 
 
 @kernel(parallel=True)

@@ -25,9 +25,10 @@ import numpy as np
 from .._jit import get_num_threads, threads_for
 from ..errors import SlideError, first_ids
 from ..mesh import Mesh
+from ..mesh.connectivity import PerRegion
 from ..mesh.evaluate import evaluate_points
 from ..mesh.normals import local_normals
-from .charts import CHARTS, build_ring_charts, in_chart, toward
+from .charts import CHARTS, build_ring_charts, in_chart, ring_layout, toward
 from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, locate_targets, vertex_displacements
 from .falloff import Falloff
 from .geometry import tangent_basis
@@ -43,6 +44,12 @@ BOUNDARY_MODES = ("stop", "slide")
 # Vertices beyond its 1-ring that a chart keeps from one drag to the next (a drag of a
 # few edge lengths grows a chart by a handful; 16 keep 400 bytes a vertex).
 GROWN_KEPT = 16
+# The charts' layouts (which vertices each 1-ring chart holds, where) depend on the
+# connectivity and the region only: the last few are kept per topology, so that a frame
+# of the deformer, or a stroke over the same region, builds only the charts'
+# coordinates (a 512-vertex region of the ICT head: 0.15 ms of 0.53).
+_ring_layout = PerRegion(lambda t, active: ring_layout(t.face_offsets, t.face_vertices, t.corner_face,
+                                                       t.vertex_offsets, t.vertex_corners, active))
 
 
 class Handle(NamedTuple):
@@ -365,10 +372,10 @@ class DeformationSpace:
         A, H = self.active.size, len(regions)
         self._mode = CHARTS[chart]
         self._max_face = t.max_face_size
-        (self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self.chart_ok,
-         self._ring_offsets, self._ring_slots) = build_ring_charts(
+        self.chart_offsets, self.chart_vertex, self._ring_offsets, self._ring_slots = _ring_layout(t, self.active)
+        self.basis, self.chart_uv, self.chart_ok = build_ring_charts(
             P, N, FN, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner, t.twin,
-            t.vertex_offsets, t.vertex_corners, self.active, self._mode)
+            t.vertex_offsets, t.vertex_corners, self.active, self._mode, self.chart_offsets, self.chart_vertex)
         self.falloffs = np.zeros((H, A))
         self.frame_sets = np.zeros((H, A, 2, 3))
         self.region_bases = np.zeros((H, 2, 3))

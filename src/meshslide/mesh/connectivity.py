@@ -13,6 +13,8 @@ and a vertex whose faces form two fans are all found while building it.
 
 from __future__ import annotations
 
+import threading
+import weakref
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -21,7 +23,44 @@ import numpy as np
 from .._jit import kernel
 from ..errors import MeshError, first_ids
 
-__all__ = ["Topology", "build_topology"]
+__all__ = ["Topology", "build_topology", "PerRegion"]
+
+
+class PerRegion:
+    """The last few results of a function of the connectivity and a region (an array of
+    vertex ids), kept per topology, the most recent last; read-only.
+
+    What a stroke or a frame on the same region would otherwise make again although only
+    the positions changed: which vertices each 1-ring chart holds, which normals a
+    region reads.  Regions of more than ``max_ids`` ids are not kept.
+    """
+
+    def __init__(self, make, size: int = 4, max_ids: int = 50_000):
+        self._make = make
+        self._size = size
+        self._max_ids = max_ids
+        self._kept: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+        self._lock = threading.Lock()
+
+    def __call__(self, topology, ids: np.ndarray):
+        key = ids.tobytes() if ids.size <= self._max_ids else None
+        if key is not None:
+            with self._lock:
+                kept = self._kept.setdefault(topology, {})
+                out = kept.pop(key, None)
+                if out is not None:
+                    kept[key] = out
+                    return out
+        out = self._make(topology, ids)
+        for a in out:
+            a.setflags(write=False)
+        if key is not None:
+            with self._lock:
+                kept = self._kept.setdefault(topology, {})
+                kept[key] = out
+                while len(kept) > self._size:
+                    kept.pop(next(iter(kept)))
+        return out
 
 
 @dataclass(frozen=True, eq=False)

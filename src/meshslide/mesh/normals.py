@@ -22,6 +22,7 @@ import weakref
 import numpy as np
 
 from .._jit import kernel, prange
+from .connectivity import PerRegion
 
 __all__ = ["face_vector_areas", "vertex_normals", "unit_rows", "local_normals", "vertex_normal_at", "face_normal_at"]
 
@@ -152,6 +153,13 @@ def _around(face_offsets, face_vertices, corner_face, vertex_offsets, vertex_cor
     return np.array(verts, dtype=np.int64), np.array(faces, dtype=np.int64)
 
 
+# The same seeds on the same topology read the same normals: kept for the next stroke
+# or frame on the region (0.07 ms of a 512-vertex stroke on the ICT head, and two
+# (V,) flag arrays zeroed).
+_around_kept = PerRegion(lambda t, seeds: _around(t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets,
+                                                  t.vertex_corners, seeds, t.n_vertices))
+
+
 @kernel(parallel=True)
 def _fill_normals(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
                   vertex_corners, verts, faces, N, FN):
@@ -199,8 +207,7 @@ def local_normals(P, topology, seeds, *, owner=None):
     """
     t = topology
     seeds = np.ascontiguousarray(seeds, dtype=np.int64)
-    verts, faces = _around(t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets, t.vertex_corners,
-                           seeds, t.n_vertices)
+    verts, faces = _around_kept(t, seeds)
     pooled = owner is not None and t.n_vertices >= POOL_MIN_VERTICES
     if pooled:
         with _POOL_LOCK:
