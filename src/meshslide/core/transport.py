@@ -519,6 +519,20 @@ def fan_frames(mesh, N, handle, a1, active, stretch=TRANSPORT_STRETCH, spacing=F
                 if len(_FAN_POOL) < FAN_POOL_SIZE:
                     _FAN_POOL.append(buf)
 
+@kernel(nrt=False)
+def _position(sorted_ids, v):
+    """Where ``v`` stands in ``sorted_ids`` (bisection), or -1."""
+    lo = 0
+    hi = sorted_ids.size
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if sorted_ids[mid] < v:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo if lo < sorted_ids.size and sorted_ids[lo] == v else -1
+
+
 @kernel
 def _settle_upwind(P, N, face_vertices, next_corner, prev_corner, vertex_offsets, vertex_corners,
                    handle, a1, active, frames, ok):
@@ -550,8 +564,8 @@ def _settle_upwind(P, N, face_vertices, next_corner, prev_corner, vertex_offsets
         for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
             h = vertex_corners[k]
             for q in (face_vertices[next_corner[h]], face_vertices[prev_corner[h]]):
-                j = np.searchsorted(active, q)
-                if j < A and active[j] == q and ok[j]:
+                j = _position(active, q)
+                if j >= 0 and ok[j]:
                     g, _ = _turn(row(frames, j), t1, 1, row(N, q), n)
                     acc = tadd(acc, g)
         if norm3(acc) == 0.0:
