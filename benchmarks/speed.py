@@ -386,10 +386,16 @@ def measure_threads(cfg: Config, tmp: pathlib.Path, log) -> dict:
     args = {"mesh": _save_mesh(tmp, w, "threads"), "handle": w.handle,
             "radius": BM.radius_for_count(w.V, w.handle, int(round(frac * w.n_vertices))),
             "d": drag_vector(mesh, w.handle).tolist(), "repeats": max(cfg.repeats, 3)}
-    runs = {}
-    for n in (1, 2):
+    # Two processes at each count, taking turns (1, 2, 1, 2), their runs pooled: the shared
+    # machine's second core comes and goes over seconds, and one process after the other
+    # measured the same code at x1.06 to x1.78.
+    runs = {1: {"stroke": [], "drag": []}, 2: {"stroke": [], "drag": []}}
+    for n in (1, 2, 1, 2):
         a = dict(args, out=str(tmp / f"threads{n}.npz"))
-        runs[n] = _child("threads", a, env={"NUMBA_NUM_THREADS": str(n)})
+        r = _child("threads", a, env={"NUMBA_NUM_THREADS": str(n)})
+        runs[n]["stroke"] += r["stroke"]
+        runs[n]["drag"] += r["drag"]
+        runs[n].update({k: r[k] for k in r if k not in ("stroke", "drag")})
     r1, r2 = np.load(tmp / "threads1.npz"), np.load(tmp / "threads2.npz")
     identical = all(r1[k].shape == r2[k].shape and r1[k].tobytes() == r2[k].tobytes() for k in r1.files)
     s1, s2 = statistics.median(runs[1]["stroke"]), statistics.median(runs[2]["stroke"])
@@ -709,8 +715,8 @@ def write_markdown(results: dict, cfg: Config, path: pathlib.Path) -> str:
     if th:
         L += ["", "## Threads", "",
               f"{th['mesh']}, large region ({th['n_active']:,} active), `NUMBA_NUM_THREADS` 1 and 2 in fresh "
-              f"processes (threading layer {th['layer']}); outputs (positions, faces, face coordinates of a stroke "
-              "and of a drag) compared byte for byte.", "",
+              f"processes, two at each count taking turns, their runs pooled (threading layer {th['layer']}); "
+              "outputs (positions, faces, face coordinates of a stroke and of a drag) compared byte for byte.", "",
               "| threads | stroke | drag |", "| --- | --- | --- |",
               f"| 1 | {_t(th['stroke_1'])} | {_t(th['drag_1'])} |", f"| 2 | {_t(th['stroke_2'])} | {_t(th['drag_2'])} |",
               f"| speed-up | ×{th['stroke_speedup']:.2f} | ×{th['drag_speedup']:.2f} |", "",
