@@ -519,6 +519,7 @@ def fan_frames(mesh, N, handle, a1, active, stretch=TRANSPORT_STRETCH, spacing=F
                 if len(_FAN_POOL) < FAN_POOL_SIZE:
                     _FAN_POOL.append(buf)
 
+
 @kernel(nrt=False)
 def _position(sorted_ids, v):
     """Where ``v`` stands in ``sorted_ids`` (bisection), or -1."""
