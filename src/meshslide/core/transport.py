@@ -163,6 +163,18 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
     return out, ok, lengths
 
 
+@kernel(nrt=False)
+def _handle_frame(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                  vertex_corners, handle, a1):
+    """The handle's point, normal and the orthonormal pair ``e1`` (``a1`` in its plane),
+    ``e2 = n × e1`` from which the fan's directions are measured."""
+    X0 = row(P, handle)
+    n0 = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                 vertex_corners, handle)
+    e1 = _unit_in_plane(n0, (a1[0], a1[1], a1[2]))
+    return X0, n0, e1, tcross(n0, e1)
+
+
 @kernel
 def _fan_plan(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
               vertex_corners, handle, a1, active, spacing):
@@ -173,9 +185,9 @@ def _fan_plan(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
     that put them no more than ``spacing`` of the handle's edge lengths apart at the
     farthest active vertex, the first FAN_OFFSET of a spacing in (so that no curve runs
     along a mirror line of a regular mesh, through its vertices, where rounding would
-    pick the faces it crosses).  So the fan is the mesh's own, not that of the basis ``a1`` (which
-    follows the vertex numbering): renumbering or rotating the mesh gives the same
-    curves; and a region that grows or shrinks keeps them until its radius doubles or
+    pick the faces it crosses).  So the fan is the mesh's own, not that of the basis
+    ``a1`` (which follows the vertex numbering): renumbering or rotating the mesh gives
+    the same curves; and a region that grows or shrinks keeps them until its radius doubles or
     halves (what a vertex gets never depends on where the region's rim runs).
 
     Returns ``(angles, sector, alpha, chord, reach, e)``: the curves' directions as
@@ -186,11 +198,8 @@ def _fan_plan(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
     """
     A = active.size
     two_pi = 2.0 * math.pi
-    X0 = row(P, handle)
-    n0 = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                 vertex_corners, handle)
-    e1 = _unit_in_plane(n0, (a1[0], a1[1], a1[2]))
-    e2 = tcross(n0, e1)
+    X0, _, e1, e2 = _handle_frame(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                  vertex_offsets, vertex_corners, handle, a1)
     theta = np.empty(A)
     chord = np.empty(A)
     r_max = 0.0
@@ -289,7 +298,7 @@ def _fan_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
     :func:`~meshslide.core.geometry.normal_curve` walks one (the same crossings, the same
     turns of the frame) but towards no vertex: until it is ``reach[k]`` from the handle,
     ``stretch`` times that long, at a boundary, back at the handle, or out of room
-    (``room[k]`` rows).  Its crossings, the handle first, go to ``count[k]`` rows of
+    (``offsets[k + 1] - offsets[k]`` rows).  Its crossings, the handle first, go to ``count[k]`` rows of
     ``samples`` (columns ``_S_*``) from ``start[k]``; returns ``(start, count)``.
 
     The curves of a chunk are kept one after another from the chunk's first row
@@ -300,11 +309,8 @@ def _fan_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
     K = reach.size
     count = np.zeros(K, np.int64)
     start = np.zeros(K, np.int64)
-    X0 = row(P, handle)
-    n0 = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                 vertex_corners, handle)
-    e1 = _unit_in_plane(n0, (a1[0], a1[1], a1[2]))
-    e2 = tcross(n0, e1)
+    X0, n0, e1, e2 = _handle_frame(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                   vertex_offsets, vertex_corners, handle, a1)
     # Chunks of consecutive curves, each with its own cache of the normals its curves
     # compute beyond the filled ones (as in _normal_curve_frames).
     n_chunks = max(1, min(K, 8 * n_threads))
@@ -443,9 +449,10 @@ def _fan_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
     tangent plane, the two weighted by the vertex's angle between them.  ``ok`` is False
     where a curve does not get that far within its budget (``stretch`` times the
     distance), or either curve's point there is further than ``tol`` from the vertex or
-    its normal's cosine to the vertex's below ``min_cos`` (the curves either side of it went
-    different ways, round a fold or a fin, or pass over another sheet of the surface: an
-    eyelid over the eyeball, the other side of an ear)."""
+    its normal's cosine to the vertex's below ``min_cos`` (the curves either side of it
+    went different ways, round a fold or a fin, or pass over another sheet of the
+    surface: an eyelid over the eyeball, the other side of an ear), or the two frames'
+    cosine is below ``min_frame_cos`` (the fan does not resolve the frame's turning)."""
     A = active.size
     K = count.size
     out = np.zeros((A, 3))
@@ -488,9 +495,17 @@ FAN_POOL_BYTES = 128 << 20
 FAN_POOL_SIZE = 2
 
 
-def fan_frames(mesh, N, handle, a1, active, stretch=TRANSPORT_STRETCH, spacing=FAN_SPACING, tolerance=FAN_TOLERANCE,
-               min_cos=FAN_NORMAL_COS, min_frame_cos=FAN_FRAME_COS):
-    """The first frame vectors ``a1'`` of the fan transport, (A, 3), and where they hold (A,) bool."""
+def fan_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, tolerance=None, min_cos=None,
+               min_frame_cos=None):
+    """The first frame vectors ``a1'`` of the fan transport, (A, 3), and where they hold (A,) bool.
+
+    Options left at None take the module's ``TRANSPORT_STRETCH``, ``FAN_SPACING``,
+    ``FAN_TOLERANCE``, ``FAN_NORMAL_COS`` and ``FAN_FRAME_COS`` as they are at the call."""
+    stretch = TRANSPORT_STRETCH if stretch is None else stretch
+    spacing = FAN_SPACING if spacing is None else spacing
+    tolerance = FAN_TOLERANCE if tolerance is None else tolerance
+    min_cos = FAN_NORMAL_COS if min_cos is None else min_cos
+    min_frame_cos = FAN_FRAME_COS if min_frame_cos is None else min_frame_cos
     t = mesh.topology
     P = mesh.vertices
     angles, sector, alpha, chord, reach, e = _fan_plan(P, N, t.face_offsets, t.face_vertices, t.corner_face,
@@ -801,8 +816,7 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
     component = t.vertex_component
     reached = component[active] == component[handle]
     if mode == TRANSPORT_FAN and active.size >= FAN_MIN_ACTIVE:
-        frames, ok = fan_frames(mesh, N, handle, a1, active, stretch, FAN_SPACING, FAN_TOLERANCE, FAN_NORMAL_COS,
-                                FAN_FRAME_COS)
+        frames, ok = fan_frames(mesh, N, handle, a1, active, stretch)
         ok &= reached
         walk = ~ok & reached
     else:
