@@ -262,3 +262,13 @@ def test_per_region_keeps_the_last_few_results_per_topology_read_only():
     assert kept(t, big) is not kept(t, big)
     other = ms.Mesh(V, F).topology  # another topology keeps its own
     assert kept(other, a) is not kept(t, a)
+    # A byte budget: results past it push the oldest out; one larger than it is not kept.
+    small = PerRegion(make, size=4, max_bytes=3 * (3 * 8 + 3 * 8 + 8))
+    r1 = small(t, np.array([1, 2, 3]))
+    r2 = small(t, np.array([4, 5, 6]))
+    r3 = small(t, np.array([7, 8, 9]))
+    assert small(t, np.array([1, 2, 3])) is r1  # three fit (r1 is now the newest)
+    small(t, np.array([10, 11, 12]))  # a fourth: the oldest (r2) goes
+    assert small(t, np.array([7, 8, 9])) is r3 and small(t, np.array([4, 5, 6])) is not r2
+    huge = np.arange(20)  # 328 bytes with its key
+    assert small(t, huge) is not small(t, huge)

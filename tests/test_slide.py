@@ -147,6 +147,17 @@ def test_falloff_values_and_callables():
     res = ms.slide(m, h, [0.01, 0, 0], radius=0.4, falloff=lambda x: (1 - x) ** 2)
     assert np.allclose(res.falloff, (1 - x[res.active]) ** 2)
     assert ms.FALLOFFS["cubic"](np.array([0.0, 0.5, 1.0])).tolist() == [1.0, 0.5, 0.0]
+    # A callable that hands back an array of its own: the space keeps a copy, read-only,
+    # and the caller's array stays as it was (writeable, unchanged).
+    kept = {}
+
+    def mine(x):
+        kept["f"] = 1.0 - x
+        return kept["f"]
+
+    res = ms.slide(m, h, [0.01, 0, 0], radius=0.4, falloff=mine)
+    assert kept["f"].flags.writeable and np.array_equal(res.falloff, kept["f"])
+    assert not np.shares_memory(res.falloff, kept["f"])
 
 
 def test_weights_replace_the_falloff_and_set_the_region():
@@ -195,6 +206,21 @@ def test_results_do_not_depend_on_the_thread_count(tmp_path):
         env = dict(os.environ, NUMBA_NUM_THREADS=threads)
         subprocess.run([sys.executable, "-c", code, f"t{threads}.npy"], check=True, cwd=root, env=env)
     assert np.array_equal(np.load(tmp_path / "t1.npy"), np.load(tmp_path / "t2.npy"))
+
+
+@pytest.mark.parametrize("n_threads", [1, 2, 3, 4, 8])
+def test_chunk_stride_spreads_every_thread_over_the_range(n_threads):
+    from meshslide import _jit
+
+    for n_chunks in list(range(1, 40)) + [8 * n_threads, 64, 97]:
+        s = _jit.chunk_stride(n_chunks, n_threads)
+        slices = [c * s % n_chunks for c in range(n_chunks)]
+        assert sorted(slices) == list(range(n_chunks))  # each slice taken once
+        if n_chunks == 8 * n_threads and n_threads > 1:
+            # numba hands each thread a run of consecutive chunks: each run's slices
+            # reach into every part of the range, not one part of it.
+            run = slices[:8]
+            assert max(run) >= n_chunks - n_threads - 1 and min(run) == 0
 
 
 def test_threads_follow_the_measured_launch_cost(monkeypatch):

@@ -195,7 +195,7 @@ def ring_layout(face_offsets, face_vertices, corner_face, vertex_offsets, vertex
     """
     A = active.size
     counts = np.empty(A, np.int64)
-    for i in range(A):
+    for i in prange(A):
         p = active[i]
         c = 1
         for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
@@ -208,7 +208,7 @@ def ring_layout(face_offsets, face_vertices, corner_face, vertex_offsets, vertex
         offsets[i + 1] = offsets[i] + counts[i]
         ring_offsets[i + 1] = ring_offsets[i] + counts[i] - 1 + (vertex_offsets[active[i] + 1]
                                                                 - vertex_offsets[active[i]])
-    chart_vertex = np.full(offsets[A], -1, np.int64)
+    chart_vertex = np.empty(offsets[A], np.int64)  # each chart's first ``used`` slots are all that are read
     ring_slots = np.empty(ring_offsets[A], np.int64)
     n_used = np.zeros(A, np.int64)
     for i in prange(A):

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import kernel, prange
+from .._jit import chunk_stride, kernel, prange
 from .charts import CREASE_COS, chart_point
 from .geometry import NORMALS_CACHE, barycentric, cross2, dot3, fnormal, inverse_bilinear
 
@@ -421,7 +421,9 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
     # Scratch arrays per chunk of vertices, not per vertex (an allocation each); eight
     # chunks a thread balance the load (256 chunks were a third of a 64-vertex drag).
     n_chunks = max(1, min(A, 8 * n_threads))
+    stride = chunk_stride(n_chunks, n_threads)
     for chunk in prange(n_chunks):
+        c = chunk * stride % n_chunks
         cx = np.empty(max_face_size)
         cy = np.empty(max_face_size)
         fresh = np.empty(max_face_size, np.int64)
@@ -430,7 +432,7 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
         grow_uv = np.empty((GROW_CAPACITY, 2))
         cache_ids = np.full(NORMALS_CACHE, -1, np.int64)  # normals computed on the spot, this chunk's
         cache_normals = np.empty((NORMALS_CACHE, 3))
-        for i in range(chunk * A // n_chunks, (chunk + 1) * A // n_chunks):
+        for i in range(c * A // n_chunks, (c + 1) * A // n_chunks):
             p = active[i]
             tx = targets[i, 0]
             ty = targets[i, 1]

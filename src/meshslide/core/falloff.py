@@ -62,7 +62,8 @@ def evaluate_falloff(falloff: Falloff, x: np.ndarray) -> np.ndarray:
         raise SlideError(f"falloff must be a name in {sorted(FALLOFFS)} or a callable; got {type(falloff).__name__}")
     try:
         with np.errstate(all="ignore"):
-            f = np.asarray(falloff(x.copy()), dtype=np.float64)
+            # A copy: the space keeps it read-only, and the array may be the caller's own.
+            f = np.array(falloff(x.copy()), dtype=np.float64)
     except Exception as exc:  # a user's function: report what it raised, where
         raise SlideError(f"the falloff callable raised {type(exc).__name__}: {exc}") from exc
     if f.shape != x.shape:

@@ -27,7 +27,7 @@ from ..errors import SlideError, first_ids
 from ..mesh import Mesh
 from ..mesh.connectivity import PerRegion
 from ..mesh.evaluate import evaluate_points
-from ..mesh.normals import local_normals
+from ..mesh.normals import local_normals, rows_without_normal
 from .charts import CHARTS, build_ring_charts, in_chart, ring_layout, toward
 from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, locate_targets, vertex_displacements
 from .falloff import Falloff
@@ -364,7 +364,7 @@ class DeformationSpace:
         t = mesh.topology
         N, FN = _normals_near(mesh, self.handles, self.active, owner=self)
         self._N, self._FN = N, FN
-        zero = self.active[np.linalg.norm(N[self.active], axis=1) == 0]
+        zero = rows_without_normal(N, self.active)
         no_normal = [v for v in self.handles if not np.any(N[v])]
         if zero.size or no_normal:
             bad = zero if zero.size else np.array(no_normal)
@@ -376,19 +376,29 @@ class DeformationSpace:
         self.basis, self.chart_uv, self.chart_ok = build_ring_charts(
             P, N, FN, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner, t.twin,
             t.vertex_offsets, t.vertex_corners, self.active, self._mode, self.chart_offsets, self.chart_vertex)
-        self.falloffs = np.zeros((H, A))
-        self.frame_sets = np.zeros((H, A, 2, 3))
         self.region_bases = np.zeros((H, 2, 3))
-        self._settled = np.zeros((H, A), bool)
+        carried = []
         for k, (v, act, f) in enumerate(regions):
             h0 = t.vertex_corners[t.vertex_offsets[v]]
             a1, a2 = tangent_basis(N[v], P[t.face_vertices[t.next_corner[h0]]] - P[v])
             self.region_bases[k] = (a1, a2)
-            idx = np.searchsorted(self.active, act)
-            self.falloffs[k, idx] = f
-            frames, settled = carry_region_basis(mesh, N, v, a1, a2, act, TRANSPORTS[transport])
-            self.frame_sets[k, idx] = frames
-            self._settled[k, idx] = settled
+            carried.append((act, f) + carry_region_basis(mesh, N, v, a1, a2, act, TRANSPORTS[transport]))
+        if H == 1:
+            # One region is the active set itself: its arrays are taken as they are (the
+            # zeroed (1, A, ...) arrays and scattered copies were 3 ms of a 77k-vertex stroke).
+            _, f, frames, settled = carried[0]
+            self.falloffs = np.ascontiguousarray(f, dtype=np.float64)[None]
+            self.frame_sets = np.ascontiguousarray(frames, dtype=np.float64)[None]
+            self._settled = np.ascontiguousarray(settled, dtype=bool)[None]
+        else:
+            self.falloffs = np.zeros((H, A))
+            self.frame_sets = np.zeros((H, A, 2, 3))
+            self._settled = np.zeros((H, A), bool)
+            for k, (act, f, frames, settled) in enumerate(carried):
+                idx = np.searchsorted(self.active, act)
+                self.falloffs[k, idx] = f
+                self.frame_sets[k, idx] = frames
+                self._settled[k, idx] = settled
         # Each handle's carried basis in each vertex's chart coordinates: (H, A, 2, 2).
         self._frames2d = in_chart(self.frame_sets, self.basis)
         self._radial = None

@@ -49,7 +49,7 @@ import threading
 
 import numpy as np
 
-from .._jit import get_num_threads, kernel, prange
+from .._jit import chunk_stride, get_num_threads, kernel, prange
 from .geometry import (NORMALS_CACHE, WALK_OK, _turn, characteristic, cross3, cross_face, dot3, min_rotate, norm3,
                        normal_curve, row, tadd, tcross, tlerp, tscale, tsub, tunit, vnormal, vnormal_cached)
 
@@ -125,10 +125,12 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
     # Chunks of consecutive vertices, each with its own cache of the normals its curves
     # compute beyond the filled ones (neighbouring vertices' curves stray alike).
     n_chunks = max(1, min(A, 8 * n_threads))
+    stride = chunk_stride(n_chunks, n_threads)
     for chunk in prange(n_chunks):
+        c = chunk * stride % n_chunks
         cache_ids = np.full(NORMALS_CACHE, -1, np.int64)
         cache_normals = np.empty((NORMALS_CACHE, 3))
-        for i in range(chunk * A // n_chunks, (chunk + 1) * A // n_chunks):
+        for i in range(c * A // n_chunks, (c + 1) * A // n_chunks):
             p = active[i]
             if p == handle:
                 out[i, 0], out[i, 1], out[i, 2] = t1
@@ -175,7 +177,7 @@ def _handle_frame(P, N, face_offsets, face_vertices, corner_face, next_corner, p
     return X0, n0, e1, tcross(n0, e1)
 
 
-@kernel
+@kernel(parallel=True)
 def _fan_plan(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
               vertex_corners, handle, a1, active, spacing):
     """The fan of normal curves that serves the active vertices, and where each sits in it.
@@ -202,11 +204,14 @@ def _fan_plan(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
                                   vertex_offsets, vertex_corners, handle, a1)
     theta = np.empty(A)
     chord = np.empty(A)
-    r_max = 0.0
-    for i in range(A):
+    # The loops over the active vertices run in parallel (serial, this was 6 ms of the
+    # 77k-vertex stroke, with the other thread waiting).
+    for i in prange(A):
         d = tsub(row(P, active[i]), X0)
         theta[i] = math.atan2(dot3(d, e2), dot3(d, e1)) % two_pi
         chord[i] = norm3(d)
+    r_max = 0.0
+    for i in range(A):
         r_max = max(r_max, chord[i])
     # The handle's corners: their directions, and its edges' mean length.
     n_ring = 0
@@ -248,8 +253,7 @@ def _fan_plan(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
             angles[base[g] + j] = (anchors[g] + (j + FAN_OFFSET) * width[g] / parts[g]) % two_pi
     sector = np.empty(A, np.int64)
     alpha = np.zeros(A)
-    reach = np.zeros(K)
-    for i in range(A):
+    for i in prange(A):
         g = np.searchsorted(anchors, theta[i], side="right") - 1
         if g < 0:
             g = G - 1
@@ -261,8 +265,12 @@ def _fan_plan(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
         span = (angles[k1] - angles[k0]) % two_pi if K > 1 else two_pi
         sector[i] = k0
         alpha[i] = min(((theta[i] - angles[k0]) % two_pi) / span, 1.0) if span > 0.0 else 0.0
-        reach[k0] = max(reach[k0], chord[i])
-        reach[k1] = max(reach[k1], chord[i])
+    reach = np.zeros(K)
+    for i in range(A):
+        lo = sector[i]
+        hi = (lo + 1) % K
+        reach[lo] = max(reach[lo], chord[i])
+        reach[hi] = max(reach[hi], chord[i])
     return angles, sector, alpha, chord, reach, e
 
 

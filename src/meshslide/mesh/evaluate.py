@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import kernel
+from .._jit import kernel, prange
 
 __all__ = ["evaluate_points", "point_on_face", "corner_weights"]
 
@@ -73,10 +73,10 @@ def point_on_face(P, face_offsets, face_vertices, f, u, v):
     )
 
 
-@kernel
+@kernel(parallel=True)
 def evaluate_points(P, face_offsets, face_vertices, face, coords):
     out = np.empty((face.size, 3))
-    for k in range(face.size):
+    for k in prange(face.size):
         x, y, z = point_on_face(P, face_offsets, face_vertices, face[k], coords[k, 0], coords[k, 1])
         out[k, 0] = x
         out[k, 1] = y

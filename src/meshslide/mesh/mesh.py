@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import MeshError, first_ids
 from .connectivity import Topology, build_topology
-from .._jit import kernel
+from .._jit import kernel, threads_for
 from .evaluate import evaluate_points
 from .normals import face_vector_areas, unit_rows, vertex_normals
 
@@ -305,7 +305,10 @@ class Mesh:
         bad = np.flatnonzero(~np.isfinite(coords).all(axis=1))
         if bad.size:
             raise MeshError(f"face coordinates must be finite; rows {first_ids(bad)} are not")
-        return evaluate_points(self.vertices, self.face_offsets, self.face_vertices, face.astype(np.int64), coords)
+        # About 30 ns a point: the threads are woken only for many.
+        with threads_for(face.size, 3e-8, 1):
+            return evaluate_points(self.vertices, self.face_offsets, self.face_vertices, face.astype(np.int64),
+                                   np.ascontiguousarray(coords))
 
     def __repr__(self) -> str:
         sizes = np.bincount(np.minimum(self.face_sizes, 5), minlength=6)

@@ -183,9 +183,36 @@ POOL_MIN_VERTICES = 10_000  # below this a fresh array costs nothing worth keepi
 POOL_SIZE = 4
 
 
+@kernel
+def _zero_rows(X, rows):
+    # A loop: numpy's fancy assignment took 2.3 ms for the 77k-vertex region's rows.
+    for i in range(rows.size):
+        X[rows[i], 0] = 0.0
+        X[rows[i], 1] = 0.0
+        X[rows[i], 2] = 0.0
+
+
+@kernel
+def rows_without_normal(N, ids):
+    """The ids whose row of ``N`` is zero (no face gave them a normal)."""
+    n = 0
+    for i in range(ids.size):
+        v = ids[i]
+        if N[v, 0] == 0.0 and N[v, 1] == 0.0 and N[v, 2] == 0.0:
+            n += 1
+    out = np.empty(n, np.int64)
+    n = 0
+    for i in range(ids.size):
+        v = ids[i]
+        if N[v, 0] == 0.0 and N[v, 1] == 0.0 and N[v, 2] == 0.0:
+            out[n] = v
+            n += 1
+    return out
+
+
 def _give_back(pool, N, FN, verts, faces):
-    N[verts] = 0.0
-    FN[faces] = 0.0
+    _zero_rows(N, verts)
+    _zero_rows(FN, faces)
     with _POOL_LOCK:
         if len(pool) < POOL_SIZE:
             pool.append((N, FN))
