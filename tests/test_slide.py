@@ -208,21 +208,6 @@ def test_results_do_not_depend_on_the_thread_count(tmp_path):
     assert np.array_equal(np.load(tmp_path / "t1.npy"), np.load(tmp_path / "t2.npy"))
 
 
-@pytest.mark.parametrize("n_threads", [1, 2, 3, 4, 8])
-def test_chunk_stride_spreads_every_thread_over_the_range(n_threads):
-    from meshslide import _jit
-
-    for n_chunks in list(range(1, 40)) + [8 * n_threads, 64, 97]:
-        s = _jit.chunk_stride(n_chunks, n_threads)
-        slices = [c * s % n_chunks for c in range(n_chunks)]
-        assert sorted(slices) == list(range(n_chunks))  # each slice taken once
-        if n_chunks == 8 * n_threads and n_threads > 1:
-            # numba hands each thread a run of consecutive chunks: each run's slices
-            # reach into every part of the range, not one part of it.
-            run = slices[:8]
-            assert max(run) >= n_chunks - n_threads - 1 and min(run) == 0
-
-
 def test_threads_follow_the_measured_launch_cost(monkeypatch):
     """A slide runs on the pool when the launches cost less than the threads save, on
     the calling thread otherwise; either way the results are the same bits."""

@@ -9,7 +9,6 @@ on the thread count).  Kernels never set their own flags.
 
 from __future__ import annotations
 
-import math
 import os
 
 # numba's OpenMP threads wait for work between parallel kernels.  libgomp's default
@@ -31,7 +30,7 @@ from contextlib import contextmanager  # noqa: E402
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["kernel", "prange", "get_num_threads", "threads_for", "launch_seconds", "chunk_stride", "PARALLEL_MIN_WORK"]
+__all__ = ["kernel", "prange", "get_num_threads", "threads_for", "launch_seconds", "PARALLEL_MIN_WORK"]
 
 prange = numba.prange
 # The threads the calling thread's parallel kernels run on, read in Python and handed to
@@ -119,17 +118,3 @@ def _wake(out):  # an empty parallel loop: what a launch costs beyond its work
     for i in prange(out.size):
         out[i] = i
 
-
-@kernel(nrt=False)
-def chunk_stride(n_chunks, n_threads):
-    """A stride ``s`` coprime with ``n_chunks``: chunk ``c`` of a parallel loop takes the
-    slice ``c * s % n_chunks`` of the work.  numba's OpenMP loop gives each thread a run
-    of consecutive chunks (a static split; ``parallel_chunksize`` does not change that),
-    and where the costly items sit together (vertices near the handle walk beyond their
-    ring, the rest do not) one thread got most of them: the koala's first drag took
-    1.8 ms on one thread and 1.7 on two.  With the stride each thread's run of chunks is
-    spread over the whole range.  Which thread takes an item never changes a result."""
-    s = max(n_chunks // max(n_threads, 1), 1) + 1
-    while s > 1 and math.gcd(s, n_chunks) != 1:
-        s += 1
-    return s % n_chunks if n_chunks > 1 else 0

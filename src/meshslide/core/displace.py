@@ -22,7 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import chunk_stride, kernel, prange
+from .._jit import kernel, prange
+from ..mesh.evaluate import point_on_face
 from .charts import CREASE_COS, chart_point
 from .geometry import NORMALS_CACHE, barycentric, cross2, dot3, fnormal, inverse_bilinear
 
@@ -412,200 +413,215 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
     status : (A,) int8
     walked : (A,) int32
         Faces crossed beyond the 1-ring (0 when the target lies in the 1-ring).
+    moved : (A, 3) float64
+        The points on the mesh (``face``, ``coords`` evaluated).
     """
     A = active.size
     face_out = np.empty(A, np.int64)
     coords_out = np.empty((A, 2))
     status = np.zeros(A, np.int8)
     walked = np.zeros(A, np.int32)
-    # Scratch arrays per chunk of vertices, not per vertex (an allocation each); eight
-    # chunks a thread balance the load (256 chunks were a third of a 64-vertex drag).
-    n_chunks = max(1, min(A, 8 * n_threads))
-    stride = chunk_stride(n_chunks, n_threads)
-    for chunk in prange(n_chunks):
-        c = chunk * stride % n_chunks
+    moved = np.empty((A, 3))
+    # One worker a thread, with its own scratch: per chunk of vertices, its allocations
+    # (a normals cache of 16 kB among them) were a quarter of a 69-vertex drag.  numba's
+    # OpenMP loop gives each thread one worker (a static split), so each worker takes
+    # every n_workers-th of eight slices a worker: where the costly vertices sit together
+    # (near the handle they walk beyond their ring, the rest do not), consecutive slices
+    # gave one thread most of them (the koala's first drag took 1.8 ms on one thread and
+    # 1.7 on two).  Which worker takes a vertex never changes its result.
+    n_workers = max(1, min(A, n_threads))
+    n_slices = max(1, min(A, 8 * n_workers))
+    for worker in prange(n_workers):
         cx = np.empty(max_face_size)
         cy = np.empty(max_face_size)
         fresh = np.empty(max_face_size, np.int64)
         failed = np.empty(max_face_size, np.bool_)
         grow_v = np.empty(GROW_CAPACITY, np.int64)
         grow_uv = np.empty((GROW_CAPACITY, 2))
-        cache_ids = np.full(NORMALS_CACHE, -1, np.int64)  # normals computed on the spot, this chunk's
+        cache_ids = np.full(NORMALS_CACHE, -1, np.int64)  # normals computed on the spot, this worker's
         cache_normals = np.empty((NORMALS_CACHE, 3))
-        for i in range(c * A // n_chunks, (c + 1) * A // n_chunks):
-            p = active[i]
-            tx = targets[i, 0]
-            ty = targets[i, 1]
-            ring_v = chart_vertex[chart_offsets[i] : chart_offsets[i + 1]]
-            ring_uv = chart_uv[chart_offsets[i] : chart_offsets[i + 1]]
-            b1 = basis[i, 0]
-            b2 = basis[i, 1]
-            h0 = vertex_corners[vertex_offsets[p]]
-            if tx == 0.0 and ty == 0.0:
-                f = corner_face[h0]
-                u, v = corner_coords(face_offsets[f + 1] - face_offsets[f], h0 - face_offsets[f])
-                face_out[i] = f
-                coords_out[i, 0] = u
-                coords_out[i, 1] = v
-                continue
-            n_grow = 0
-            if twin[h0] < 0:
-                # A boundary vertex: along the boundary, by the target's part along its
-                # tangent (the bisector of its two boundary edges in the chart).
-                a = face_vertices[next_corner[h0]]
-                h_in = prev_corner[vertex_corners[vertex_offsets[p + 1] - 1]]
-                c = face_vertices[h_in]
-                ax = 0.0
-                ay = 0.0
-                qx = 0.0
-                qy = 0.0
-                for k in range(ring_v.size):
-                    if ring_v[k] == a:
-                        ax = ring_uv[k, 0]
-                        ay = ring_uv[k, 1]
-                    if ring_v[k] == c:
-                        qx = ring_uv[k, 0]
-                        qy = ring_uv[k, 1]
-                la = np.sqrt(ax * ax + ay * ay)
-                lc = np.sqrt(qx * qx + qy * qy)
-                gx = (ax / la if la > 0.0 else 0.0) - (qx / lc if lc > 0.0 else 0.0)
-                gy = (ay / la if la > 0.0 else 0.0) - (qy / lc if lc > 0.0 else 0.0)
-                lg = np.sqrt(gx * gx + gy * gy)
-                rem = (tx * gx + ty * gy) / lg if lg > 0.0 else 0.0
-                e0 = h0 if rem >= 0.0 else h_in
-                f, u, v, n_grow = _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
-                                                  prev_corner, twin, vertex_offsets, vertex_corners, p, b1, b2, mode,
-                                                  ring_v, ring_uv, grow_v, grow_uv, n_grow, cx, cy, fresh, failed,
-                                                  e0, 0.0, 0.0, rem, max_faces, keep_v, keep_xy, keep_ok,
-                                                  keep_n, i, cache_ids, cache_normals)
-                face_out[i] = f
-                coords_out[i, 0] = u
-                coords_out[i, 1] = v
-                status[i] = STATUS_BOUNDARY
-                continue
-            # 1. The faces around P, the one whose corner sector holds the target's
-            # direction first: the sector test is a few cross products, locating in a face
-            # (for a quad an inverse bilinear map) is not, and the target is nearly always
-            # in that face (this order took a third off the drag on the ICT head).
-            done = False
-            start_f = -1
-            start_k = -1
-            r = ring_offsets[i]
-            for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
-                h = vertex_corners[k]
-                f = corner_face[h]
-                s = face_offsets[f]
-                n = face_offsets[f + 1] - s
-                j = h - s
-                sa = ring_slots[r + (j + 1) % n]
-                sb = ring_slots[r + (j + n - 1) % n]
-                ax, ay = chart_uv[sa, 0], chart_uv[sa, 1]
-                bx, by = chart_uv[sb, 0], chart_uv[sb, 1]
-                ca = cross2(ax, ay, tx, ty)
-                cb = cross2(tx, ty, bx, by)
-                if cross2(ax, ay, bx, by) >= 0.0:
-                    in_sector = ca >= 0.0 and cb >= 0.0
-                else:
-                    in_sector = ca >= 0.0 or cb >= 0.0
-                if in_sector:
-                    start_f = f
-                    start_k = k
-                    u, v, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
-                    if inside:
-                        face_out[i] = f
-                        coords_out[i, 0] = u
-                        coords_out[i, 1] = v
-                        done = True
-                    break
-                r += n
-            if not done:
+        for c in range(worker, n_slices, n_workers):
+            lo = c * A // n_slices
+            hi = (c + 1) * A // n_slices
+            for i in range(lo, hi):
+                p = active[i]
+                tx = targets[i, 0]
+                ty = targets[i, 1]
+                ring_v = chart_vertex[chart_offsets[i] : chart_offsets[i + 1]]
+                ring_uv = chart_uv[chart_offsets[i] : chart_offsets[i + 1]]
+                b1 = basis[i, 0]
+                b2 = basis[i, 1]
+                h0 = vertex_corners[vertex_offsets[p]]
+                if tx == 0.0 and ty == 0.0:
+                    f = corner_face[h0]
+                    u, v = corner_coords(face_offsets[f + 1] - face_offsets[f], h0 - face_offsets[f])
+                    face_out[i] = f
+                    coords_out[i, 0] = u
+                    coords_out[i, 1] = v
+                    continue
+                n_grow = 0
+                if twin[h0] < 0:
+                    # A boundary vertex: along the boundary, by the target's part along its
+                    # tangent (the bisector of its two boundary edges in the chart).
+                    a = face_vertices[next_corner[h0]]
+                    h_in = prev_corner[vertex_corners[vertex_offsets[p + 1] - 1]]
+                    c = face_vertices[h_in]
+                    ax = 0.0
+                    ay = 0.0
+                    qx = 0.0
+                    qy = 0.0
+                    for k in range(ring_v.size):
+                        if ring_v[k] == a:
+                            ax = ring_uv[k, 0]
+                            ay = ring_uv[k, 1]
+                        if ring_v[k] == c:
+                            qx = ring_uv[k, 0]
+                            qy = ring_uv[k, 1]
+                    la = np.sqrt(ax * ax + ay * ay)
+                    lc = np.sqrt(qx * qx + qy * qy)
+                    gx = (ax / la if la > 0.0 else 0.0) - (qx / lc if lc > 0.0 else 0.0)
+                    gy = (ay / la if la > 0.0 else 0.0) - (qy / lc if lc > 0.0 else 0.0)
+                    lg = np.sqrt(gx * gx + gy * gy)
+                    rem = (tx * gx + ty * gy) / lg if lg > 0.0 else 0.0
+                    e0 = h0 if rem >= 0.0 else h_in
+                    f, u, v, n_grow = _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
+                                                      prev_corner, twin, vertex_offsets, vertex_corners, p, b1, b2, mode,
+                                                      ring_v, ring_uv, grow_v, grow_uv, n_grow, cx, cy, fresh, failed,
+                                                      e0, 0.0, 0.0, rem, max_faces, keep_v, keep_xy, keep_ok,
+                                                      keep_n, i, cache_ids, cache_normals)
+                    face_out[i] = f
+                    coords_out[i, 0] = u
+                    coords_out[i, 1] = v
+                    status[i] = STATUS_BOUNDARY
+                    continue
+                # 1. The faces around P, the one whose corner sector holds the target's
+                # direction first: the sector test is a few cross products, locating in a face
+                # (for a quad an inverse bilinear map) is not, and the target is nearly always
+                # in that face (this order took a third off the drag on the ICT head).
+                done = False
+                start_f = -1
+                start_k = -1
                 r = ring_offsets[i]
                 for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
                     h = vertex_corners[k]
                     f = corner_face[h]
                     s = face_offsets[f]
                     n = face_offsets[f + 1] - s
-                    if k != start_k:
+                    j = h - s
+                    sa = ring_slots[r + (j + 1) % n]
+                    sb = ring_slots[r + (j + n - 1) % n]
+                    ax, ay = chart_uv[sa, 0], chart_uv[sa, 1]
+                    bx, by = chart_uv[sb, 0], chart_uv[sb, 1]
+                    ca = cross2(ax, ay, tx, ty)
+                    cb = cross2(tx, ty, bx, by)
+                    if cross2(ax, ay, bx, by) >= 0.0:
+                        in_sector = ca >= 0.0 and cb >= 0.0
+                    else:
+                        in_sector = ca >= 0.0 or cb >= 0.0
+                    if in_sector:
+                        start_f = f
+                        start_k = k
                         u, v, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
                         if inside:
                             face_out[i] = f
                             coords_out[i, 0] = u
                             coords_out[i, 1] = v
                             done = True
-                            break
+                        break
                     r += n
-            if done:
-                continue
-            if start_f < 0:
-                start_f = corner_face[h0]
-            # 2. Walk the segment 0 -> T through projected faces, growing the chart.
-            f = start_f
-            entry = -1
-            t_entry = 0.0
-            creased = False
-            result_status = STATUS_STALLED
-            steps = 0
-            while True:
-                s = face_offsets[f]
-                n = face_offsets[f + 1] - s
-                n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                    vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv,
-                                    grow_v, grow_uv, n_grow, cx, cy, fresh, failed, creased, keep_v, keep_xy,
-                                    keep_ok, keep_n, i, cache_ids, cache_normals)
-                if entry >= 0:
-                    u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
-                    if inside:
+                if not done:
+                    r = ring_offsets[i]
+                    for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
+                        h = vertex_corners[k]
+                        f = corner_face[h]
+                        s = face_offsets[f]
+                        n = face_offsets[f + 1] - s
+                        if k != start_k:
+                            u, v, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
+                            if inside:
+                                face_out[i] = f
+                                coords_out[i, 0] = u
+                                coords_out[i, 1] = v
+                                done = True
+                                break
+                        r += n
+                if done:
+                    continue
+                if start_f < 0:
+                    start_f = corner_face[h0]
+                # 2. Walk the segment 0 -> T through projected faces, growing the chart.
+                f = start_f
+                entry = -1
+                t_entry = 0.0
+                creased = False
+                result_status = STATUS_STALLED
+                steps = 0
+                while True:
+                    s = face_offsets[f]
+                    n = face_offsets[f + 1] - s
+                    n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                                        vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv,
+                                        grow_v, grow_uv, n_grow, cx, cy, fresh, failed, creased, keep_v, keep_xy,
+                                        keep_ok, keep_n, i, cache_ids, cache_normals)
+                    if entry >= 0:
+                        u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
+                        if inside:
+                            face_out[i] = f
+                            coords_out[i, 0] = u
+                            coords_out[i, 1] = v
+                            result_status = STATUS_OK
+                            break
+                    # The exit: the edge the line 0 -> T crosses first beyond the entry.
+                    best_e, best_t = exit_edge(n, s, entry, t_entry, cx, cy, tx, ty)
+                    if best_e < 0 or best_t >= 1.0 or steps >= max_faces:
+                        # Numerically the target is here (or no way on): put it on this face.
+                        u, v, inside = locate_in_face(n, cx, cy, tx, ty, True)
                         face_out[i] = f
                         coords_out[i, 0] = u
                         coords_out[i, 1] = v
-                        result_status = STATUS_OK
+                        # Inside, or the segment ends before its next exit (so the target is in
+                        # this face and only the face coordinates failed to say so exactly).
+                        near = inside or (best_e >= 0 and best_t >= 1.0 and _near_face(n, cx, cy, tx, ty))
+                        result_status = STATUS_OK if near else STATUS_STALLED
                         break
-                # The exit: the edge the line 0 -> T crosses first beyond the entry.
-                best_e, best_t = exit_edge(n, s, entry, t_entry, cx, cy, tx, ty)
-                if best_e < 0 or best_t >= 1.0 or steps >= max_faces:
-                    # Numerically the target is here (or no way on): put it on this face.
-                    u, v, inside = locate_in_face(n, cx, cy, tx, ty, True)
-                    face_out[i] = f
-                    coords_out[i, 0] = u
-                    coords_out[i, 1] = v
-                    # Inside, or the segment ends before its next exit (so the target is in
-                    # this face and only the face coordinates failed to say so exactly).
-                    near = inside or (best_e >= 0 and best_t >= 1.0 and _near_face(n, cx, cy, tx, ty))
-                    result_status = STATUS_OK if near else STATUS_STALLED
-                    break
-                tw = twin[best_e]
-                if tw < 0:
-                    xx = best_t * tx
-                    xy = best_t * ty
-                    if boundary_slide:
-                        # What is left of the segment, projected on the boundary edge.
-                        j = best_e - s
-                        j2 = (j + 1) % n
-                        ex = cx[j2] - cx[j]
-                        ey = cy[j2] - cy[j]
-                        le = np.sqrt(ex * ex + ey * ey)
-                        rem = ((tx - xx) * ex + (ty - xy) * ey) / le if le > 0.0 else 0.0
-                        f, u, v, n_grow = _along_boundary(P, N, face_offsets, face_vertices, corner_face,
-                                                          next_corner, prev_corner, twin, vertex_offsets,
-                                                          vertex_corners, p, b1, b2, mode, ring_v, ring_uv,
-                                                          grow_v, grow_uv, n_grow, cx, cy, fresh, failed,
-                                                          best_e, xx, xy, rem, max_faces, keep_v, keep_xy,
-                                                          keep_ok, keep_n, i, cache_ids, cache_normals)
-                    else:
-                        u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
-                    face_out[i] = f
-                    coords_out[i, 0] = u
-                    coords_out[i, 1] = v
-                    result_status = STATUS_BOUNDARY
-                    break
-                g = corner_face[tw]
-                if dot3(fnormal(P, face_normals, face_offsets, face_vertices, f),
-                        fnormal(P, face_normals, face_offsets, face_vertices, g)) < CREASE_COS:
-                    creased = True
-                f = g
-                entry = tw
-                t_entry = best_t
-                steps += 1
-            status[i] = result_status
-            walked[i] = steps
-    return face_out, coords_out, status, walked
+                    tw = twin[best_e]
+                    if tw < 0:
+                        xx = best_t * tx
+                        xy = best_t * ty
+                        if boundary_slide:
+                            # What is left of the segment, projected on the boundary edge.
+                            j = best_e - s
+                            j2 = (j + 1) % n
+                            ex = cx[j2] - cx[j]
+                            ey = cy[j2] - cy[j]
+                            le = np.sqrt(ex * ex + ey * ey)
+                            rem = ((tx - xx) * ex + (ty - xy) * ey) / le if le > 0.0 else 0.0
+                            f, u, v, n_grow = _along_boundary(P, N, face_offsets, face_vertices, corner_face,
+                                                              next_corner, prev_corner, twin, vertex_offsets,
+                                                              vertex_corners, p, b1, b2, mode, ring_v, ring_uv,
+                                                              grow_v, grow_uv, n_grow, cx, cy, fresh, failed,
+                                                              best_e, xx, xy, rem, max_faces, keep_v, keep_xy,
+                                                              keep_ok, keep_n, i, cache_ids, cache_normals)
+                        else:
+                            u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
+                        face_out[i] = f
+                        coords_out[i, 0] = u
+                        coords_out[i, 1] = v
+                        result_status = STATUS_BOUNDARY
+                        break
+                    g = corner_face[tw]
+                    if dot3(fnormal(P, face_normals, face_offsets, face_vertices, f),
+                            fnormal(P, face_normals, face_offsets, face_vertices, g)) < CREASE_COS:
+                        creased = True
+                    f = g
+                    entry = tw
+                    t_entry = best_t
+                    steps += 1
+                status[i] = result_status
+                walked[i] = steps
+            # The points on the mesh, here while the slice is at hand (a pass and a
+            # kernel call fewer).
+            for i in range(lo, hi):
+                moved[i, 0], moved[i, 1], moved[i, 2] = point_on_face(P, face_offsets, face_vertices, face_out[i],
+                                                                      coords_out[i, 0], coords_out[i, 1])
+    return face_out, coords_out, status, walked, moved

@@ -26,7 +26,6 @@ from .._jit import get_num_threads, threads_for
 from ..errors import SlideError, first_ids
 from ..mesh import Mesh
 from ..mesh.connectivity import PerRegion
-from ..mesh.evaluate import evaluate_points
 from ..mesh.normals import local_normals, rows_without_normal
 from .charts import CHARTS, build_ring_charts, in_chart, ring_layout, toward
 from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, locate_targets, vertex_displacements
@@ -513,10 +512,9 @@ class DeformationSpace:
     def _locate(self, targets, dp) -> SlideResult:
         m = self.mesh
         tp = m.topology
-        # A drag: the locate and the evaluation, about 0.3 us a vertex in two parallel loops.
-        with self._grow_lock, threads_for(self.active.size, 3e-7, 2):
-            face, coords, status, walked = self._locate_kernel(m, tp, targets)
-            moved = evaluate_points(m.vertices, tp.face_offsets, tp.face_vertices, face, coords)
+        # A drag: the locate and the evaluation in one parallel loop, about 0.3 us a vertex.
+        with self._grow_lock, threads_for(self.active.size, 3e-7, 1):
+            face, coords, status, walked, moved = self._locate_kernel(m, tp, targets)
         return SlideResult(moved, self.active, face, coords, self.falloff, dp, status, walked, m)
 
     def _locate_kernel(self, m, tp, targets):

@@ -49,7 +49,7 @@ import threading
 
 import numpy as np
 
-from .._jit import chunk_stride, get_num_threads, kernel, prange
+from .._jit import get_num_threads, kernel, prange
 from .geometry import (NORMALS_CACHE, WALK_OK, _turn, characteristic, cross3, cross_face, dot3, min_rotate, norm3,
                        normal_curve, row, tadd, tcross, tlerp, tscale, tsub, tunit, vnormal, vnormal_cached)
 
@@ -122,46 +122,48 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
     lengths = np.zeros(A)
     t1 = (a1[0], a1[1], a1[2])
     Xh = row(P, handle)
-    # Chunks of consecutive vertices, each with its own cache of the normals its curves
-    # compute beyond the filled ones (neighbouring vertices' curves stray alike).
-    n_chunks = max(1, min(A, 8 * n_threads))
-    stride = chunk_stride(n_chunks, n_threads)
-    for chunk in prange(n_chunks):
-        c = chunk * stride % n_chunks
+    # One worker a thread, with its own cache of the normals its curves compute beyond
+    # the filled ones (neighbouring vertices' curves stray alike), taking every
+    # n_workers-th of eight slices a worker (see locate_targets in displace.py: numba
+    # splits the workers statically, one a thread, and the curves that stray sit together).
+    n_workers = max(1, min(A, n_threads))
+    n_slices = max(1, min(A, 8 * n_workers))
+    for worker in prange(n_workers):
         cache_ids = np.full(NORMALS_CACHE, -1, np.int64)
         cache_normals = np.empty((NORMALS_CACHE, 3))
-        for i in range(c * A // n_chunks, (c + 1) * A // n_chunks):
-            p = active[i]
-            if p == handle:
-                out[i, 0], out[i, 1], out[i, 2] = t1
-                ok[i] = True
-                continue
-            # Frames are carried as tuples: an array per vertex cost an allocation and its
-            # reference counting in every helper it passed through.
-            chord = norm3(tsub(row(P, p), Xh))
-            L, status, g, _ = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
-                                           prev_corner, twin, vertex_offsets, vertex_corners, handle, p, False, t1,
-                                           t1, 1, max_steps, stretch * chord, cache_ids, cache_normals)
-            n = row(N, p)
-            if status != WALK_OK:
-                # Second chance: the normal curve of p towards the handle.  Rotations are
-                # orthogonal, so carrying p's own basis (c1, c2) to the handle and reading
-                # a1 in the carried pair gives a1' = (a1·c1') c1 + (a1·c2') c2.
-                c1 = _unit_in_plane(n, t1)
-                if norm3(c1) == 0.0:
+        for c in range(worker, n_slices, n_workers):
+            for i in range(c * A // n_slices, (c + 1) * A // n_slices):
+                p = active[i]
+                if p == handle:
+                    out[i, 0], out[i, 1], out[i, 2] = t1
+                    ok[i] = True
                     continue
-                c2 = tcross(n, c1)
-                L, status, e1, e2 = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
-                                                 prev_corner, twin, vertex_offsets, vertex_corners, p, handle,
-                                                 False, c1, c2, 2, max_steps, stretch * chord, cache_ids,
-                                                 cache_normals)
+                # Frames are carried as tuples: an array per vertex cost an allocation and its
+                # reference counting in every helper it passed through.
+                chord = norm3(tsub(row(P, p), Xh))
+                L, status, g, _ = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
+                                               prev_corner, twin, vertex_offsets, vertex_corners, handle, p, False, t1,
+                                               t1, 1, max_steps, stretch * chord, cache_ids, cache_normals)
+                n = row(N, p)
                 if status != WALK_OK:
-                    continue
-                g = tadd(tscale(dot3(t1, e1), c1), tscale(dot3(t1, e2), c2))
-            f1 = _unit_in_plane(n, g)
-            out[i, 0], out[i, 1], out[i, 2] = f1
-            ok[i] = norm3(f1) > 0.0
-            lengths[i] = L
+                    # Second chance: the normal curve of p towards the handle.  Rotations are
+                    # orthogonal, so carrying p's own basis (c1, c2) to the handle and reading
+                    # a1 in the carried pair gives a1' = (a1·c1') c1 + (a1·c2') c2.
+                    c1 = _unit_in_plane(n, t1)
+                    if norm3(c1) == 0.0:
+                        continue
+                    c2 = tcross(n, c1)
+                    L, status, e1, e2 = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
+                                                     prev_corner, twin, vertex_offsets, vertex_corners, p, handle,
+                                                     False, c1, c2, 2, max_steps, stretch * chord, cache_ids,
+                                                     cache_normals)
+                    if status != WALK_OK:
+                        continue
+                    g = tadd(tscale(dot3(t1, e1), c1), tscale(dot3(t1, e2), c2))
+                f1 = _unit_in_plane(n, g)
+                out[i, 0], out[i, 1], out[i, 2] = f1
+                ok[i] = norm3(f1) > 0.0
+                lengths[i] = L
     return out, ok, lengths
 
 
@@ -309,31 +311,33 @@ def _fan_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
     (``offsets[k + 1] - offsets[k]`` rows).  Its crossings, the handle first, go to ``count[k]`` rows of
     ``samples`` (columns ``_S_*``) from ``start[k]``; returns ``(start, count)``.
 
-    The curves of a chunk are kept one after another from the chunk's first row
+    The curves of a slice are kept one after another from the slice's first row
     (``offsets``, the cumulative rooms), so the rows written are contiguous, which a
     fresh buffer pays for in pages touched; where each curve starts depends on the
-    chunking, what it keeps does not.
+    slicing, what it keeps does not.
     """
     K = reach.size
     count = np.zeros(K, np.int64)
     start = np.zeros(K, np.int64)
     X0, n0, e1, e2 = _handle_frame(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
                                    vertex_offsets, vertex_corners, handle, a1)
-    # Chunks of consecutive curves, each with its own cache of the normals its curves
-    # compute beyond the filled ones (as in _normal_curve_frames).
-    n_chunks = max(1, min(K, 8 * n_threads))
-    for chunk in prange(n_chunks):
+    # One worker a thread with its own cache of the normals its curves compute beyond the
+    # filled ones, taking slices of consecutive curves (as in _normal_curve_frames).
+    n_workers = max(1, min(K, n_threads))
+    n_slices = max(1, min(K, 8 * n_workers))
+    for worker in prange(n_workers):
         cache_ids = np.full(NORMALS_CACHE, -1, np.int64)
         cache_normals = np.empty((NORMALS_CACHE, 3))
-        k0 = chunk * K // n_chunks
-        r = offsets[k0]
-        for k in range(k0, (chunk + 1) * K // n_chunks):
-            w = tadd(tscale(math.cos(angles[k]), e1), tscale(math.sin(angles[k]), e2))
-            start[k] = r
-            count[k] = _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                  vertex_offsets, vertex_corners, handle, X0, n0, e1, w, reach[k], stretch,
-                                  r, r + offsets[k + 1] - offsets[k], samples, cache_ids, cache_normals)
-            r += count[k]
+        for c in range(worker, n_slices, n_workers):
+            k0 = c * K // n_slices
+            r = offsets[k0]
+            for k in range(k0, (c + 1) * K // n_slices):
+                w = tadd(tscale(math.cos(angles[k]), e1), tscale(math.sin(angles[k]), e2))
+                start[k] = r
+                count[k] = _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
+                                      vertex_offsets, vertex_corners, handle, X0, n0, e1, w, reach[k], stretch,
+                                      r, r + offsets[k + 1] - offsets[k], samples, cache_ids, cache_normals)
+                r += count[k]
     return start, count
 
 
