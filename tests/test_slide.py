@@ -230,8 +230,10 @@ def test_threads_follow_the_measured_launch_cost(monkeypatch):
 
         class Watch:
             def __enter__(self):
-                cm.__enter__()
+                n_threads = cm.__enter__()
                 inside.append(numba.get_num_threads())
+                assert n_threads == inside[-1]  # what it yields is what the kernels run on
+                return n_threads
 
             def __exit__(self, *exc):
                 return cm.__exit__(*exc)

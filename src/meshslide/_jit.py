@@ -77,18 +77,19 @@ def threads_for(work: int, item_seconds: float = 4e-6, launches: int = 10):
     calling thread alone.  ``work`` items (active vertices) of about ``item_seconds``
     each on one thread (a space's build: 2-8 us a vertex; a drag's locate: 0.3 us),
     done in ``launches`` parallel loops: they run in parallel when the time the threads
-    save exceeds twice what the launches cost now (:func:`launch_seconds`).  Results
+    save exceeds twice what the launches cost now (:func:`launch_seconds`).  Yields the
+    thread count the kernels inside run on.  Results
     do not depend on the thread count (every parallel loop writes rows of its own); the
     setting is numba's per calling thread, so threads of a viewer or a bake do not
     affect each other."""
     n = numba.get_num_threads()
     if n == 1 or (work >= PARALLEL_MIN_WORK and
                   work * item_seconds * (1.0 - 1.0 / n) > 2.0 * launches * launch_seconds(n)):
-        yield
+        yield n
         return
     numba.set_num_threads(1)
     try:
-        yield
+        yield 1
     finally:
         numba.set_num_threads(n)
 

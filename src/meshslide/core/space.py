@@ -15,6 +15,7 @@ into one slide rather than one slide after another.
 
 from __future__ import annotations
 
+import math
 import threading
 from dataclasses import dataclass
 from functools import cached_property
@@ -22,7 +23,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from .._jit import get_num_threads, threads_for
+from .._jit import threads_for
 from ..errors import SlideError, first_ids
 from ..mesh import Mesh
 from ..mesh.connectivity import PerRegion
@@ -240,7 +241,8 @@ def _check_displacements(displacement, n_handles: int) -> np.ndarray:
     if d.shape != (n_handles, 3):
         want = "a 3-vector, shape (3,)" if n_handles == 1 else f"one 3-vector per handle, shape ({n_handles}, 3)"
         raise SlideError(f"displacement must be {want}; got shape {d.shape}")
-    if not np.all(np.isfinite(d)):
+    # On the Python floats: np.isfinite and np.all were a twentieth of a small drag.
+    if not all(math.isfinite(x) for row in d.tolist() for x in row):
         raise SlideError(f"displacement must be finite; got {d.tolist()}")
     return d
 
@@ -410,6 +412,8 @@ class DeformationSpace:
         self._grow_lock = threading.Lock()  # displace from several threads at once: one at a time
         for a in (self.active, self.falloffs, self.frame_sets, self.region_bases):
             a.setflags(write=False)
+        self._falloff = self.falloffs[0] if H == 1 else self.falloffs.sum(axis=0)
+        self._falloff.setflags(write=False)
 
     def __getstate__(self):
         # A space travels (to a Dask worker, into a cache) without its lock; the charts
@@ -431,7 +435,7 @@ class DeformationSpace:
     @property
     def falloff(self) -> np.ndarray:
         """(A,): the falloff of each active vertex (the sum over the handles)."""
-        return self.falloffs[0] if len(self.handles) == 1 else self.falloffs.sum(axis=0)
+        return self._falloff
 
     @property
     def frames(self) -> np.ndarray:
@@ -513,17 +517,17 @@ class DeformationSpace:
         m = self.mesh
         tp = m.topology
         # A drag: the locate and the evaluation in one parallel loop, about 0.3 us a vertex.
-        with self._grow_lock, threads_for(self.active.size, 3e-7, 1):
-            face, coords, status, walked, moved = self._locate_kernel(m, tp, targets)
+        with self._grow_lock, threads_for(self.active.size, 3e-7, 1) as n_threads:
+            face, coords, status, walked, moved = self._locate_kernel(m, tp, targets, n_threads)
         return SlideResult(moved, self.active, face, coords, self.falloff, dp, status, walked, m)
 
-    def _locate_kernel(self, m, tp, targets):
+    def _locate_kernel(self, m, tp, targets, n_threads):
         return locate_targets(
             m.vertices, self._N, self._FN, tp.face_offsets, tp.face_vertices, tp.corner_face, tp.next_corner,
             tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, self._max_face, self.active,
             self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self._ring_offsets, self._ring_slots,
             np.ascontiguousarray(targets),
-            self._mode, MAX_WALK_FACES, self.boundary == "slide", *self._grown, get_num_threads())
+            self._mode, MAX_WALK_FACES, self.boundary == "slide", *self._grown, n_threads)
 
 
 def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, *, steps="auto",
