@@ -22,7 +22,7 @@ WALK_BOUNDARY = 1  # the curve reached an open boundary before its target
 WALK_LOST = 2  # the curve did not reach its target within its step or length budget
 WALK_DEGENERATE = 3  # no plane: the target lies along the normal, or a zero normal
 # Slots of a thread's cache of vertex normals computed on the spot (vnormal_cached): a
-# power of two; 512 keep 16 KB a chunk of walks.
+# power of two; 512 take 16 KB a worker.
 NORMALS_CACHE = 512
 
 

@@ -57,14 +57,18 @@ class PerRegion:
         out = self._make(topology, ids)
         for a in out:
             a.setflags(write=False)
-        size = len(key or b"") + sum(a.nbytes for a in out)
-        if key is not None and size <= self._max_bytes:
+        if key is not None and _nbytes((key, out)) <= self._max_bytes:
             with self._lock:
                 kept = self._kept.setdefault(topology, {})
                 kept[key] = out
-                while len(kept) > self._size or sum(len(k) + sum(a.nbytes for a in v) for k, v in kept.items()) > self._max_bytes:
+                while len(kept) > self._size or sum(map(_nbytes, kept.items())) > self._max_bytes:
                     kept.pop(next(iter(kept)))
         return out
+
+
+def _nbytes(item) -> int:
+    key, arrays = item
+    return len(key) + sum(a.nbytes for a in arrays)
 
 
 @dataclass(frozen=True, eq=False)
