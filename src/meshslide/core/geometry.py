@@ -388,6 +388,19 @@ def cross_face(P, face_vertices, next_corner, tw, m, X0, X, u, s, t):
 
 
 @kernel(nrt=False)
+def _faces_reach(P, face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners, t):
+    """The farthest any point of t's faces lies from t (a corner, faces being polygons)."""
+    Pt = row(P, t)
+    r2 = 0.0
+    for k in range(vertex_offsets[t], vertex_offsets[t + 1]):
+        f = corner_face[vertex_corners[k]]
+        for c in range(face_offsets[f], face_offsets[f + 1]):
+            dq = tsub(row(P, face_vertices[c]), Pt)
+            r2 = max(r2, dot3(dq, dq))
+    return math.sqrt(r2)
+
+
+@kernel(nrt=False)
 def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
                  vertex_corners, s, t, arc, f0, f1, nf,
                  max_steps, max_length, X0, n0, m, w, exit_h, X, tau_x, cache_ids, cache_normals):
@@ -405,15 +418,8 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
     u = tsub(X, X0)  # the direction of travel, kept from the last segment of non-zero length
     if norm3(u) == 0.0:
         u = w
-    # The farthest any point of t's faces lies from t (a corner, faces being polygons).
     Pt = row(P, t)
-    t_reach = 0.0
-    for k in range(vertex_offsets[t], vertex_offsets[t + 1]):
-        f = corner_face[vertex_corners[k]]
-        for c in range(face_offsets[f], face_offsets[f + 1]):
-            dq = tsub(row(P, face_vertices[c]), Pt)
-            t_reach = max(t_reach, dot3(dq, dq))
-    t_reach = math.sqrt(t_reach)
+    t_reach = -1.0  # how far t's faces reach from t: worked out when first needed
     for step in range(max_steps):
         tw = twin[exit_h]
         if tw < 0:
@@ -454,10 +460,20 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         # segment is at least its chord): a curve that strays (into an eye socket, round
         # a limb) stops here instead of at the budget.  Only walks that could not arrive
         # are cut, so which arrive, and their lengths, are unchanged.
-        reach = max_length - length + t_reach
-        dt = tsub(Pt, X)
-        if length > max_length or dot3(dt, dt) > reach * reach:
+        if length > max_length:
             return length, WALK_LOST, f0, f1
+        dt = tsub(Pt, X)
+        gap = max_length - length
+        if dot3(dt, dt) > gap * gap:
+            # Within the budget's rest of t itself the walk goes on whatever t's faces
+            # reach, so their reach is worked out only beyond it (for the short curves of
+            # the charts, never: it was a sixth of such a curve's cost).
+            if t_reach < 0.0:
+                t_reach = _faces_reach(P, face_offsets, face_vertices, corner_face, vertex_offsets,
+                                       vertex_corners, t)
+            reach = gap + t_reach
+            if dot3(dt, dt) > reach * reach:
+                return length, WALK_LOST, f0, f1
     return length, WALK_LOST, f0, f1
 
 
