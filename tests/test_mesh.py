@@ -141,6 +141,38 @@ def test_with_positions_shares_the_topology_and_arrays_are_read_only():
         m.with_positions(V[:3])
 
 
+@pytest.mark.parametrize("how", ["ball", "surface", "weights", "read"])
+def test_with_positions_checks_new_positions_for_nans_when_they_are_first_read(how):
+    """New positions on a shared topology are checked where they are first read (a
+    slide's ball in its own pass over them), with the same message as the constructor."""
+    V, F = Z.quad_sphere(6)
+    m = ms.Mesh(V, F)
+    bad = V.copy()
+    bad[17, 1] = np.nan
+    m2 = m.with_positions(bad)
+    with pytest.raises(MeshError, match="vertex 17 has a NaN"):
+        if how == "read":
+            m2.vertices
+        elif how == "weights":
+            ms.DeformationSpace(m2, 0, weights=np.r_[1.0, np.zeros(V.shape[0] - 1)])
+        else:
+            ms.DeformationSpace(m2, 0, radius=0.3, region=how)
+    # An infinity far from the handle, outside its ball, is found too.
+    far = V.copy()
+    far[200] = [np.inf, 0.0, 0.0]
+    with pytest.raises(MeshError, match="vertex 200 has a NaN or infinite"):
+        ms.slide(m.with_positions(far), 0, [0.01, 0, 0], radius=0.3)
+    # Huge finite coordinates overflow the ball's squares but are not refused.
+    huge = V.copy()
+    huge[200] = [1e200, 0.0, 0.0]
+    r = ms.slide(m.with_positions(huge), 0, [0.01, 0, 0], radius=0.3)
+    assert np.all(np.isfinite(r.moved))
+    # Positions checked once are not checked again; a good mesh reads as ever.
+    good = m.with_positions(V * 1.5)
+    res = ms.slide(good, 0, [0.01, 0, 0], radius=0.3)
+    assert not good._unchecked and np.array_equal(res.positions[res.active], res.moved)
+
+
 def test_with_positions_shares_attributes_nobody_can_change_and_copies_the_rest():
     V, F = Z.quad_sphere(4)
     w = np.arange(V.shape[0], dtype=float)

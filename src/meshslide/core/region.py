@@ -8,6 +8,7 @@ import numpy as np
 
 from .._jit import kernel
 from ..errors import SlideError, first_ids
+from ..mesh.mesh import check_finite
 from .falloff import Falloff, evaluate_falloff
 from .geometry import characteristic, norm3
 
@@ -102,10 +103,11 @@ def surface_distances(P, face_offsets, face_vertices, corner_face, vertex_offset
 @kernel
 def ball_region(P, referenced, handle, radius):
     """The referenced vertices closer than ``radius`` to the handle in 3D, in id order, and
-    their distances: one pass over the positions (as numpy, the distance array, mask and
-    gathers of a 221k-vertex mesh took 6 ms; this takes 0.3 ms, the memory's speed).
-    Serial: run in parallel it was 0.25 ms with the threads awake, but it is a stroke's
-    first kernel, and waking them cost more."""
+    their distances, and the first vertex with a coordinate that is not finite (-1 if
+    none; then only checked for overflow, see :func:`~meshslide.mesh.mesh.check_finite`):
+    one pass over the positions, which on a large mesh is the memory's speed (as numpy,
+    the distance array, mask and gathers of a 221k-vertex mesh took 6 ms; this takes
+    0.3 ms).  Serial: two threads measured no faster, for the same memory."""
     V = P.shape[0]
     x0 = P[handle, 0]
     y0 = P[handle, 1]
@@ -114,6 +116,7 @@ def ball_region(P, referenced, handle, radius):
     ids = np.empty(V, np.int64)
     dist = np.empty(V)
     n = 0
+    bad = -1
     for v in range(V):
         dx = P[v, 0] - x0
         dy = P[v, 1] - y0
@@ -126,7 +129,9 @@ def ball_region(P, referenced, handle, radius):
                 ids[n] = v
                 dist[n] = d
                 n += 1
-    return ids[:n].copy(), dist[:n].copy()
+        elif not q < np.inf and bad < 0:  # a NaN or an infinity (or an overflow) on the way
+            bad = v
+    return ids[:n].copy(), dist[:n].copy(), bad
 
 
 def check_handle(mesh, handle) -> int:
@@ -176,12 +181,19 @@ def support_region(mesh, handle: int, radius, falloff: Falloff, weights, region:
         raise SlideError(f"radius must be a number > 0; got {radius!r}") from None
     if not np.isfinite(r) or r <= 0:
         raise SlideError(f"radius must be a finite number > 0; got {radius!r}")
-    P = mesh.vertices
     if region == "surface":
+        P = mesh.vertices
         ids, dist = surface_distances(P, t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets,
                                       t.vertex_corners, handle, r)
         order = np.argsort(ids)
         active = ids[order]
         return active, evaluate_falloff(falloff, dist[order] / r)
-    active, dist = ball_region(P, referenced, handle, r)
+    # The ball reads every position, so it checks them for NaNs in the same pass, where
+    # they still want it (new positions on a shared topology, Mesh.with_positions).
+    P, unchecked = mesh._positions_to_check()
+    active, dist, bad = ball_region(P, referenced, handle, r)
+    if unchecked:
+        if bad >= 0:
+            check_finite(P)  # raises, naming the vertices (or finds an overflow only)
+        mesh._checked()
     return active, evaluate_falloff(falloff, dist / r)

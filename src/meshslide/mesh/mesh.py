@@ -40,7 +40,7 @@ def _faces_to_csr(faces) -> tuple[np.ndarray, np.ndarray]:
     return offsets, arr.astype(np.int64)
 
 
-def _check_vertices(vertices) -> np.ndarray:
+def _check_vertices(vertices, finite: bool = True) -> np.ndarray:
     # An array nobody can write any more (read-only, owning its data: a SlideResult's
     # positions, a frame read from a file and handed over) is shared instead of copied:
     # on a 221k-vertex mesh the copy was a third of a 500-vertex stroke.
@@ -54,6 +54,15 @@ def _check_vertices(vertices) -> np.ndarray:
             raise MeshError(f"vertices must be an (n, 3) array of numbers: {exc}") from exc
     if V.ndim != 2 or V.shape[1] != 3:
         raise MeshError(f"vertices must have shape (n, 3); got {V.shape}")
+    if finite:
+        check_finite(V)
+    if V.flags.writeable:
+        V.setflags(write=False)
+    return V
+
+
+def check_finite(V: np.ndarray) -> None:
+    """Raise :class:`MeshError` naming the first vertices with a NaN or infinite coordinate."""
     # One sum finds any NaN or infinity (they survive a sum; a finite overflow is checked
     # again row by row): numpy's vectorised sum is bandwidth-bound, a tenth of the time of
     # the elementwise test it stands in front of (and half a compiled loop's).
@@ -63,9 +72,6 @@ def _check_vertices(vertices) -> np.ndarray:
         bad = np.flatnonzero(~np.isfinite(V).all(axis=1))
         if bad.size:
             raise MeshError(f"vertex {int(bad[0])} has a NaN or infinite coordinate {V[bad[0]].tolist()}; bad vertices: {first_ids(bad)}")
-    if V.flags.writeable:
-        V.setflags(write=False)
-    return V
 
 
 class Mesh:
@@ -111,12 +117,17 @@ class Mesh:
         meta: Mapping[str, Any] | None = None,
         _topology: Topology | None = None,
     ):
-        self.vertices = _check_vertices(vertices)
+        # New positions on a shared topology (with_positions: the brush's and the deformer's
+        # every stroke and frame) are checked for NaNs when first read, which a slide's
+        # ball does in its own pass over them (:meth:`_positions_to_check`): on a
+        # 221k-vertex mesh each pass is 0.2-0.5 ms, a sixth of a 500-vertex stroke.
+        self._vertices = _check_vertices(vertices, finite=_topology is None)
+        self._unchecked = _topology is not None
         if _topology is None:
             offsets, flat = _faces_to_csr(faces)
-            _topology = build_topology(self.vertices.shape[0], offsets, flat)
-        elif _topology.n_vertices != self.vertices.shape[0]:
-            raise MeshError(f"positions have {self.vertices.shape[0]} vertices; the topology has {_topology.n_vertices}")
+            _topology = build_topology(self._vertices.shape[0], offsets, flat)
+        elif _topology.n_vertices != self._vertices.shape[0]:
+            raise MeshError(f"positions have {self._vertices.shape[0]} vertices; the topology has {_topology.n_vertices}")
         self.topology = _topology
         self.corner_data = self._check_data(corner_data, self.topology.n_corners, "corner")
         self.vertex_data = self._check_data(vertex_data, self.n_vertices, "vertex")
@@ -136,7 +147,9 @@ class Mesh:
         np.cumsum(counts, out=offsets[1:])
         V = _check_vertices(vertices)
         topo = build_topology(V.shape[0], offsets, idx.astype(np.int64))
-        return cls(V, None, _topology=topo, **kw)
+        mesh = cls(V, None, _topology=topo, **kw)
+        mesh._checked()  # checked above
+        return mesh
 
     @staticmethod
     def _check_data(data, n, what):
@@ -154,10 +167,33 @@ class Mesh:
             out[name] = a
         return out
 
+    @property
+    def vertices(self) -> np.ndarray:
+        """(V, 3) float64, read-only: the positions.
+
+        Raises
+        ------
+        MeshError
+            A NaN or infinite coordinate (positions handed to :meth:`with_positions` are
+            checked here, when first read).
+        """
+        if self._unchecked:
+            check_finite(self._vertices)
+            self._unchecked = False
+        return self._vertices
+
+    def _positions_to_check(self):
+        """The positions, and whether they still want the NaN check, for a kernel that
+        reads them all anyway and does it in the same pass (then :meth:`_checked`)."""
+        return self._vertices, self._unchecked
+
+    def _checked(self) -> None:
+        self._unchecked = False
+
     # ------------------------------------------------------------------ counts
     @property
     def n_vertices(self) -> int:
-        return int(self.vertices.shape[0])
+        return int(self._vertices.shape[0])
 
     @property
     def n_faces(self) -> int:
@@ -248,7 +284,9 @@ class Mesh:
 
         The positions are copied, unless they are a read-only float64 array that owns its
         data (as :attr:`SlideResult.positions` is): nobody can change those, so they are
-        shared, and a brush stroke or an animation frame pays nothing for them.
+        shared, and a brush stroke or an animation frame pays nothing for them.  They are
+        checked for NaNs and infinities when first read (a slide's ball does it in its
+        own pass over them), raising :class:`MeshError` as the constructor does.
 
         ``corner_data`` / ``vertex_data``, when given, replace those attributes by name
         (for example UVs carried along a slide, :meth:`SlideResult.carry`).
