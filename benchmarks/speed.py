@@ -6,7 +6,8 @@ Writes ``speed.md`` (the tables, with each target of the issue marked met or not
 ``benchmarks/results/``.  Needs the ``bench`` extra for the peers (potpourri3d,
 libigl; a missing one is skipped and said so) and Pillow for the plot.
 
-What is timed (``time.perf_counter``, after a warm-up, the median of several runs):
+What is timed (``time.perf_counter``, the median of several runs after untimed ones: three
+for what is timed per region, one for the connectivity and the peers' per-mesh preparation):
 
 stroke
     Everything a brush stroke or an animation frame redoes when the positions change.
@@ -76,6 +77,12 @@ class Config:
     peers: tuple = ("floor", "snap", "geodesic")
     repeats: int = 7  # strokes (and the peers' per-mesh preparation, within the budget)
     drag_repeats: int = 15
+    # Timed runs of a region (meshslide's and the peers' alike) start after this many
+    # untimed ones.  After a peer's seconds of work on one core, the first strokes on this
+    # shared virtual machine ran up to twice as long and came down over four or five (the
+    # 500-vertex stroke on the 221k sphere: 2.5, 2.1, 2.0, 2.0, 1.8 ms): the idle second
+    # core coming back, not the work.
+    warmup: int = 3
     peer_budget: float = 20.0  # seconds of repeats per peer step before stopping
     trace_sample: int = 400
     subprocess: bool = True
@@ -288,11 +295,11 @@ def measure_region(w, mesh, P, d, label, count, peers, prep, cfg, log) -> dict:
         calls[0] += 1
         return ms.DeformationSpace(mesh.with_positions(frames[calls[0] % 2]), w.handle, r).displace(d)
 
-    t_stroke, runs = repeat(stroke, cfg.repeats, warmup=1)
+    t_stroke, runs = repeat(stroke, cfg.repeats, warmup=cfg.warmup)
     space = ms.DeformationSpace(mesh.with_positions(P), w.handle, r)
     res = space.displace(d)
     A = int(res.active.size)
-    t_drag, druns = repeat(lambda: space.displace(d), cfg.drag_repeats, warmup=1)
+    t_drag, druns = repeat(lambda: space.displace(d), cfg.drag_repeats, warmup=cfg.warmup)
     row.update({"n_active": A, "active_fraction": A / w.n_vertices, "stroke": t_stroke, "stroke_runs": runs,
                 "drag": t_drag, "drag_runs": druns, "stroke_per_active": t_stroke / A, "drag_per_active": t_drag / A,
                 "status_counts": np.bincount(np.asarray(getattr(res, "status", []), np.int64), minlength=3).tolist()})
@@ -300,18 +307,18 @@ def measure_region(w, mesh, P, d, label, count, peers, prep, cfg, log) -> dict:
         row["profile"] = profile_stroke(stroke)
         row["drag_profile"] = profile_stroke(lambda: space.displace(d))
 
-    t_region, _ = repeat(lambda: numpy_region(P, w.handle, r), cfg.drag_repeats, warmup=1)
+    t_region, _ = repeat(lambda: numpy_region(P, w.handle, r), cfg.drag_repeats, warmup=cfg.warmup)
     active, wts = numpy_region(P, w.handle, r)
     row["numpy_region"] = t_region
     moved = np.linalg.norm(res.displacement, axis=1)
     row["peers"] = {}
     for name, peer in peers.items():
         pr = {}
-        t_md, _ = repeat(lambda: peer.mouse_down(w.handle, active, wts, d), 3, warmup=1)
+        t_md, _ = repeat(lambda: peer.mouse_down(w.handle, active, wts, d), 3, warmup=cfg.warmup)
         pr["mouse_down"] = t_md
         if name == "geodesic":
             per_trace, n_traced = peer.trace_sample(d, cfg.trace_sample)
-            t_vec, _ = repeat(lambda: peer._vectors(d), 3, warmup=1)
+            t_vec, _ = repeat(lambda: peer._vectors(d), 3, warmup=cfg.warmup)
             pr.update({"per_trace": per_trace, "traced": n_traced, "extrapolated": n_traced < A,
                        "drag": t_vec + per_trace * A})
             pr["stroke"] = prep[name]["seconds"] + prep[name]["transport"] + t_region + t_md + pr["drag"]
@@ -319,7 +326,7 @@ def measure_region(w, mesh, P, d, label, count, peers, prep, cfg, log) -> dict:
             Q = peer.drag(d, rows)
             same = np.array_equal(active, res.active)
         else:
-            t_drag_p, _ = repeat(lambda: peer.drag(d), cfg.drag_repeats, warmup=1, budget=cfg.peer_budget)
+            t_drag_p, _ = repeat(lambda: peer.drag(d), cfg.drag_repeats, warmup=cfg.warmup, budget=cfg.peer_budget)
             pr["drag"] = t_drag_p
             pr["stroke"] = prep.get(name, {}).get("seconds", 0.0) + t_region + t_md + t_drag_p
             rows = np.arange(A)
