@@ -78,10 +78,9 @@ def threads_for(work: int, item_seconds: float = 4e-6, launches: int = 10):
     each on one thread (a space's build: 2-8 us a vertex; a drag's locate: 0.3 us),
     done in ``launches`` parallel loops: they run in parallel when the time the threads
     save exceeds twice what the launches cost now (:func:`launch_seconds`).  Yields the
-    thread count the kernels inside run on.  Results
-    do not depend on the thread count (every parallel loop writes rows of its own); the
-    setting is numba's per calling thread, so threads of a viewer or a bake do not
-    affect each other."""
+    thread count the kernels inside run on.  Results do not depend on the thread count
+    (every parallel loop writes rows of its own); the setting is numba's per calling
+    thread, so threads of a viewer or a bake do not affect each other."""
     n = numba.get_num_threads()
     if n == 1 or (work >= PARALLEL_MIN_WORK and
                   work * item_seconds * (1.0 - 1.0 / n) > 2.0 * launches * launch_seconds(n)):
@@ -118,4 +117,3 @@ def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
 def _wake(out):  # an empty parallel loop: what a launch costs beyond its work
     for i in prange(out.size):
         out[i] = i
-

@@ -440,9 +440,9 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
         grow_uv = np.empty((GROW_CAPACITY, 2))
         cache_ids = np.full(NORMALS_CACHE, -1, np.int64)  # normals computed on the spot, this worker's
         cache_normals = np.empty((NORMALS_CACHE, 3))
-        for c in range(worker, n_slices, n_workers):
-            lo = c * A // n_slices
-            hi = (c + 1) * A // n_slices
+        for sl in range(worker, n_slices, n_workers):
+            lo = sl * A // n_slices
+            hi = (sl + 1) * A // n_slices
             for i in range(lo, hi):
                 p = active[i]
                 tx = targets[i, 0]
@@ -485,9 +485,9 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                     rem = (tx * gx + ty * gy) / lg if lg > 0.0 else 0.0
                     e0 = h0 if rem >= 0.0 else h_in
                     f, u, v, n_grow = _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
-                                                      prev_corner, twin, vertex_offsets, vertex_corners, p, b1, b2, mode,
-                                                      ring_v, ring_uv, grow_v, grow_uv, n_grow, cx, cy, fresh, failed,
-                                                      e0, 0.0, 0.0, rem, max_faces, keep_v, keep_xy, keep_ok,
+                                                      prev_corner, twin, vertex_offsets, vertex_corners, p, b1, b2,
+                                                      mode, ring_v, ring_uv, grow_v, grow_uv, n_grow, cx, cy, fresh,
+                                                      failed, e0, 0.0, 0.0, rem, max_faces, keep_v, keep_xy, keep_ok,
                                                       keep_n, i, cache_ids, cache_normals)
                     face_out[i] = f
                     coords_out[i, 0] = u

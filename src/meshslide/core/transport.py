@@ -131,8 +131,8 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
     for worker in prange(n_workers):
         cache_ids = np.full(NORMALS_CACHE, -1, np.int64)
         cache_normals = np.empty((NORMALS_CACHE, 3))
-        for c in range(worker, n_slices, n_workers):
-            for i in range(c * A // n_slices, (c + 1) * A // n_slices):
+        for sl in range(worker, n_slices, n_workers):
+            for i in range(sl * A // n_slices, (sl + 1) * A // n_slices):
                 p = active[i]
                 if p == handle:
                     out[i, 0], out[i, 1], out[i, 2] = t1
@@ -328,10 +328,10 @@ def _fan_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
     for worker in prange(n_workers):
         cache_ids = np.full(NORMALS_CACHE, -1, np.int64)
         cache_normals = np.empty((NORMALS_CACHE, 3))
-        for c in range(worker, n_slices, n_workers):
-            k0 = c * K // n_slices
+        for sl in range(worker, n_slices, n_workers):
+            k0 = sl * K // n_slices
             r = offsets[k0]
-            for k in range(k0, (c + 1) * K // n_slices):
+            for k in range(k0, (sl + 1) * K // n_slices):
                 w = tadd(tscale(math.cos(angles[k]), e1), tscale(math.sin(angles[k]), e2))
                 start[k] = r
                 count[k] = _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
