@@ -498,7 +498,9 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                 # direction first: the sector test is a few cross products, locating in a face
                 # (for a quad an inverse bilinear map) is not, and the target is nearly always
                 # in that face (this order took a third off the drag on the ICT head).
-                done = False
+                found = -1  # the ring face holding the target, and its face coordinates
+                fu = 0.0
+                fv = 0.0
                 start_f = -1
                 start_k = -1
                 r = ring_offsets[i]
@@ -521,31 +523,26 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                     if in_sector:
                         start_f = f
                         start_k = k
-                        u, v, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
-                        if inside:
-                            face_out[i] = f
-                            coords_out[i, 0] = u
-                            coords_out[i, 1] = v
-                            done = True
+                        fu, fv, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
+                        found = f if inside else -1
                         break
                     r += n
-                if not done:
+                if found < 0:
+                    # Not in the sector's face (a chart that folds): any other ring face.
                     r = ring_offsets[i]
                     for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
-                        h = vertex_corners[k]
-                        f = corner_face[h]
-                        s = face_offsets[f]
-                        n = face_offsets[f + 1] - s
+                        f = corner_face[vertex_corners[k]]
+                        n = face_offsets[f + 1] - face_offsets[f]
                         if k != start_k:
-                            u, v, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
+                            fu, fv, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
                             if inside:
-                                face_out[i] = f
-                                coords_out[i, 0] = u
-                                coords_out[i, 1] = v
-                                done = True
+                                found = f
                                 break
                         r += n
-                if done:
+                if found >= 0:
+                    face_out[i] = found
+                    coords_out[i, 0] = fu
+                    coords_out[i, 1] = fv
                     continue
                 if start_f < 0:
                     start_f = corner_face[h0]
