@@ -30,7 +30,8 @@ from contextlib import contextmanager  # noqa: E402
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["kernel", "prange", "get_num_threads", "threads_for", "launch_seconds", "PARALLEL_MIN_WORK"]
+__all__ = ["kernel", "prange", "get_num_threads", "threads_for", "launch_seconds", "PARALLEL_MIN_WORK",
+           "worker_slices", "slice_bounds"]
 
 prange = numba.prange
 # The threads the calling thread's parallel kernels run on, read in Python and handed to
@@ -117,3 +118,29 @@ def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
 def _wake(out):  # an empty parallel loop: what a launch costs beyond its work
     for i in prange(out.size):
         out[i] = i
+
+
+# How the walking kernels (the locate, the normal-curve transport, the fan) share their
+# items: one worker a thread, each with its scratch allocated once (per chunk of items,
+# the allocations, a 16 kB normals cache among them, were a quarter of a 69-vertex
+# drag), worker ``w`` taking the slices ``w, w + n_workers, ...`` of SLICES_PER_WORKER a
+# worker.  numba's OpenMP loop gives each thread a run of consecutive iterations (a
+# static split; ``numba.parallel_chunksize`` does not change that with the OpenMP
+# layer), so consecutive slices gave one thread most of the costly items where they sit
+# together (near the handle the vertices walk beyond their ring: the koala's first drag
+# took 1.8 ms on one thread and 1.7 on two; interleaved, 0.9 on two).  Which worker takes
+# an item never changes its result.
+SLICES_PER_WORKER = 8
+
+
+@kernel(nrt=False)
+def worker_slices(n, n_threads):
+    """``(n_workers, n_slices)`` for ``n`` items on ``n_threads`` threads (see above)."""
+    n_workers = max(1, min(n, n_threads))
+    return n_workers, max(1, min(n, SLICES_PER_WORKER * n_workers))
+
+
+@kernel(nrt=False)
+def slice_bounds(sl, n, n_slices):
+    """Items ``lo`` to ``hi`` of slice ``sl``."""
+    return sl * n // n_slices, (sl + 1) * n // n_slices

@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import kernel, prange
+from .._jit import kernel, prange, slice_bounds, worker_slices
 from ..mesh.evaluate import point_on_face
 from .charts import CREASE_COS, chart_point
-from .geometry import NORMALS_CACHE, barycentric, cross2, dot3, fnormal, inverse_bilinear
+from .geometry import barycentric, cross2, dot3, fnormal, inverse_bilinear, normals_cache
 
 STATUS_OK = 0
 STATUS_BOUNDARY = 1
@@ -422,15 +422,8 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
     status = np.zeros(A, np.int8)
     walked = np.zeros(A, np.int32)
     moved = np.empty((A, 3))
-    # One worker a thread, with its own scratch: per chunk of vertices, its allocations
-    # (a normals cache of 16 kB among them) were a quarter of a 69-vertex drag.  numba's
-    # OpenMP loop gives each thread one worker (a static split), so each worker takes
-    # every n_workers-th of eight slices a worker: where the costly vertices sit together
-    # (near the handle they walk beyond their ring, the rest do not), consecutive slices
-    # gave one thread most of them (the koala's first drag took 1.8 ms on one thread and
-    # 1.7 on two).  Which worker takes a vertex never changes its result.
-    n_workers = max(1, min(A, n_threads))
-    n_slices = max(1, min(A, 8 * n_workers))
+    # One worker a thread with its scratch, taking interleaved slices (_jit.worker_slices).
+    n_workers, n_slices = worker_slices(A, n_threads)
     for worker in prange(n_workers):
         cx = np.empty(max_face_size)
         cy = np.empty(max_face_size)
@@ -438,11 +431,9 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
         failed = np.empty(max_face_size, np.bool_)
         grow_v = np.empty(GROW_CAPACITY, np.int64)
         grow_uv = np.empty((GROW_CAPACITY, 2))
-        cache_ids = np.full(NORMALS_CACHE, -1, np.int64)  # normals computed on the spot, this worker's
-        cache_normals = np.empty((NORMALS_CACHE, 3))
+        cache_ids, cache_normals = normals_cache()  # normals computed on the spot, this worker's
         for sl in range(worker, n_slices, n_workers):
-            lo = sl * A // n_slices
-            hi = (sl + 1) * A // n_slices
+            lo, hi = slice_bounds(sl, A, n_slices)
             for i in range(lo, hi):
                 p = active[i]
                 tx = targets[i, 0]

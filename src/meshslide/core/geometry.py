@@ -143,6 +143,13 @@ def vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, 
     return n
 
 
+@kernel
+def normals_cache():
+    """An empty cache for :func:`vnormal_cached`: ``(cache_ids, cache_normals)``, one a
+    worker of a walking kernel."""
+    return np.full(NORMALS_CACHE, -1, np.int64), np.empty((NORMALS_CACHE, 3))
+
+
 @kernel(nrt=False)
 def fnormal(P, FN, face_offsets, face_vertices, f):
     """Face ``f``'s unit normal as a tuple: its row of ``FN``, or computed where that is zero."""

@@ -366,9 +366,9 @@ class DeformationSpace:
         N, FN = _normals_near(mesh, self.handles, self.active, owner=self)
         self._N, self._FN = N, FN
         zero = rows_without_normal(N, self.active)
-        no_normal = [v for v in self.handles if not np.any(N[v])]
-        if zero.size or no_normal:
-            bad = zero if zero.size else np.array(no_normal)
+        no_normal = rows_without_normal(N, np.asarray(self.handles, dtype=np.int64))
+        if zero.size or no_normal.size:
+            bad = zero if zero.size else no_normal
             raise SlideError(f"vertices {first_ids(bad)} have no normal (all their faces are degenerate); cannot slide them")
         A, H = self.active.size, len(regions)
         self._mode = CHARTS[chart]

@@ -49,8 +49,8 @@ import threading
 
 import numpy as np
 
-from .._jit import get_num_threads, kernel, prange
-from .geometry import (NORMALS_CACHE, WALK_OK, _turn, characteristic, cross3, cross_face, dot3, min_rotate, norm3,
+from .._jit import get_num_threads, kernel, prange, slice_bounds, worker_slices
+from .geometry import (WALK_OK, _turn, characteristic, cross3, cross_face, dot3, min_rotate, norm3, normals_cache,
                        normal_curve, row, tadd, tcross, tlerp, tscale, tsub, tunit, vnormal, vnormal_cached)
 
 TRANSPORT_PAPER = 0
@@ -122,17 +122,14 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
     lengths = np.zeros(A)
     t1 = (a1[0], a1[1], a1[2])
     Xh = row(P, handle)
-    # One worker a thread, with its own cache of the normals its curves compute beyond
-    # the filled ones (neighbouring vertices' curves stray alike), taking every
-    # n_workers-th of eight slices a worker (see locate_targets in displace.py: numba
-    # splits the workers statically, one a thread, and the curves that stray sit together).
-    n_workers = max(1, min(A, n_threads))
-    n_slices = max(1, min(A, 8 * n_workers))
+    # One worker a thread (_jit.worker_slices), with its own cache of the normals its
+    # curves compute beyond the filled ones (neighbouring vertices' curves stray alike).
+    n_workers, n_slices = worker_slices(A, n_threads)
     for worker in prange(n_workers):
-        cache_ids = np.full(NORMALS_CACHE, -1, np.int64)
-        cache_normals = np.empty((NORMALS_CACHE, 3))
+        cache_ids, cache_normals = normals_cache()
         for sl in range(worker, n_slices, n_workers):
-            for i in range(sl * A // n_slices, (sl + 1) * A // n_slices):
+            lo, hi = slice_bounds(sl, A, n_slices)
+            for i in range(lo, hi):
                 p = active[i]
                 if p == handle:
                     out[i, 0], out[i, 1], out[i, 2] = t1
@@ -321,17 +318,15 @@ def _fan_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
     start = np.zeros(K, np.int64)
     X0, n0, e1, e2 = _handle_frame(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
                                    vertex_offsets, vertex_corners, handle, a1)
-    # One worker a thread with its own cache of the normals its curves compute beyond the
-    # filled ones, taking slices of consecutive curves (as in _normal_curve_frames).
-    n_workers = max(1, min(K, n_threads))
-    n_slices = max(1, min(K, 8 * n_workers))
+    # One worker a thread (_jit.worker_slices), with its own normals cache, taking slices
+    # of consecutive curves.
+    n_workers, n_slices = worker_slices(K, n_threads)
     for worker in prange(n_workers):
-        cache_ids = np.full(NORMALS_CACHE, -1, np.int64)
-        cache_normals = np.empty((NORMALS_CACHE, 3))
+        cache_ids, cache_normals = normals_cache()
         for sl in range(worker, n_slices, n_workers):
-            k0 = sl * K // n_slices
+            k0, k1 = slice_bounds(sl, K, n_slices)
             r = offsets[k0]
-            for k in range(k0, (sl + 1) * K // n_slices):
+            for k in range(k0, k1):
                 w = tadd(tscale(math.cos(angles[k]), e1), tscale(math.sin(angles[k]), e2))
                 start[k] = r
                 count[k] = _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,

@@ -195,19 +195,14 @@ def _zero_rows(X, rows):
 @kernel
 def rows_without_normal(N, ids):
     """The ids whose row of ``N`` is zero (no face gave them a normal)."""
-    n = 0
-    for i in range(ids.size):
-        v = ids[i]
-        if N[v, 0] == 0.0 and N[v, 1] == 0.0 and N[v, 2] == 0.0:
-            n += 1
-    out = np.empty(n, np.int64)
+    out = np.empty(ids.size, np.int64)
     n = 0
     for i in range(ids.size):
         v = ids[i]
         if N[v, 0] == 0.0 and N[v, 1] == 0.0 and N[v, 2] == 0.0:
             out[n] = v
             n += 1
-    return out
+    return out[:n].copy()
 
 
 def _give_back(pool, N, FN, verts, faces):
