@@ -177,7 +177,31 @@ def _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty):
     for j in range(n):
         cx[j] = chart_uv[ring_slots[r + j], 0]
         cy[j] = chart_uv[ring_slots[r + j], 1]
+    if _beyond_box(n, cx, cy, tx, ty):
+        return 0.0, 0.0, False
     return locate_in_face(n, cx, cy, tx, ty, False)
+
+
+@kernel(nrt=False)
+def _beyond_box(n, cx, cy, tx, ty):
+    """Whether the chart point is so far outside the projected face's bounding box that
+    :func:`locate_in_face` cannot find it inside: by more than 1e-6 of the box's size.
+    Face coordinates within ``EPS`` of the face put a point within about ``10 EPS`` of the
+    box's size of the box, and a solver's answer further off fails its residual check, so
+    the answer is the same; the box costs a tenth of an inverse bilinear map, and most
+    faces tried are the wrong ones (the ring's other faces, the faces a walk crosses: a
+    tenth of a drag on the koala).  NaN corners never reject (nor are they ever inside)."""
+    x0 = cx[0]
+    x1 = cx[0]
+    y0 = cy[0]
+    y1 = cy[0]
+    for j in range(1, n):
+        x0 = min(x0, cx[j])
+        x1 = max(x1, cx[j])
+        y0 = min(y0, cy[j])
+        y1 = max(y1, cy[j])
+    m = 1e-6 * ((x1 - x0) + (y1 - y0))
+    return tx < x0 - m or tx > x1 + m or ty < y0 - m or ty > y1 + m
 
 
 @kernel(nrt=False)
@@ -212,8 +236,9 @@ def _near_face(n, cx, cy, tx, ty):
 
 @kernel(nrt=False)
 def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-               vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv, grow_v, grow_uv, n_grow,
-               cx, cy, fresh, failed, unfold, keep_v, keep_xy, keep_ok, keep_n, i, cache_ids, cache_normals):
+               vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, chart_vertex, chart_uv, c0, c1,
+               grow_v, grow_uv, n_grow, cx, cy, fresh, failed, unfold, keep_v, keep_xy, keep_ok, keep_n, i,
+               cache_ids, cache_normals):
     """Chart coordinates of the corners of face ``f`` into ``cx, cy``; returns the new ``n_grow``.
 
     A corner new to the chart gets its coordinates from its normal curve.  Where that
@@ -233,10 +258,10 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
     for j in range(n):
         q = face_vertices[s + j]
         found = False
-        for k in range(ring_v.size):
-            if ring_v[k] == q:
-                cx[j] = ring_uv[k, 0]
-                cy[j] = ring_uv[k, 1]
+        for k in range(c0, c1):
+            if chart_vertex[k] == q:
+                cx[j] = chart_uv[k, 0]
+                cy[j] = chart_uv[k, 1]
                 found = True
                 break
         if not found:
@@ -311,9 +336,9 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
 
 @kernel(nrt=False)
 def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                    vertex_offsets, vertex_corners, p, b1, b2, mode, ring_v, ring_uv, grow_v, grow_uv, n_grow,
-                    cx, cy, fresh, failed, e, xx, xy, rem, max_faces, keep_v, keep_xy, keep_ok, keep_n, i, cache_ids,
-                    cache_normals):
+                    vertex_offsets, vertex_corners, p, b1, b2, mode, chart_vertex, chart_uv, c0, c1, grow_v,
+                    grow_uv, n_grow, cx, cy, fresh, failed, e, xx, xy, rem, max_faces, keep_v, keep_xy, keep_ok,
+                    keep_n, i, cache_ids, cache_normals):
     """Slide along the open boundary from the chart point ``(xx, xy)`` on boundary halfedge
     ``e`` by the signed length ``rem`` (positive: the halfedge's own direction, the loop's
     order; negative: against it), crossing from boundary edge to boundary edge.
@@ -326,7 +351,7 @@ def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
         s = face_offsets[f]
         n = face_offsets[f + 1] - s
         n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                            vertex_offsets, vertex_corners, p, b1, b2, mode, f, -1, ring_v, ring_uv,
+                            vertex_offsets, vertex_corners, p, b1, b2, mode, f, -1, chart_vertex, chart_uv, c0, c1,
                             grow_v, grow_uv, n_grow, cx, cy, fresh, failed, False, keep_v, keep_xy, keep_ok,
                             keep_n, i, cache_ids, cache_normals)
         ja = e - s
@@ -438,11 +463,12 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                 p = active[i]
                 tx = targets[i, 0]
                 ty = targets[i, 1]
-                ring_v = chart_vertex[chart_offsets[i] : chart_offsets[i + 1]]
-                ring_uv = chart_uv[chart_offsets[i] : chart_offsets[i + 1]]
-                b1 = basis[i, 0]
-                b2 = basis[i, 1]
                 h0 = vertex_corners[vertex_offsets[p]]
+                # The chart's vertices and coordinates are rows c0 to c1, passed as bounds:
+                # a view of them, and of the basis, costs an atomic reference count each in
+                # a parallel loop (four views a vertex were a fifth of an in-ring locate).
+                c0 = chart_offsets[i]
+                c1 = chart_offsets[i + 1]
                 if tx == 0.0 and ty == 0.0:
                     f = corner_face[h0]
                     u, v = corner_coords(face_offsets[f + 1] - face_offsets[f], h0 - face_offsets[f])
@@ -452,6 +478,8 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                     continue
                 n_grow = 0
                 if twin[h0] < 0:
+                    b1 = (basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2])
+                    b2 = (basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2])
                     # A boundary vertex: along the boundary, by the target's part along its
                     # tangent (the bisector of its two boundary edges in the chart).
                     a = face_vertices[next_corner[h0]]
@@ -461,13 +489,13 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                     ay = 0.0
                     qx = 0.0
                     qy = 0.0
-                    for k in range(ring_v.size):
-                        if ring_v[k] == a:
-                            ax = ring_uv[k, 0]
-                            ay = ring_uv[k, 1]
-                        if ring_v[k] == c:
-                            qx = ring_uv[k, 0]
-                            qy = ring_uv[k, 1]
+                    for k in range(c0, c1):
+                        if chart_vertex[k] == a:
+                            ax = chart_uv[k, 0]
+                            ay = chart_uv[k, 1]
+                        if chart_vertex[k] == c:
+                            qx = chart_uv[k, 0]
+                            qy = chart_uv[k, 1]
                     la = np.sqrt(ax * ax + ay * ay)
                     lc = np.sqrt(qx * qx + qy * qy)
                     gx = (ax / la if la > 0.0 else 0.0) - (qx / lc if lc > 0.0 else 0.0)
@@ -477,9 +505,9 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                     e0 = h0 if rem >= 0.0 else h_in
                     f, u, v, n_grow = _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
                                                       prev_corner, twin, vertex_offsets, vertex_corners, p, b1, b2,
-                                                      mode, ring_v, ring_uv, grow_v, grow_uv, n_grow, cx, cy, fresh,
-                                                      failed, e0, 0.0, 0.0, rem, max_faces, keep_v, keep_xy, keep_ok,
-                                                      keep_n, i, cache_ids, cache_normals)
+                                                      mode, chart_vertex, chart_uv, c0, c1, grow_v, grow_uv, n_grow,
+                                                      cx, cy, fresh, failed, e0, 0.0, 0.0, rem, max_faces, keep_v,
+                                                      keep_xy, keep_ok, keep_n, i, cache_ids, cache_normals)
                     face_out[i] = f
                     coords_out[i, 0] = u
                     coords_out[i, 1] = v
@@ -538,6 +566,8 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                 if start_f < 0:
                     start_f = corner_face[h0]
                 # 2. Walk the segment 0 -> T through projected faces, growing the chart.
+                b1 = (basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2])
+                b2 = (basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2])
                 f = start_f
                 entry = -1
                 t_entry = 0.0
@@ -548,11 +578,12 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                     s = face_offsets[f]
                     n = face_offsets[f + 1] - s
                     n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                        vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, ring_v, ring_uv,
-                                        grow_v, grow_uv, n_grow, cx, cy, fresh, failed, creased, keep_v, keep_xy,
-                                        keep_ok, keep_n, i, cache_ids, cache_normals)
+                                        vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, chart_vertex,
+                                        chart_uv, c0, c1, grow_v, grow_uv, n_grow, cx, cy, fresh, failed, creased,
+                                        keep_v, keep_xy, keep_ok, keep_n, i, cache_ids, cache_normals)
                     if entry >= 0:
-                        u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
+                        u, v, inside = (0.0, 0.0, False) if _beyond_box(n, cx, cy, tx, ty) else locate_in_face(
+                            n, cx, cy, tx, ty, False)
                         if inside:
                             face_out[i] = f
                             coords_out[i, 0] = u
@@ -586,10 +617,11 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                             rem = ((tx - xx) * ex + (ty - xy) * ey) / le if le > 0.0 else 0.0
                             f, u, v, n_grow = _along_boundary(P, N, face_offsets, face_vertices, corner_face,
                                                               next_corner, prev_corner, twin, vertex_offsets,
-                                                              vertex_corners, p, b1, b2, mode, ring_v, ring_uv,
-                                                              grow_v, grow_uv, n_grow, cx, cy, fresh, failed,
-                                                              best_e, xx, xy, rem, max_faces, keep_v, keep_xy,
-                                                              keep_ok, keep_n, i, cache_ids, cache_normals)
+                                                              vertex_corners, p, b1, b2, mode, chart_vertex,
+                                                              chart_uv, c0, c1, grow_v, grow_uv, n_grow, cx, cy,
+                                                              fresh, failed, best_e, xx, xy, rem, max_faces,
+                                                              keep_v, keep_xy, keep_ok, keep_n, i, cache_ids,
+                                                              cache_normals)
                         else:
                             u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
                         face_out[i] = f
