@@ -78,11 +78,14 @@ class Config:
     repeats: int = 7  # strokes (and the peers' per-mesh preparation, within the budget)
     drag_repeats: int = 15
     # Timed runs of a region (meshslide's and the peers' alike) start after this many
-    # untimed ones.  After a peer's seconds of work on one core, the first strokes on this
-    # shared virtual machine ran up to twice as long and came down over four or five (the
-    # 500-vertex stroke on the 221k sphere: 2.5, 2.1, 2.0, 2.0, 1.8 ms): the idle second
-    # core coming back, not the work.
+    # untimed ones, and not before ``warmup_seconds`` of them.  After a peer's seconds of
+    # work on one core, the first strokes on this shared virtual machine ran up to three
+    # times as long and came down over about ten (the 500-vertex stroke on the 221k
+    # sphere after 5 s of sorting: 6.3, 3.7, 3.6, 3.2, 2.9, 2.9, 2.7, 2.7, 2.5, 2.7 ms,
+    # 1.7 before), on one thread as on two and with no page faults: the machine's state,
+    # not the work.  A brush stroke is dozens of drags a second; so is a playback.
     warmup: int = 3
+    warmup_seconds: float = 0.25
     peer_budget: float = 20.0  # seconds of repeats per peer step before stopping
     trace_sample: int = 400
     subprocess: bool = True
@@ -102,10 +105,14 @@ QUICK = Config(spheres=(24, 96), real=("koala",), repeats=3, drag_repeats=5, pee
 
 # ---------------------------------------------------------------------------- timing
 
-def repeat(fn, n: int, *, warmup: int = 1, budget: float | None = None):
-    """(median seconds, all runs) of ``fn()`` after ``warmup`` calls; stops early past ``budget`` s."""
-    for _ in range(warmup):
+def repeat(fn, n: int, *, warmup: int = 1, warmup_seconds: float = 0.0, budget: float | None = None):
+    """(median seconds, all runs) of ``fn()`` after ``warmup`` calls and at least
+    ``warmup_seconds`` of them; stops early past ``budget`` s."""
+    t_end = time.perf_counter() + warmup_seconds
+    k = 0
+    while k < warmup or (k > 0 and time.perf_counter() < t_end):
         fn()
+        k += 1
     if n >= 3:
         gc.collect()
     times = []
@@ -281,6 +288,7 @@ def measure_geodesic_prepare(peer, P, handle, cfg) -> dict:
 def measure_region(w, mesh, P, d, label, count, peers, prep, cfg, log) -> dict:
     r = BM.radius_for_count(P, w.handle, count)
     row = {"region": label, "radius": r}
+    warm = {"warmup": cfg.warmup, "warmup_seconds": cfg.warmup_seconds}  # untimed runs first, for all alike
 
     # Each stroke hands over positions that differ from the last (by a scale of 1e-12),
     # so nothing can be reused on the grounds that the positions did not change.  They
@@ -295,11 +303,11 @@ def measure_region(w, mesh, P, d, label, count, peers, prep, cfg, log) -> dict:
         calls[0] += 1
         return ms.DeformationSpace(mesh.with_positions(frames[calls[0] % 2]), w.handle, r).displace(d)
 
-    t_stroke, runs = repeat(stroke, cfg.repeats, warmup=cfg.warmup)
+    t_stroke, runs = repeat(stroke, cfg.repeats, **warm)
     space = ms.DeformationSpace(mesh.with_positions(P), w.handle, r)
     res = space.displace(d)
     A = int(res.active.size)
-    t_drag, druns = repeat(lambda: space.displace(d), cfg.drag_repeats, warmup=cfg.warmup)
+    t_drag, druns = repeat(lambda: space.displace(d), cfg.drag_repeats, **warm)
     row.update({"n_active": A, "active_fraction": A / w.n_vertices, "stroke": t_stroke, "stroke_runs": runs,
                 "drag": t_drag, "drag_runs": druns, "stroke_per_active": t_stroke / A, "drag_per_active": t_drag / A,
                 "status_counts": np.bincount(np.asarray(getattr(res, "status", []), np.int64), minlength=3).tolist()})
@@ -307,18 +315,18 @@ def measure_region(w, mesh, P, d, label, count, peers, prep, cfg, log) -> dict:
         row["profile"] = profile_stroke(stroke)
         row["drag_profile"] = profile_stroke(lambda: space.displace(d))
 
-    t_region, _ = repeat(lambda: numpy_region(P, w.handle, r), cfg.drag_repeats, warmup=cfg.warmup)
+    t_region, _ = repeat(lambda: numpy_region(P, w.handle, r), cfg.drag_repeats, **warm)
     active, wts = numpy_region(P, w.handle, r)
     row["numpy_region"] = t_region
     moved = np.linalg.norm(res.displacement, axis=1)
     row["peers"] = {}
     for name, peer in peers.items():
         pr = {}
-        t_md, _ = repeat(lambda: peer.mouse_down(w.handle, active, wts, d), 3, warmup=cfg.warmup)
+        t_md, _ = repeat(lambda: peer.mouse_down(w.handle, active, wts, d), 3, **warm)
         pr["mouse_down"] = t_md
         if name == "geodesic":
             per_trace, n_traced = peer.trace_sample(d, cfg.trace_sample)
-            t_vec, _ = repeat(lambda: peer._vectors(d), 3, warmup=cfg.warmup)
+            t_vec, _ = repeat(lambda: peer._vectors(d), 3, **warm)
             pr.update({"per_trace": per_trace, "traced": n_traced, "extrapolated": n_traced < A,
                        "drag": t_vec + per_trace * A})
             pr["stroke"] = prep[name]["seconds"] + prep[name]["transport"] + t_region + t_md + pr["drag"]
@@ -326,7 +334,7 @@ def measure_region(w, mesh, P, d, label, count, peers, prep, cfg, log) -> dict:
             Q = peer.drag(d, rows)
             same = np.array_equal(active, res.active)
         else:
-            t_drag_p, _ = repeat(lambda: peer.drag(d), cfg.drag_repeats, warmup=cfg.warmup, budget=cfg.peer_budget)
+            t_drag_p, _ = repeat(lambda: peer.drag(d), cfg.drag_repeats, **warm, budget=cfg.peer_budget)
             pr["drag"] = t_drag_p
             pr["stroke"] = prep.get(name, {}).get("seconds", 0.0) + t_region + t_md + t_drag_p
             rows = np.arange(A)

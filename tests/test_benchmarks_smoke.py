@@ -10,6 +10,7 @@ import importlib.util
 import json
 import pathlib
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -33,7 +34,17 @@ def bench(monkeypatch):
 def tiny_config(speed, **kw):
     return dataclasses.replace(speed.QUICK, spheres=(4,), real=(), fractions=(("small", 0.05), ("large", 0.35)),
                                fixed_count=20, repeats=1, drag_repeats=1, peer_budget=1.0, trace_sample=5,
-                               subprocess=False, label="smoke", **kw)
+                               subprocess=False, warmup_seconds=0.0, label="smoke", **kw)
+
+
+def test_repeat_warms_up_for_a_count_and_a_time(bench):
+    calls = []
+    median, runs = bench.repeat(lambda: calls.append(time.perf_counter()), 2, warmup=1, warmup_seconds=0.05)
+    assert len(runs) == 2 and len(calls) > 3  # the timed two, after untimed ones for 50 ms
+    assert calls[-2] - calls[0] >= 0.045 and median >= 0  # the first timed call comes after them
+    calls.clear()
+    bench.repeat(lambda: calls.append(1), 2, warmup=3)
+    assert len(calls) == 5
 
 
 def test_generators(bench):
