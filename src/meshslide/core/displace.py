@@ -574,6 +574,7 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                 creased = False
                 result_status = STATUS_STALLED
                 steps = 0
+                nf = fnormal(P, face_normals, face_offsets, face_vertices, f)  # the face's normal, handed on
                 while True:
                     s = face_offsets[f]
                     n = face_offsets[f + 1] - s
@@ -630,10 +631,11 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                         result_status = STATUS_BOUNDARY
                         break
                     g = corner_face[tw]
-                    if dot3(fnormal(P, face_normals, face_offsets, face_vertices, f),
-                            fnormal(P, face_normals, face_offsets, face_vertices, g)) < CREASE_COS:
+                    ng = fnormal(P, face_normals, face_offsets, face_vertices, g)
+                    if dot3(nf, ng) < CREASE_COS:
                         creased = True
                     f = g
+                    nf = ng
                     entry = tw
                     t_entry = best_t
                     steps += 1
