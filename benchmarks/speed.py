@@ -107,14 +107,19 @@ QUICK = Config(spheres=(24, 96), real=("koala",), repeats=3, drag_repeats=5, pee
 
 def repeat(fn, n: int, *, warmup: int = 1, warmup_seconds: float = 0.0, budget: float | None = None):
     """(median seconds, all runs) of ``fn()`` after ``warmup`` calls and at least
-    ``warmup_seconds`` of them; stops early past ``budget`` s."""
+    ``warmup_seconds`` of them; stops early past ``budget`` s.
+
+    The garbage is collected before the untimed runs, not after them: in a process
+    holding as many objects as this one, the ten strokes after a ``gc.collect()`` ran
+    up to twice as long (500 vertices on the 221k sphere: 2.5, 2.2, 1.9 ... 1.3 ms), and
+    that was the first half of every small region's timed runs."""
+    if n >= 3:
+        gc.collect()
     t_end = time.perf_counter() + warmup_seconds
     k = 0
     while k < warmup or (k > 0 and time.perf_counter() < t_end):
         fn()
         k += 1
-    if n >= 3:
-        gc.collect()
     times = []
     for _ in range(max(int(n), 1)):
         t0 = time.perf_counter()
