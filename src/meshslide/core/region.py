@@ -105,9 +105,10 @@ def ball_region(P, referenced, handle, radius):
     """The referenced vertices closer than ``radius`` to the handle in 3D, in id order, and
     their distances, and the first vertex with a coordinate that is not finite (-1 if
     none; then only checked for overflow, see :func:`~meshslide.mesh.mesh.check_finite`):
-    one pass over the positions, which on a large mesh is the memory's speed (as numpy,
-    the distance array, mask and gathers of a 221k-vertex mesh took 6 ms; this takes
-    0.3 ms).  Serial: two threads measured no faster, for the same memory."""
+    one pass over the positions (as numpy, the distance array, mask and gathers of a
+    221k-vertex mesh took 6 ms; this takes 0.3 ms, about 1.5 ns a vertex: numba does not
+    vectorise the stride-3 reads, and blocks of squared distances filtered before the
+    scalar pass measured no faster).  Serial: two threads measured no faster."""
     V = P.shape[0]
     x0 = P[handle, 0]
     y0 = P[handle, 1]
