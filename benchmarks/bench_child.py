@@ -97,9 +97,17 @@ def threads(args: dict) -> dict:
     mesh = ms.Mesh(data["V"], data["F"])
     h, r, d = int(args["handle"]), float(args["radius"]), np.asarray(args["d"], np.float64)
     P = np.array(mesh.vertices)
+    # New positions each stroke, handed over read-only, as in the in-process runs (a copy
+    # made inside the timed stroke was 0.4 ms of serial work on the 221k sphere that the
+    # in-process runs do not time).
+    frames = [np.array(P), P * (1.0 + 1e-12)]
+    for f in frames:
+        f.setflags(write=False)
+    calls = [0]
 
     def stroke():
-        return ms.DeformationSpace(mesh.with_positions(P.copy()), h, r).displace(d)
+        calls[0] += 1
+        return ms.DeformationSpace(mesh.with_positions(frames[calls[0] % 2]), h, r).displace(d)
 
     stroke()  # warm up (load the kernels)
     strokes, drags = [], []
