@@ -188,9 +188,10 @@ def _beyond_box(n, cx, cy, tx, ty):
     :func:`locate_in_face` cannot find it inside: by more than 1e-6 of the box's size.
     Face coordinates within ``EPS`` of the face put a point within about ``10 EPS`` of the
     box's size of the box, and a solver's answer further off fails its residual check, so
-    the answer is the same; the box costs a tenth of an inverse bilinear map, and most
-    faces tried are the wrong ones (the ring's other faces, the faces a walk crosses: a
-    tenth of a drag on the koala).  NaN corners never reject (nor are they ever inside)."""
+    the answer is the same.  Most faces tried are the wrong ones (the ring's other faces,
+    the faces a walk crosses), and the box is a few comparisons where a quad's inverse
+    bilinear map is a square root and Newton steps (on triangles it saves nothing
+    measurable).  NaN corners never reject (nor are they ever inside)."""
     x0 = cx[0]
     x1 = cx[0]
     y0 = cy[0]
@@ -466,7 +467,8 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                 h0 = vertex_corners[vertex_offsets[p]]
                 # The chart's vertices and coordinates are rows c0 to c1, passed as bounds:
                 # a view of them, and of the basis, costs an atomic reference count each in
-                # a parallel loop (four views a vertex were a fifth of an in-ring locate).
+                # a parallel loop (four views a vertex, with the bounding boxes below: a drag
+                # on a quad mesh 10 % faster).
                 c0 = chart_offsets[i]
                 c1 = chart_offsets[i + 1]
                 if tx == 0.0 and ty == 0.0:
