@@ -277,6 +277,41 @@ def test_engine_finds_the_quad_preimage_inside_the_square():
                         f"engine (u, v, inside) = {misses[0][3]}")
 
 
+def test_bounding_box_never_turns_away_a_point_the_face_holds():
+    """The locate tries a projected face's bounding box before locating in it: a target
+    the box turns away must be one the face does not hold, on triangles, quads (convex,
+    concave, bow ties, nearly degenerate) and n-gons, for targets inside, on the rim and
+    just outside, where the face coordinates' tolerance decides."""
+    D = pytest.importorskip("meshslide.core.displace")
+    rng = np.random.default_rng(11)
+    checked = held = 0
+    for trial in range(3000):
+        n = (3, 4, 4, 5, 6)[trial % 5]
+        c = rng.normal(size=(n, 2)) * 10.0 ** rng.uniform(-3, 3)
+        if trial % 7 == 0:
+            c[1] = c[0] + 1e-9 * rng.normal(size=2) * np.abs(c).max()  # a nearly degenerate edge
+        k = rng.integers(n)
+        # A corner, a point on an edge, and points near them by the tolerance's order.
+        edge = c[k] + rng.uniform() * (c[(k + 1) % n] - c[k])
+        size = np.ptp(c, axis=0).sum()
+        for t in (c[k], edge, edge + size * 1e-11 * rng.normal(size=2), edge + size * 1e-7 * rng.normal(size=2),
+                  c.mean(axis=0), rng.uniform(c.min(axis=0), c.max(axis=0))):
+            cx, cy = c[:, 0].copy(), c[:, 1].copy()
+            inside = D.locate_in_face(n, cx, cy, float(t[0]), float(t[1]), False)[2]
+            turned_away = D._beyond_box(n, cx, cy, float(t[0]), float(t[1]))
+            checked += 1
+            held += inside
+            assert not (inside and turned_away), (f"the box turned away a point the {n}-gon holds: corners {c.tolist()}, "
+                                                  f"target {t.tolist()}")
+    assert held > checked // 4  # the cases do reach inside the faces
+    # Far outside is turned away, and a NaN corner never makes a face hold anything.
+    sq = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    assert D._beyond_box(4, sq[:, 0].copy(), sq[:, 1].copy(), 1.001, 0.5)
+    assert not D._beyond_box(4, sq[:, 0].copy(), sq[:, 1].copy(), 1.0 + 1e-8, 0.5)
+    sq[2, 0] = np.nan
+    assert not D.locate_in_face(4, sq[:, 0].copy(), sq[:, 1].copy(), 0.5, 0.5, False)[2]
+
+
 def test_naive_primitives():
     """The naive building blocks on cases with known answers."""
     # Rodrigues: the minimal rotation takes n1 to n2 and keeps n1 x n2.

@@ -191,7 +191,7 @@ def _beyond_box(n, cx, cy, tx, ty):
     the answer is the same.  Most faces tried are the wrong ones (the ring's other faces,
     the faces a walk crosses), and the box is a few comparisons where a quad's inverse
     bilinear map is a square root and Newton steps (on triangles it saves nothing
-    measurable).  NaN corners never reject (nor are they ever inside)."""
+    measurable).  A face with a NaN corner holds nothing, turned away or not."""
     x0 = cx[0]
     x1 = cx[0]
     y0 = cy[0]
