@@ -6,8 +6,9 @@ Writes ``speed.md`` (the tables, with each target of the issue marked met or not
 ``benchmarks/results/``.  Needs the ``bench`` extra for the peers (potpourri3d,
 libigl; a missing one is skipped and said so) and Pillow for the plot.
 
-What is timed (``time.perf_counter``, the median of several runs after untimed ones: three
-for what is timed per region, one for the connectivity and the peers' per-mesh preparation):
+What is timed (``time.perf_counter``, the median of several runs after untimed ones: for
+what is timed per region at least three and at least 0.25 s of them, after the garbage is
+collected; one for the connectivity and the peers' per-mesh preparation):
 
 stroke
     Everything a brush stroke or an animation frame redoes when the positions change.
@@ -637,8 +638,9 @@ def write_markdown(results: dict, cfg: Config, path: pathlib.Path) -> str:
 
     L += ["", "## meshslide", "",
           "stroke = `with_positions` + `DeformationSpace` + `displace`; drag = one `displace`; "
-          "connectivity (`ms.Mesh`, once per topology) apart.  Medians; the fastest run beside them shows the "
-          "spread on a shared machine.", "",
+          "connectivity (`ms.Mesh`, once per topology) apart.  Medians of the timed runs, which follow untimed "
+          f"ones (at least {cfg.warmup}, and at least {cfg.warmup_seconds:g} s of them; the peers' alike); the "
+          "fastest run beside them shows the spread on a shared machine.", "",
           "| mesh | vertices | region | active | connectivity | stroke | stroke, fastest run | drag | drag, fastest run "
           "| stroke / active | drag / active |",
           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
