@@ -297,7 +297,9 @@ def test_bounding_box_never_turns_away_a_point_the_face_holds():
         for t in (c[k], edge, edge + size * 1e-11 * rng.normal(size=2), edge + size * 1e-7 * rng.normal(size=2),
                   c.mean(axis=0), rng.uniform(c.min(axis=0), c.max(axis=0))):
             cx, cy = c[:, 0].copy(), c[:, 1].copy()
-            inside = D.locate_in_face(n, cx, cy, float(t[0]), float(t[1]), False)[2]
+            # With clamp the face's map is solved whatever the box says, and ``inside`` is
+            # decided before the coordinates are clamped.
+            inside = D.locate_in_face(n, cx, cy, float(t[0]), float(t[1]), True)[2]
             turned_away = D._beyond_box(n, cx, cy, float(t[0]), float(t[1]))
             checked += 1
             held += inside
@@ -308,6 +310,9 @@ def test_bounding_box_never_turns_away_a_point_the_face_holds():
     sq = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
     assert D._beyond_box(4, sq[:, 0].copy(), sq[:, 1].copy(), 1.001, 0.5)
     assert not D._beyond_box(4, sq[:, 0].copy(), sq[:, 1].copy(), 1.0 + 1e-8, 0.5)
+    assert D.locate_in_face(4, sq[:, 0].copy(), sq[:, 1].copy(), 1.001, 0.5, False) == (0.0, 0.0, False)
+    u, v, inside = D.locate_in_face(4, sq[:, 0].copy(), sq[:, 1].copy(), 0.25, 0.5, False)
+    assert inside and abs(u - 0.25) + abs(v - 0.5) < 1e-12
     sq[2, 0] = np.nan
     assert not D.locate_in_face(4, sq[:, 0].copy(), sq[:, 1].copy(), 0.5, 0.5, False)[2]
 

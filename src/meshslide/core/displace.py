@@ -60,8 +60,12 @@ def locate_in_face(n, cx, cy, tx, ty, clamp):
     """Face coordinates ``(u, v, inside)`` of the chart point ``(tx, ty)`` in a projected face.
 
     With ``clamp`` the coordinates are forced into the face even when the point is outside
-    (used where a walk stops on an edge or gives up).
+    (used where a walk stops on an edge or gives up).  Without, a point far outside the
+    face's bounding box (:func:`_beyond_box`) is ``(0, 0, False)`` at once: the coordinates
+    of a point outside are not read.
     """
+    if not clamp and _beyond_box(n, cx, cy, tx, ty):
+        return 0.0, 0.0, False
     if n == 3:
         u, v = barycentric(tx, ty, cx[0], cy[0], cx[1], cy[1], cx[2], cy[2])
         if not (u == u and v == v):
@@ -177,15 +181,13 @@ def _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty):
     for j in range(n):
         cx[j] = chart_uv[ring_slots[r + j], 0]
         cy[j] = chart_uv[ring_slots[r + j], 1]
-    if _beyond_box(n, cx, cy, tx, ty):
-        return 0.0, 0.0, False
     return locate_in_face(n, cx, cy, tx, ty, False)
 
 
 @kernel(nrt=False)
 def _beyond_box(n, cx, cy, tx, ty):
     """Whether the chart point is so far outside the projected face's bounding box that
-    :func:`locate_in_face` cannot find it inside: by more than 1e-6 of the box's size.
+    the face's own map cannot find it inside: by more than 1e-6 of the box's size.
     Face coordinates within ``EPS`` of the face put a point within about ``10 EPS`` of the
     box's size of the box, and a solver's answer further off fails its residual check, so
     the answer is the same.  Most faces tried are the wrong ones (the ring's other faces,
@@ -585,8 +587,7 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                                         chart_uv, c0, c1, grow_v, grow_uv, n_grow, cx, cy, fresh, failed, creased,
                                         keep_v, keep_xy, keep_ok, keep_n, i, cache_ids, cache_normals)
                     if entry >= 0:
-                        u, v, inside = (0.0, 0.0, False) if _beyond_box(n, cx, cy, tx, ty) else locate_in_face(
-                            n, cx, cy, tx, ty, False)
+                        u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
                         if inside:
                             face_out[i] = f
                             coords_out[i, 0] = u
