@@ -91,18 +91,14 @@ def threads(args: dict) -> dict:
     import numpy as np
     import numba
 
+    import bench_meshes  # beside this file, on the path as the script's folder
     import meshslide as ms
 
     data = np.load(args["mesh"])
     mesh = ms.Mesh(data["V"], data["F"])
     h, r, d = int(args["handle"]), float(args["radius"]), np.asarray(args["d"], np.float64)
     P = np.array(mesh.vertices)
-    # New positions each stroke, handed over read-only, as in the in-process runs (a copy
-    # made inside the timed stroke was 0.4 ms of serial work on the 221k sphere that the
-    # in-process runs do not time).
-    frames = [np.array(P), P * (1.0 + 1e-12)]
-    for f in frames:
-        f.setflags(write=False)
+    frames = bench_meshes.stroke_frames(P)  # as the in-process runs hand them over
     calls = [0]
 
     def stroke():

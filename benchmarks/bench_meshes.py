@@ -29,7 +29,7 @@ REAL_MESHES = {
 }
 
 __all__ = ["quad_sphere", "catmull_clark", "fan_triangles", "radius_for_count", "nearest_vertex",
-           "REAL_MESHES", "real_mesh_path"]
+           "stroke_frames", "REAL_MESHES", "real_mesh_path"]
 
 
 def quad_sphere(n: int):
@@ -179,6 +179,21 @@ def radius_for_count(V, handle: int, count: int, referenced=None) -> float:
     if count == d.size:
         return float(part[-1] * 1.000001 + 1e-12)
     return float(0.5 * (part[count - 1] + part[count]))
+
+
+def stroke_frames(P) -> list:
+    """The positions the benchmark's strokes take turns to hand over: two read-only copies
+    of ``P``, one scaled by ``1 + 1e-12``.
+
+    Each stroke hands over positions that differ from the last, so nothing can be reused
+    on the grounds that the positions did not change.  They are read-only, as a brush
+    hands over its last result's positions and a deformer a frame it has read:
+    ``with_positions`` then shares them instead of copying (a copy made inside the timed
+    stroke was 0.4 ms of serial work on the 221k sphere)."""
+    frames = [np.array(P, dtype=np.float64), np.asarray(P, dtype=np.float64) * (1.0 + 1e-12)]
+    for f in frames:
+        f.setflags(write=False)
+    return frames
 
 
 def nearest_vertex(V, point) -> int:

@@ -296,13 +296,7 @@ def measure_region(w, mesh, P, d, label, count, peers, prep, cfg, log) -> dict:
     row = {"region": label, "radius": r}
     warm = {"warmup": cfg.warmup, "warmup_seconds": cfg.warmup_seconds}  # untimed runs first, for all alike
 
-    # Each stroke hands over positions that differ from the last (by a scale of 1e-12),
-    # so nothing can be reused on the grounds that the positions did not change.  They
-    # are handed over read-only, as a brush hands over its last result's positions and a
-    # deformer a frame it has read: ``with_positions`` then shares them instead of copying.
-    frames = [np.array(P), P * (1.0 + 1e-12)]
-    for f in frames:
-        f.setflags(write=False)
+    frames = BM.stroke_frames(P)
     calls = [0]
 
     def stroke():
