@@ -169,12 +169,11 @@ def test_weights_replace_the_falloff_and_set_the_region():
     assert np.allclose(res.positions[res.active], V[res.active] + w[res.active, None] * [0.02, 0, 0])
 
 
-def test_the_ball_is_the_same_on_one_thread_and_in_runs_a_thread():
-    """The ball's pass (serial, or split in runs of ids joined in order) finds exactly the
-    referenced vertices nearer than the radius, in id order, whatever the number of runs
-    and wherever the runs and its blocks of vertices end; and the first vertex that is
-    not finite, including one that sits in a run of its own or in a block with a find."""
-    from meshslide.core.region import BALL_BLOCK, _ball_parallel, _ball_serial
+def test_the_ball_finds_exactly_the_vertices_inside_wherever_its_blocks_end():
+    """The ball's pass tests blocks of vertices before it scans them: it finds exactly the
+    referenced vertices nearer than the radius, in id order, and the first vertex that is
+    not finite, wherever they sit in a block, alone or beside a find."""
+    from meshslide.core.region import BALL_BLOCK, ball_region
 
     rng = np.random.default_rng(3)
     P = rng.normal(size=(5 * BALL_BLOCK + 7, 3))
@@ -182,18 +181,17 @@ def test_the_ball_is_the_same_on_one_thread_and_in_runs_a_thread():
     d = np.linalg.norm(P - P[11], axis=1)
     for radius in (1e-9, 0.8, 1.5, 10.0):
         want = np.flatnonzero((d < radius) & referenced)
-        for ids, dist, bad in [_ball_serial(P, referenced, 11, radius)] + [
-                _ball_parallel(P, referenced, 11, radius, n) for n in (1, 2, 3, 7, P.shape[0])]:
-            assert np.array_equal(ids, want) and np.array_equal(dist, d[want]) and bad == -1
-    for where in ([2 * BALL_BLOCK + 3], [P.shape[0] - 1], [BALL_BLOCK - 1, 4 * BALL_BLOCK]):
+        ids, dist, bad = ball_region(P, referenced, 11, radius)
+        assert np.array_equal(ids, want) and np.array_equal(dist, d[want]) and bad == -1
+    everything = np.ones(P.shape[0], bool)
+    for where in ([2 * BALL_BLOCK + 3], [P.shape[0] - 1], [BALL_BLOCK - 1, 4 * BALL_BLOCK], [12, 3 * BALL_BLOCK]):
         Q = P.copy()
         Q[where[0], 1] = np.nan
         for w in where[1:]:
             Q[w, 2] = -np.inf
         near = np.flatnonzero(np.linalg.norm(Q - Q[11], axis=1) < 1.5)  # the NaN row is not in it
-        for ids, dist, bad in [_ball_serial(Q, np.ones(len(Q), bool), 11, 1.5)] + [
-                _ball_parallel(Q, np.ones(len(Q), bool), 11, 1.5, n) for n in (2, 5, 9)]:
-            assert np.array_equal(ids, near) and bad == where[0]
+        ids, dist, bad = ball_region(Q, everything, 11, 1.5)
+        assert np.array_equal(ids, near) and bad == where[0]
 
 
 def test_a_slide_off_an_open_boundary_stops_on_it():

@@ -6,7 +6,7 @@ import heapq
 
 import numpy as np
 
-from .._jit import get_num_threads, kernel, launch_seconds, prange
+from .._jit import kernel
 from ..errors import SlideError, first_ids
 from ..mesh.mesh import check_finite
 from .falloff import Falloff, evaluate_falloff
@@ -15,7 +15,6 @@ from .geometry import characteristic, norm3
 __all__ = ["check_handle", "support_region", "surface_distances", "REGIONS"]
 
 REGIONS = ("ball", "surface")
-BALL_VERTEX_SECONDS = 1.2e-9  # the ball's pass on one thread, a vertex (see ball_region)
 
 
 @kernel
@@ -104,20 +103,32 @@ def surface_distances(P, face_offsets, face_vertices, corner_face, vertex_offset
 BALL_BLOCK = 64  # vertices the ball's pass tests at once (see _ball_run)
 
 
-@kernel(nrt=False)
-def _ball_run(P, referenced, x0, y0, z0, radius, lo, hi, ids, dist):
-    """The ball's pass over ids ``lo`` to ``hi``: its finds written from ``ids[lo]`` and
-    ``dist[lo]`` on; returns their count and the first id with a coordinate that is not
-    finite (-1 if none)."""
+@kernel
+def ball_region(P, referenced, handle, radius):
+    """The referenced vertices closer than ``radius`` to the handle in 3D, in id order, and
+    their distances, and the first vertex with a coordinate that is not finite (-1 if
+    none; then only checked for overflow, see :func:`~meshslide.mesh.mesh.check_finite`).
+
+    One pass over the positions.  As numpy, the distance array, mask and gathers of a
+    221k-vertex mesh took 6 ms; this takes 0.27 ms, about 1.2 ns a vertex, where
+    ``numpy.sum`` reads the same positions in 0.18 ms.  Serial: split in a run of ids a
+    thread it took 0.18 ms alone, but no less in a stroke, whose first parallel loop
+    then waits for the second thread to wake."""
+    V = P.shape[0]
+    x0 = P[handle, 0]
+    y0 = P[handle, 1]
+    z0 = P[handle, 2]
     r2 = radius * radius * 1.0000001  # squares first, with a margin; the root is compared for the few
-    n = lo
+    ids = np.empty(V, np.int64)
+    dist = np.empty(V)
+    n = 0
     bad = -1
-    for b0 in range(lo, hi, BALL_BLOCK):
-        b1 = min(hi, b0 + BALL_BLOCK)
+    for b0 in range(0, V, BALL_BLOCK):
+        b1 = min(V, b0 + BALL_BLOCK)
         # A block first asks only whether any of its vertices is inside or not finite,
-        # with no branch a vertex: LLVM vectorises that loop (gathers), the scalar pass
-        # it spares runs only where it is.  221k vertices, one thread: 0.40 -> 0.27 ms
-        # (blocks of 8: 0.34, 16: 0.31, 32: 0.28, 128: 0.27).
+        # with no branch a vertex: LLVM vectorises that loop (gathers), and the scalar
+        # pass it spares runs only where it is.  221k vertices: 0.40 -> 0.27 ms (blocks
+        # of 8: 0.34, 16: 0.31, 32: 0.28, 128: 0.27).
         flag = False
         for v in range(b0, b1):
             dx = P[v, 0] - x0
@@ -141,57 +152,7 @@ def _ball_run(P, referenced, x0, y0, z0, radius, lo, hi, ids, dist):
                         n += 1
             elif not q < np.inf and bad < 0:  # a NaN or an infinity (or an overflow) on the way
                 bad = v
-    return n - lo, bad
-
-
-@kernel
-def _ball_serial(P, referenced, handle, radius):
-    ids = np.empty(P.shape[0], np.int64)
-    dist = np.empty(P.shape[0])
-    n, bad = _ball_run(P, referenced, P[handle, 0], P[handle, 1], P[handle, 2], radius, 0, P.shape[0], ids, dist)
     return ids[:n].copy(), dist[:n].copy(), bad
-
-
-@kernel(parallel=True)
-def _ball_parallel(P, referenced, handle, radius, n_chunks):
-    V = P.shape[0]
-    step = (V + n_chunks - 1) // n_chunks
-    ids = np.empty(V, np.int64)
-    dist = np.empty(V)
-    found = np.zeros(n_chunks, np.int64)
-    first_bad = np.full(n_chunks, -1, np.int64)
-    for c in prange(n_chunks):
-        found[c], first_bad[c] = _ball_run(P, referenced, P[handle, 0], P[handle, 1], P[handle, 2], radius,
-                                           c * step, min(V, (c + 1) * step), ids, dist)
-    out_ids = np.empty(found.sum(), np.int64)
-    out_d = np.empty(out_ids.size)
-    k = 0
-    bad = -1
-    for c in range(n_chunks):
-        out_ids[k:k + found[c]] = ids[c * step:c * step + found[c]]
-        out_d[k:k + found[c]] = dist[c * step:c * step + found[c]]
-        k += found[c]
-        if bad < 0:
-            bad = first_bad[c]
-    return out_ids, out_d, bad
-
-
-def ball_region(P, referenced, handle, radius):
-    """The referenced vertices closer than ``radius`` to the handle in 3D, in id order, and
-    their distances, and the first vertex with a coordinate that is not finite (-1 if
-    none; then only checked for overflow, see :func:`~meshslide.mesh.mesh.check_finite`).
-
-    One pass over the positions.  As numpy, the distance array, mask and gathers of a
-    221k-vertex mesh took 6 ms; the pass takes 0.27 ms on one thread, about 1.2 ns a
-    vertex (:func:`_ball_run`; ``numpy.sum`` reads the same positions in 0.18 ms).  Where the second thread saves
-    more than twice a launch, the ids are split in a run a thread, joined in order (so
-    the result does not depend on the count): 0.21 ms on two threads.  Below that the
-    pass runs serial, with no parallel dispatch (which, with threads_for, cost 11 us a
-    call: the pass itself on a 3.5k-vertex mesh)."""
-    n = get_num_threads()
-    if n > 1 and P.shape[0] * BALL_VERTEX_SECONDS * (1.0 - 1.0 / n) > 2.0 * launch_seconds(n):
-        return _ball_parallel(P, referenced, handle, radius, n)
-    return _ball_serial(P, referenced, handle, radius)
 
 
 def check_handle(mesh, handle) -> int:
