@@ -169,12 +169,13 @@ def test_weights_replace_the_falloff_and_set_the_region():
     assert np.allclose(res.positions[res.active], V[res.active] + w[res.active, None] * [0.02, 0, 0])
 
 
-def test_the_ball_finds_exactly_the_vertices_inside_wherever_its_blocks_end():
-    """The ball's pass tests blocks of vertices before it scans them: it finds exactly the
-    referenced vertices nearer than the radius, in id order, and the first vertex that is
-    not finite, wherever they sit in a block, alone or beside a find."""
-    from meshslide.core.region import BALL_BLOCK, ball_region
+def test_the_ball_finds_exactly_the_vertices_inside_and_the_first_that_is_not_finite():
+    """The ball's pass finds exactly the referenced vertices nearer than the radius, in
+    id order, with their distances, and the first vertex that is not finite (a NaN
+    before an infinity, at either end, beside the handle)."""
+    from meshslide.core.region import ball_region
 
+    BALL_BLOCK = 64
     rng = np.random.default_rng(3)
     P = rng.normal(size=(5 * BALL_BLOCK + 7, 3))
     referenced = rng.random(P.shape[0]) > 0.1

@@ -100,9 +100,6 @@ def surface_distances(P, face_offsets, face_vertices, corner_face, vertex_offset
     return out_ids, out_d
 
 
-BALL_BLOCK = 64  # vertices the ball's pass tests at once (see _ball_run)
-
-
 @kernel
 def ball_region(P, referenced, handle, radius):
     """The referenced vertices closer than ``radius`` to the handle in 3D, in id order, and
@@ -110,11 +107,16 @@ def ball_region(P, referenced, handle, radius):
     none; then only checked for overflow, see :func:`~meshslide.mesh.mesh.check_finite`).
 
     One pass over the positions.  As numpy, the distance array, mask and gathers of a
-    221k-vertex mesh took 6 ms; this takes 0.27 ms, about 1.2 ns a vertex, where
-    ``numpy.sum`` reads the same positions in 0.18 ms.  Serial: split in a run of ids a
-    thread it took 0.18 ms alone, but no less in a stroke, whose first parallel loop
-    then waits for the second thread to wake."""
+    221k-vertex mesh took 6 ms; this takes 0.26 ms, about 1.2 ns a vertex, where
+    ``numpy.sum`` reads the same positions in 0.18 ms.  What made it faster, measured
+    side by side on that mesh: reading the flat array at ``3 v`` (0.34 -> 0.26 ms with
+    the test below); blocks of 64 vertices tested branch-free first, which LLVM
+    vectorises with gathers, were 0.31, and slower than the plain loop on the koala,
+    whose ids scatter a region over many blocks.  Serial: split in a run of ids a thread
+    it took 0.18 ms alone, but no less in a stroke, whose first parallel loop then waits
+    for the second thread to wake."""
     V = P.shape[0]
+    flat = P.reshape(-1)
     x0 = P[handle, 0]
     y0 = P[handle, 1]
     z0 = P[handle, 2]
@@ -123,35 +125,22 @@ def ball_region(P, referenced, handle, radius):
     dist = np.empty(V)
     n = 0
     bad = -1
-    for b0 in range(0, V, BALL_BLOCK):
-        b1 = min(V, b0 + BALL_BLOCK)
-        # A block first asks only whether any of its vertices is inside or not finite,
-        # with no branch a vertex: LLVM vectorises that loop (gathers), and the scalar
-        # pass it spares runs only where it is.  221k vertices: 0.40 -> 0.27 ms (blocks
-        # of 8: 0.34, 16: 0.31, 32: 0.28, 128: 0.27).
-        flag = False
-        for v in range(b0, b1):
-            dx = P[v, 0] - x0
-            dy = P[v, 1] - y0
-            dz = P[v, 2] - z0
-            q = dx * dx + dy * dy + dz * dz
-            flag |= (q < r2) | (q >= np.inf) | (q != q)
-        if not flag:
+    for v in range(V):
+        dx = flat[3 * v] - x0
+        dy = flat[3 * v + 1] - y0
+        dz = flat[3 * v + 2] - z0
+        q = dx * dx + dy * dy + dz * dz
+        if q >= r2 and q < np.inf:  # outside and finite: all but a few, one branch
             continue
-        for v in range(b0, b1):
-            dx = P[v, 0] - x0
-            dy = P[v, 1] - y0
-            dz = P[v, 2] - z0
-            q = dx * dx + dy * dy + dz * dz
-            if q < r2:
-                if referenced[v]:
-                    d = np.sqrt(q)
-                    if d < radius:
-                        ids[n] = v
-                        dist[n] = d
-                        n += 1
-            elif not q < np.inf and bad < 0:  # a NaN or an infinity (or an overflow) on the way
-                bad = v
+        if q < r2:
+            if referenced[v]:
+                d = np.sqrt(q)
+                if d < radius:
+                    ids[n] = v
+                    dist[n] = d
+                    n += 1
+        elif bad < 0:  # a NaN or an infinity (or an overflow) on the way
+            bad = v
     return ids[:n].copy(), dist[:n].copy(), bad
 
 
