@@ -267,11 +267,19 @@ def test_surface_distances_are_geodesic_on_the_sphere():
     V, F = Z.quad_sphere(24)
     m = ms.Mesh(V, F)
     t = m.topology
-    ids, dist = surface_distances(V, t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets,
-                                  t.vertex_corners, 100, 0.7)
-    g = np.arccos(np.clip(V[ids] @ V[100], -1, 1))
-    assert dist.max() < 0.7 and g.max() < 0.72
-    assert np.mean(np.abs(dist[1:] - g[1:]) / g[1:]) < 0.005
+    # 0.7: about 400 vertices; 2.0: about 2,500, past the first size of the front's
+    # arrays and of its table of slots, which grow on the way.
+    for radius in (0.7, 2.0):
+        ids, dist = surface_distances(V, t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets,
+                                      t.vertex_corners, 100, radius)
+        g = np.arccos(np.clip(V[ids] @ V[100], -1, 1))
+        assert dist.max() < radius and g.max() < 1.03 * radius
+        assert np.mean(np.abs(dist[1:] - g[1:]) / g[1:]) < 0.005
+        # Settled once each, and every vertex nearer over the sphere by a margin is among them.
+        assert np.unique(ids).size == ids.size
+        all_g = np.arccos(np.clip(V @ V[100], -1, 1))
+        assert set(np.flatnonzero(all_g < 0.98 * radius)) <= set(ids)
+    assert ids.size > 2048
 
 
 # --------------------------------------------------------------------------- quality

@@ -484,7 +484,7 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
     return length, WALK_LOST, f0, f1
 
 
-@kernel
+@kernel(nrt=False)
 def characteristic(P, p, q1, q2, d1, d2):
     """Fast-marching update of ``p`` from the triangle (q1, q2, p) with known distances.
 
@@ -493,9 +493,11 @@ def characteristic(P, p, q1, q2, d1, d2):
     where the characteristic S -> p crosses q1q2 at ``(1-λ) q1 + λ q2``; ``(inf, 0)`` when
     it misses the edge (then the edge updates apply).
     """
-    e = P[q2] - P[q1]
+    # Rows as tuples: ``P[q2] - P[q1]`` made two small arrays a call, most of the time
+    # of the surface region's front.
+    e = tsub(row(P, q2), row(P, q1))
     L = norm3(e)
-    w = P[p] - P[q1]
+    w = tsub(row(P, p), row(P, q1))
     if L == 0.0:
         return np.inf, 0.0
     px = dot3(w, e) / L

@@ -17,6 +17,44 @@ __all__ = ["check_handle", "support_region", "surface_distances", "REGIONS"]
 REGIONS = ("ball", "surface")
 
 
+# The front's vertices get slots in an open-addressing table (ids as keys, linear
+# probing), not a numba dict: the front asks it about six times for every neighbour it
+# updates: 500 vertices 0.58 -> 0.40 ms, 69k on the 221k sphere 134 -> 93 ms, side by
+# side (the rest is the triangle updates' roots and divisions).
+_EMPTY = -1
+
+
+@kernel(nrt=False)
+def _probe(keys, q):
+    """Where vertex ``q`` sits in the table ``keys`` (size a power of two), or the empty
+    place where it would go."""
+    mask = keys.size - 1
+    h = (q * 0x9E3779B1) & mask  # Fibonacci hashing's multiplier; ids are spread, not random
+    while keys[h] != _EMPTY and keys[h] != q:
+        h = (h + 1) & mask
+    return h
+
+
+@kernel(nrt=False)
+def _slot_of(keys, slots, q):
+    """The slot of vertex ``q``, -1 if it has none."""
+    h = _probe(keys, q)
+    return slots[h] if keys[h] == q else -1
+
+
+@kernel
+def _rehash(keys, slots):
+    """The table at twice the size, with the same entries."""
+    k2 = np.full(2 * keys.size, _EMPTY, np.int64)
+    s2 = np.empty(2 * keys.size, np.int64)
+    for h in range(keys.size):
+        if keys[h] != _EMPTY:
+            g = _probe(k2, keys[h])
+            k2[g] = keys[h]
+            s2[g] = slots[h]
+    return k2, s2
+
+
 @kernel
 def surface_distances(P, face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners, handle, radius):
     """Distances over the surface from the handle to every vertex closer than ``radius``.
@@ -26,13 +64,16 @@ def surface_distances(P, face_offsets, face_vertices, corner_face, vertex_offset
     follows the vertices it reaches, never the mesh.  Returns ``(ids, dist)`` in the
     order the front settled them.
     """
-    # Vertices met so far get a slot; slots grow by doubling.
+    # Vertices met so far get a slot; slots grow by doubling, the table before it is half full.
     cap = 1024
     ids = np.empty(cap, np.int64)
     dist = np.empty(cap)
     done = np.empty(cap, np.bool_)
-    slot = dict()
-    slot[handle] = 0
+    keys = np.full(2 * cap, _EMPTY, np.int64)
+    slots = np.empty(2 * cap, np.int64)
+    h0 = _probe(keys, handle)
+    keys[h0] = handle
+    slots[h0] = 0
     ids[0] = handle
     dist[0] = 0.0
     done[0] = False
@@ -57,22 +98,21 @@ def surface_distances(P, face_offsets, face_vertices, corner_face, vertex_offset
             for jj in range(1, m):
                 c = s + (h - s + jj) % m
                 q = face_vertices[c]
-                if q in slot:
-                    iq = slot[q]
+                iq = _slot_of(keys, slots, q)
+                if iq >= 0:
                     if done[iq]:
                         continue
                     best = dist[iq]
                 else:
-                    iq = -1
                     best = np.inf
                 if jj == 1 or jj == m - 1:
                     best = min(best, dist[i] + norm3((P[q, 0] - P[v, 0], P[q, 1] - P[v, 1], P[q, 2] - P[v, 2])))
                 for step in (-1, 1):
                     u = face_vertices[s + (c - s + step) % m]
-                    if u == v or u not in slot:
+                    if u == v:
                         continue
-                    iu = slot[u]
-                    if not done[iu]:
+                    iu = _slot_of(keys, slots, u)
+                    if iu < 0 or not done[iu]:
                         continue
                     dd, lam = characteristic(P, q, v, u, dist[i], dist[iu])
                     best = min(best, dd)
@@ -83,8 +123,12 @@ def surface_distances(P, face_offsets, face_vertices, corner_face, vertex_offset
                         ids = np.concatenate((ids, np.empty(ids.size, np.int64)))
                         dist = np.concatenate((dist, np.empty(dist.size)))
                         done = np.concatenate((done, np.empty(done.size, np.bool_)))
+                    if 2 * (n + 1) > keys.size:
+                        keys, slots = _rehash(keys, slots)
                     iq = n
-                    slot[q] = iq
+                    g = _probe(keys, q)
+                    keys[g] = q
+                    slots[g] = iq
                     ids[iq] = q
                     dist[iq] = np.inf
                     done[iq] = False
