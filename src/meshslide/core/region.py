@@ -19,8 +19,8 @@ REGIONS = ("ball", "surface")
 
 # The front's vertices get slots in an open-addressing table (ids as keys, linear
 # probing), not a numba dict: the front asks it about six times for every neighbour it
-# updates: 500 vertices 0.58 -> 0.40 ms, 69k on the 221k sphere 134 -> 93 ms, side by
-# side (the rest is the triangle updates' roots and divisions).
+# updates (500 vertices: 0.58 -> 0.40 ms, after the update's rows read as tuples took
+# 0.66 -> 0.58; the rest is the triangle updates' roots and divisions).
 _EMPTY = -1
 
 
