@@ -152,13 +152,13 @@ def ball_region(P, referenced, handle, radius):
 
     One pass over the positions.  As numpy, the distance array, mask and gathers of a
     221k-vertex mesh took 6 ms; this takes 0.26 ms, about 1.2 ns a vertex, where
-    ``numpy.sum`` reads the same positions in 0.18 ms.  What made it faster, measured
-    side by side on that mesh: reading the flat array at ``3 v`` (0.34 -> 0.26 ms with
-    the test below); blocks of 64 vertices tested branch-free first, which LLVM
-    vectorises with gathers, were 0.31, and slower than the plain loop on the koala,
-    whose ids scatter a region over many blocks.  Serial: split in a run of ids a thread
-    it took 0.18 ms alone, but no less in a stroke, whose first parallel loop then waits
-    for the second thread to wake."""
+    ``numpy.sum`` reads the same positions in 0.18 ms.  Measured side by side on that
+    mesh: reading the flat array at ``3 v``, and one branch for the vertices outside and
+    finite, took the loop from 0.34 to 0.26 ms; blocks of 64 vertices tested
+    branch-free first, which LLVM vectorises with gathers, took 0.31 ms, and were slower
+    than the plain loop on the koala, whose ids scatter a region over many blocks.
+    Serial: split in a run of ids a thread it took 0.18 ms alone, but no less in a
+    stroke, whose first parallel loop then waits for the second thread to wake."""
     V = P.shape[0]
     flat = P.reshape(-1)
     x0 = P[handle, 0]
