@@ -50,8 +50,9 @@ import threading
 import numpy as np
 
 from .._jit import get_num_threads, kernel, prange, slice_bounds, worker_slices
-from .geometry import (WALK_OK, _turn, characteristic, cross3, cross_face, dot3, min_rotate, norm3, normals_cache,
-                       normal_curve, row, tadd, tcross, tlerp, tscale, tsub, tunit, vnormal, vnormal_cached)
+from .geometry import (WALK_OK, _turn, characteristic, cross3, cross_face, dot3, min_rotate_t, norm3,
+                       normals_cache, normal_curve, row, tadd, tcross, tlerp, tscale, tsub, tunit, vnormal,
+                       vnormal_cached)
 
 TRANSPORT_PAPER = 0
 TRANSPORT_NORMAL_CURVE = 1
@@ -705,13 +706,18 @@ def _upwind_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, 
         dist[seed[k]] = seed_dist[k]
         tentative[seed[k]] = seed_frames[k]
         heapq.heappush(heap, (seed_dist[k], seed[k]))
+    # Rows are read as tuples and frames carried as tuples (min_rotate_t): the same
+    # arithmetic on small arrays made about ten of them a neighbour updated, and took a
+    # 1k-vertex stroke on the koala from 2.8 ms with the fan to 18.6 ms.
     while len(heap) > 0:
         dcur, i = heapq.heappop(heap)
         if done[i] or dcur > dist[i]:
             continue
         done[i] = True
-        frames[i] = tentative[i]
+        frames[i, 0], frames[i, 1], frames[i, 2] = tentative[i, 0], tentative[i, 1], tentative[i, 2]
         v = active[i]
+        nv = row(N, v)
+        fi = row(frames, i)
         # Update the unsettled neighbours of v: every corner round v gives the faces in
         # which v's neighbours sit.
         for k in range(vertex_offsets[v], vertex_offsets[v + 1]):
@@ -724,15 +730,16 @@ def _upwind_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, 
                 ip = local[p]
                 if ip < 0 or done[ip]:
                     continue
+                npp = row(N, p)
                 best = dist[ip]
-                best_f = tentative[ip]
+                best_f = row(tentative, ip)
                 improved = False
                 # Along the edge (only for neighbours joined to v by an edge).
                 if jj == 1 or jj == n - 1:
-                    d = dist[i] + norm3(P[p] - P[v])
+                    d = dist[i] + norm3(tsub(row(P, p), row(P, v)))
                     if d < best:
                         best = d
-                        best_f = min_rotate(frames[i], N[v], N[p])
+                        best_f = min_rotate_t(fi, nv, npp)
                         improved = True
                 # Across the fan triangles (p, v, u) of this face with u settled.
                 for step in (-1, 1):
@@ -743,21 +750,23 @@ def _upwind_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, 
                         continue
                     d, lam = characteristic(P, p, v, u, dist[i], dist[iu])
                     if d < best:
-                        nc = (1.0 - lam) * N[v] + lam * N[u]
+                        nu = row(N, u)
+                        nc = tadd(tscale(1.0 - lam, nv), tscale(lam, nu))
                         L = norm3(nc)
                         if L == 0.0:
                             continue
-                        nc = nc / L
-                        fc = (1.0 - lam) * min_rotate(frames[i], N[v], nc) + lam * min_rotate(frames[iu], N[u], nc)
+                        nc = (nc[0] / L, nc[1] / L, nc[2] / L)
+                        fc = tadd(tscale(1.0 - lam, min_rotate_t(fi, nv, nc)),
+                                  tscale(lam, min_rotate_t(row(frames, iu), nu, nc)))
                         best = d
-                        best_f = min_rotate(fc, nc, N[p])
+                        best_f = min_rotate_t(fc, nc, npp)
                         improved = True
                 if improved:
-                    g, _ = _orthonormal_frame(N[p], best_f)
+                    g = _unit_in_plane(npp, best_f)
                     if norm3(g) == 0.0:
                         continue
                     dist[ip] = best
-                    tentative[ip] = g
+                    tentative[ip, 0], tentative[ip, 1], tentative[ip, 2] = g
                     heapq.heappush(heap, (best, ip))
     return frames, done, dist
 
@@ -796,7 +805,12 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
     if mode == TRANSPORT_UPWIND:
         local = local_ids()
         P = mesh.vertices
-        near = np.flatnonzero(np.linalg.norm(P[active] - P[handle], axis=1) < seed_edges * mesh.mean_edge_length)
+        # Seeds within ``seed_edges`` of the handle's own edges (their mean length): the
+        # mesh's mean edge length, the scale before, was a pass over every edge on every
+        # stroke (14 of a 1k-vertex koala stroke's 18 ms).
+        fan = t.vertex_corners[t.vertex_offsets[handle]:t.vertex_offsets[handle + 1]]
+        e = np.linalg.norm(P[t.face_vertices[t.next_corner[fan]]] - P[handle], axis=1).mean()
+        near = np.flatnonzero(np.linalg.norm(P[active] - P[handle], axis=1) < seed_edges * e)
         f0, ok0, L0 = _normal_curve_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face,
                                            t.next_corner, t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners,
                                            handle, a1, active[near], max_steps, stretch, get_num_threads())
