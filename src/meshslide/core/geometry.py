@@ -238,15 +238,6 @@ def _turn1(v, n1, n2, s, c):
 
 
 @kernel(nrt=False)
-def min_rotate_t(v, n1, n2):
-    """:func:`min_rotate` on tuples, to the same bits."""
-    c = dot3(n1, n2)
-    if c <= -1.0 + 1e-12:
-        return v
-    return _turn1(v, n1, n2, (n1[0] + n2[0], n1[1] + n2[1], n1[2] + n2[2]), c)
-
-
-@kernel(nrt=False)
 def _turn(f0, f1, k, n1, n2):
     """The first ``k`` (0, 1 or 2) of the vectors ``f0``, ``f1`` turned by the minimal
     rotation taking ``n1`` to ``n2`` (tuples; see :func:`min_rotate`)."""
@@ -258,6 +249,12 @@ def _turn(f0, f1, k, n1, n2):
     if k > 1:
         f1 = _turn1(f1, n1, n2, s, c)
     return f0, f1
+
+
+@kernel(nrt=False)
+def min_rotate_t(v, n1, n2):
+    """:func:`min_rotate` on a tuple, to the same bits: :func:`_turn` of the one vector."""
+    return _turn(v, v, 1, n1, n2)[0]
 
 
 @kernel(nrt=False)
