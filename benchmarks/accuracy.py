@@ -1,4 +1,4 @@
-"""Accuracy tables against the continuous reference (SPEC.md), written to
+"""Accuracy tables against the continuous reference (docs/contract.md), written to
 ``benchmarks/results/accuracy.md`` and quoted in ``docs/algorithm.md``.
 
 Run: ``python benchmarks/accuracy.py``.

@@ -1,4 +1,4 @@
-"""Updates a second the brush sends to its page during a drag (issue 6's figure).
+"""Updates a second the brush sends to its page during a drag.
 
 Serves the ICT head with the real viser server on 127.0.0.1 (no browser attached: a
 headless, software-rendered Chromium draws only a frame or two a second, so the page's

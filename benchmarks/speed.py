@@ -1,7 +1,7 @@
-"""Speed of meshslide against its peers, measured in one process (issue 4).
+"""Speed of meshslide against its peers, measured in one process.
 
 Run: ``python benchmarks/speed.py [--quick] [--out DIR] [--no-subprocess] [--cold/--no-cold]``.
-Writes ``speed.md`` (the tables, with each target of the issue marked met or not),
+Writes ``speed.md`` (the tables, with each target marked met or not),
 ``speed.json`` (every figure) and ``speed.png`` (strokes and drag per active vertex) to
 ``benchmarks/results/``.  Needs the ``bench`` extra for the peers (potpourri3d,
 libigl; a missing one is skipped and said so) and Pillow for the plot.
@@ -471,7 +471,7 @@ def _t(s):
 
 
 def evaluate_targets(results: dict, cfg: Config) -> list[tuple[str, str, str, str]]:
-    """Rows (target, required, measured, met) of the issue's table."""
+    """Rows (target, required, measured, met) of the targets table."""
     rows = []
     ok = {True: "met", False: "**missed**", None: "not measured"}
     big = f"quad sphere {max(cfg.spheres, default=0)}"
@@ -627,7 +627,7 @@ def write_markdown(results: dict, cfg: Config, path: pathlib.Path) -> str:
     if results.get("skipped_peers"):
         L += [f"Peers not installed, skipped: {', '.join(results['skipped_peers'])} (`pip install -e \".[bench]\"`).", ""]
 
-    L += ["## Targets (issue 4)", "", "| target | required | measured | |", "| --- | --- | --- | --- |"]
+    L += ["## Targets", "", "| target | required | measured | |", "| --- | --- | --- | --- |"]
     L += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in results["targets"]]
 
     L += ["", "## meshslide", "",

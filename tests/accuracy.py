@@ -1,4 +1,4 @@
-"""Accuracy against the continuous reference of SPEC.md on plane, cylinder and sphere.
+"""Accuracy against the continuous reference of docs/contract.md on plane, cylinder and sphere.
 
 ``CASES`` are the surfaces and regions of the engine's accuracy table; ``measure``
 slides one case and returns the tangential error statistics.  Used by
@@ -128,7 +128,7 @@ def measure(name, *, chart="geodesic", transport=None, exact_transport=False, **
     return out
 
 
-# The engine's accuracy table (issue: "How well"): (label, case name, options, mean, max).
+# The engine's accuracy table: (label, case name, options, mean, max).
 CASES = [
     ("plane, 40 x 40 quads", "plane", {}, 1e-12, 1e-12),
     ("cylinder 64 x 40, 30 deg to the axis", "cylinder", {"angle": 30.0}, 5e-4, 1e-3),

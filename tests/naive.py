@@ -20,13 +20,14 @@ wherever the engine walks:
    normals (vertex normals interpolated linearly along the crossed edges and
    normalised) projected into the cutting plane.
 
+   Where the plane leaves ``S`` forward into several faces (a fan that folds over in
+   the tangent plane) every branch is followed and the shortest that reaches ``T`` is
+   the curve, in the naive code as in the engine.
+
    Where the definition leaves a choice the naive code takes the obvious one, which
    is not always the engine's (:meth:`NaiveSpace.is_simple` tells the curves that
    leave no choice, on which the two must agree):
 
-   * several crossings ahead of ``S`` (a fan that folds over in the tangent plane):
-     every branch is followed and the shortest that reaches ``T`` is the curve (the
-     engine follows the first in fan order only);
    * a face cut more than twice (a twisted quad, a folded n-gon): the crossings are
      paired as the face's own surface joins them (:meth:`MeshData.partner`: the
      bilinear patch's saddle value for a quad, the centroid fan for an n-gon; the
@@ -147,7 +148,7 @@ class Curve:
     reason: str = ""
     n_start_candidates: int = 0  # forward crossings found around S (1 on a convex fan)
     n_good_branches: int = 0  # of the branches leaving S that way, those reaching T
-    branch: int = 0  # the one taken, in S's fan order (the engine takes the first)
+    branch: int = 0  # the one taken (the shortest that arrives), in S's fan order
     multi_crossing_faces: int = 0  # faces on the way cut more than twice
 
 

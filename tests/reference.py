@@ -1,10 +1,10 @@
-"""The continuous reference of SPEC.md ("Measuring correctness") and its error metric.
+"""The continuous reference of docs/contract.md ("Measuring correctness") and its error metric.
 
 On a smooth surface the sliding sends an active point ``P`` to
 ``exp_P(f(|P - P0|/r) * T(d))``, with ``T`` the parallel transport along the
 shortest geodesic from the handle ``P0`` to ``P``. This module gives the
 closed forms on the plane z = 0, the cylinder of radius ``R`` about z and the
-sphere of radius ``R`` about the origin, the SPEC's tangential error, the
+sphere of radius ``R`` about the origin, the contract's tangential error, the
 default cubic falloff and the active region.
 
 Pure numpy; it does not import meshslide. Typical use::
@@ -44,7 +44,7 @@ __all__ = [
 # ---------------------------------------------------------------------------
 
 def cubic(x):
-    """The SPEC's default falloff ``f(x) = 1 - 3x^2 + 2x^3``.
+    """The contract's default falloff ``f(x) = 1 - 3x^2 + 2x^3``.
 
     Parameters
     ----------
@@ -71,7 +71,7 @@ class Region(NamedTuple):
     f : (A,) float64 array
         Falloff value of each active vertex.
     mask : (A,) bool array
-        ``f > 0.1``: the vertices the SPEC's error statistics are taken over.
+        ``f > 0.1``: the vertices the contract's error statistics are taken over.
     dist : (A,) float64 array
         ``|P - P0|`` of each active vertex.
     """
@@ -96,7 +96,7 @@ def region(P_all, handle, radius, falloff=cubic, threshold=0.1):
     falloff : callable, optional
         Function of ``x = |P - P0| / r``; defaults to :func:`cubic`.
     threshold : float, optional
-        The mask keeps ``f > threshold``; the SPEC uses 0.1.
+        The mask keeps ``f > threshold``; the contract uses 0.1.
 
     Returns
     -------
@@ -353,7 +353,7 @@ def sphere_reference(P, f, d, P0, radius, on_antipode="raise"):
 # ---------------------------------------------------------------------------
 
 def tangential_error(result_points, reference_points, dp_norm, project):
-    """The SPEC's tangential error per point.
+    """The contract's tangential error per point.
 
     Both point sets are first put back on the smooth surface with
     ``project`` (so the mesh's own chord error does not count).
@@ -391,7 +391,7 @@ def error_stats(err):
     Parameters
     ----------
     err : (A,) array_like
-        Per-point errors, usually already restricted to the SPEC's mask
+        Per-point errors, usually already restricted to the contract's mask
         (``Region.mask``). NaNs propagate (they are not silently dropped).
 
     Returns

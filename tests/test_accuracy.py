@@ -1,4 +1,4 @@
-"""Against the continuous reference of SPEC.md: the engine's accuracy table, the paper's
+"""Against the continuous reference of docs/contract.md: the engine's accuracy table, the paper's
 own steps measured beside it, and convergence under refinement."""
 
 import pytest

@@ -81,7 +81,7 @@ def test_speed_end_to_end(bench, tmp_path):
     available = bench.BP.available()
     results = bench.run(tiny_config(bench), tmp_path, log=lambda s: None)
     text = (tmp_path / "speed.md").read_text()
-    assert "## Targets (issue 4)" in text and "## meshslide" in text
+    assert "## Targets" in text and "## meshslide" in text
     saved = json.loads((tmp_path / "speed.json").read_text())
     assert saved["meshes"][0]["name"] == "quad sphere 4"
     installed = {p for p in ("floor", "snap", "geodesic") if available[p]}

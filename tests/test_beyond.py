@@ -1,4 +1,4 @@
-"""Beyond the paper (issue 3): large slides, boundaries, creases, several handles,
+"""Beyond the paper: large slides, boundaries, creases, several handles,
 gather and spread, rest pose to posed mesh, the region over the surface, the quality
 report.  End to end on analytic surfaces and on the real meshes."""
 

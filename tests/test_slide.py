@@ -1,4 +1,4 @@
-"""Properties of the slide that hold on any mesh (STYLE.md's list), and bad input."""
+"""Properties of the slide that hold on any mesh, and bad input."""
 
 import os
 import subprocess

@@ -1,4 +1,4 @@
-"""Strokes one after another without drift, exact undo, and slides in steps (issue 3)."""
+"""Strokes one after another without drift, exact undo, and slides in steps."""
 
 import numpy as np
 import pytest

@@ -1,7 +1,7 @@
 """meshslide: slide the vertices of a polygon mesh over its own surface.
 
 An implementation of D. Pinskiy, "Sliding Deformation: Shape Preserving Per-Vertex
-Displacement" (Eurographics 2010).  The public names are those of ``SPEC.md``;
+Displacement" (Eurographics 2010).  The public names are those of ``docs/contract.md``;
 importing this package pulls in no optional extra.
 """
 

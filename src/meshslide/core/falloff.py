@@ -6,7 +6,7 @@ handle and 0 at the rim (the paper's ``fallOff()``, equation 7).  Named ones:
 =========== ============================================= ==========================
 name        f(x)                                          notes
 =========== ============================================= ==========================
-cubic       1 - 3x² + 2x³                                 the default (``SPEC.md``);
+cubic       1 - 3x² + 2x³                                 the default (``docs/contract.md``);
                                                           the paper's "decreasing
                                                           cubic", slope 0 at both ends
 linear      1 - x                                         a cone

@@ -5,7 +5,7 @@ incident faces (Thürmer and Wüthrich 1998): it depends on the shape of the fan
 on how the faces around the vertex are subdivided, and on a sphere it is second-order
 accurate on regular meshes.  A face's normal is Newell's vector area, which for a quad
 is half the cross product of its two diagonals (so a non-planar quad gets the normal
-of its diagonals, as ``SPEC.md`` asks) and for a planar n-gon is its exact normal.
+of its diagonals, as ``docs/contract.md`` states) and for a planar n-gon is its exact normal.
 
 Both are numba kernels parallel over faces and over vertices (each vertex gathers
 from its own fan, so no two threads write the same row): every brush stroke and every
