@@ -31,7 +31,7 @@ def test_info(grid, capsys):
     code, out, err = run(["info", grid, "--json"], capsys)
     assert code == 0 and err == ""
     facts = json.loads(out)
-    assert facts["vertices"] == "441" and facts["boundary loops"].startswith("1")
+    assert facts["vertices"] == 441 and facts["boundary_loops"] == 1 and facts["boundary_edges"] == 80
     code, out, _ = run(["info", grid], capsys)
     assert "quads" in out
 
@@ -82,14 +82,14 @@ def test_slide_with_weights(grid, tmp_path, capsys):
     [
         (["slide", "{grid}", "{out}", "--handle", "9999", "-d", "0.1", "0", "0", "--radius", "0.3"], "handle 9999 is out of range"),
         (["slide", "{grid}", "{out}", "--handle", "3", "-d", "0.1", "0", "0"], "give --radius"),
-        (["slide", "{grid}", "{out}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "-1"], "radius must be"),
+        (["slide", "{grid}", "{out}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "-1"], "argument --radius/-r: must be above 0"),
         (["slide", "{grid}", "{out}", "--handle", "3", "-d", "0.1", "0", "--radius", "1"], "expected 3 arguments"),
         (["slide", "{grid}", "{out}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "1", "--falloff", "x"], "invalid choice"),
         (["slide", "{grid}", "{out}", "--handle", "3", "-d", "0", "0", "0", "--radius", "1", "--weights", "{grid}"], "cannot read weights"),
         (["slide", "{missing}", "{out}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "1"], "no such file"),
         (["slide", "{bad}", "{out}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "1"], "non-manifold edge"),
         (["slide", "{grid}", "{outbad}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "1"], "unknown mesh format"),
-        (["slide", "{grid}", "{out}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "1", "--steps", "0"], "--steps must be"),
+        (["slide", "{grid}", "{out}", "--handle", "3", "-d", "0.1", "0", "0", "--radius", "1", "--steps", "0"], "argument --steps: must be a whole number from 1 to 1024"),
         (["info"], "the following arguments are required"),
         (["frobnicate"], "invalid choice"),
     ],

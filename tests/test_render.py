@@ -15,7 +15,7 @@ from PIL import Image  # noqa: E402
 
 import meshslide as ms  # noqa: E402
 from meshslide import render  # noqa: E402
-from meshslide.errors import MeshslideError  # noqa: E402
+from meshslide.errors import FormatError, MeshslideError  # noqa: E402
 
 ICT = Path(__file__).parent / "data" / "generic_neutral_mesh.obj"
 BG = 255  # the background is white
@@ -358,7 +358,7 @@ def test_render_png_failure_leaves_no_file(plane, tmp_path, monkeypatch):
 
     monkeypatch.setattr(Image.Image, "save", broken_save)
     path = tmp_path / "out.png"
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(FormatError, match="disk full"):
         render.render_png(path, plane, size=SIZE)
     assert list(tmp_path.iterdir()) == []
 
@@ -367,7 +367,7 @@ def test_render_png_failure_keeps_an_existing_file(plane, tmp_path, monkeypatch)
     path = tmp_path / "out.png"
     path.write_bytes(b"old")
     monkeypatch.setattr(Image.Image, "save", lambda self, *a, **k: (_ for _ in ()).throw(OSError("boom")))
-    with pytest.raises(OSError):
+    with pytest.raises(FormatError, match="boom"):
         render.render_png(path, plane, size=SIZE)
     assert path.read_bytes() == b"old"
     assert [p.name for p in tmp_path.iterdir()] == ["out.png"]

@@ -1,8 +1,11 @@
 """The ``meshslide`` command: look at, slide, render and demo meshes without writing Python.
 
 Every error that bad input can cause is printed as one line, ``meshslide: error: ...``,
-with no traceback, and the command exits with status 2; an output file is written
-whole or not at all, and an input file is never modified.
+with no traceback, and the command exits with status 2.  An output path that is also an
+input (or another output) of the command is refused before any work; a command's
+outputs are written to temporary files beside them and renamed together once all are
+whole, so a failure, Ctrl+C or SIGTERM leaves every target as it was and no temporary
+file behind (:mod:`meshslide.io._atomic`); an input file is never modified.
 """
 
 from __future__ import annotations
@@ -10,8 +13,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
+import os
+import re
+import signal
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -21,11 +29,142 @@ from .errors import MeshslideError
 __all__ = ["main"]
 
 
+# A negative number in any notation (-1, -.5, -1e-3, -1E+20, -inf, -nan) is a value, not
+# an option: argparse's own pattern knows only -1 and -0.5, so "-d -1e-3 0 0" failed.
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line naming the problem (and the command's --help)."""
+    """argparse, but a usage error is one line naming the problem (and the command's --help),
+    and negative numbers in any notation are values."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
 
     def error(self, message):  # noqa: D401 - argparse's API
         raise MeshslideError(f"{message} (see '{self.prog} --help')")
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that the writes under way clean up after themselves."""
+
+
+# --------------------------------------------------------------------------- argument types
+# Every number is checked here, with the option's name (argparse adds it), before any
+# of it reaches a kernel: finite, in range, whole numbers within int64.
+
+_INT64 = 2**63 - 1
+
+
+def _number(lo: float | None = None, hi: float | None = None, *, above: bool = False, below: bool = False):
+    """An argparse type: a finite float in [lo, hi] (``above``/``below``: the end excluded)."""
+
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number; got {text!r}") from None
+        if not math.isfinite(x):
+            raise argparse.ArgumentTypeError(f"must be a finite number; got {text!r}")
+        if lo is not None and (x <= lo if above else x < lo):
+            raise argparse.ArgumentTypeError(f"must be {'above' if above else 'at least'} {lo:g}; got {text}")
+        if hi is not None and (x >= hi if below else x > hi):
+            raise argparse.ArgumentTypeError(f"must be {'below' if below else 'at most'} {hi:g}; got {text}")
+        return x
+
+    parse.__name__ = "number"
+    return parse
+
+
+def _whole(lo: int = 0, hi: int = _INT64):
+    """An argparse type: a whole number in [lo, hi] (at most int64)."""
+
+    def parse(text: str) -> int:
+        try:
+            x = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number; got {text!r}") from None
+        if not lo <= x <= hi:
+            raise argparse.ArgumentTypeError(f"must be a whole number from {lo} to {hi}; got {text}")
+        return x
+
+    parse.__name__ = "whole number"
+    return parse
+
+
+def _steps(text: str):
+    from .core.space import MAX_STEPS
+
+    if text == "auto":
+        return text
+    return _whole(1, MAX_STEPS)(text)
+
+
+_steps.__name__ = "steps"
+
+
+def _add_quiet(parser) -> None:
+    """``-q`` on a sub-command too (``meshslide slide ... -q``), without overriding the one before it."""
+    parser.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="print nothing but errors")
+
+
+# --------------------------------------------------------------------------- paths and signals
+
+
+def _same_file(a, b) -> bool:
+    a, b = os.fspath(a), os.fspath(b)
+    if os.path.exists(a) and os.path.exists(b):
+        return os.path.samefile(a, b)
+    return os.path.realpath(a) == os.path.realpath(b)
+
+
+def _check_paths(inputs: dict, outputs: dict) -> None:
+    """Refuse, before any work, an output that is an input or another output.
+
+    ``inputs`` and ``outputs`` map an option's name (``"input"``, ``"--sliding-map"``) to
+    its path (or ``None``).  An output is never written over an input: a command's input
+    stays byte-identical whatever happens to it.
+    """
+    outs = [(k, v) for k, v in outputs.items() if v is not None]
+    for j, (name, path) in enumerate(outs):
+        for iname, ipath in inputs.items():
+            if ipath is not None and _same_file(path, ipath):
+                raise MeshslideError(f"{name} {path} is the {iname}; an input is never written over: "
+                                     "give another output path")
+        for other, opath in outs[:j]:
+            if _same_file(path, opath):
+                raise MeshslideError(f"{name} {path} is also the {other}; give each output its own path")
+
+
+def _on_sigterm(signum, frame):  # noqa: ARG001 - signal's API
+    raise _Terminated()
+
+
+@contextlib.contextmanager
+def _signals():
+    """SIGTERM raises :class:`_Terminated` (in the main thread) while a command runs, so that
+    its temporary files are removed as on Ctrl+C; restored afterwards."""
+    try:
+        old = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _interrupted(args, what: str) -> str:
+    """The line for an interrupted command: what happened to its outputs."""
+    command = getattr(args, "command", None)
+    if command == "bake":
+        return f"meshslide: {what} (the frames baked so far are kept: the same command continues the bake)"
+    if command == "view":
+        return f"meshslide: {what}"
+    return f"meshslide: {what}; nothing was written (every output is as it was)"
 
 
 class _Out:
@@ -86,23 +225,32 @@ class _Out:
 # --------------------------------------------------------------------------- helpers
 
 
-def _load(path):
+def _load(path, time=None):
+    """The mesh at ``path`` (at the USD time code ``time``, when given)."""
     from .io import load
 
     if not Path(path).exists():
         raise MeshslideError(f"{path}: no such file")
-    return load(path)
+    if Path(path).is_dir():
+        raise MeshslideError(f"{path}: is a folder, not a mesh file")
+    if time is not None and Path(path).suffix.lower() not in (".usd", ".usda", ".usdc"):
+        raise MeshslideError(f"--time {time:g}: {path} is not a USD file; --time picks a time code of a USD stage")
+    return load(path, time=time)
 
 
 def _handle(mesh, args) -> int:
     if args.near is not None:
-        from .mesh.mesh import Mesh  # noqa: F401 - for the type only
-
+        near = np.asarray(args.near, float)
+        if not np.all(np.isfinite(near)):
+            raise MeshslideError(f"--near must be 3 finite numbers; got {near.tolist()}")
         referenced = np.flatnonzero(np.diff(mesh.topology.vertex_offsets) > 0)
         if referenced.size == 0:
             raise MeshslideError("the mesh has no faces, so no handle can be picked")
-        d = np.linalg.norm(mesh.vertices[referenced] - np.asarray(args.near, float), axis=1)
-        return int(referenced[np.argmin(d)])
+        with np.errstate(over="ignore", invalid="ignore"):
+            d = np.linalg.norm(mesh.vertices[referenced] - near, axis=1)
+        if not np.isfinite(d).any():
+            raise MeshslideError(f"--near {near.tolist()} is too far from the mesh to measure which vertex is nearest")
+        return int(referenced[np.nanargmin(np.where(np.isfinite(d), d, np.inf))])
     return args.handle
 
 
@@ -113,13 +261,18 @@ def _weights(path, mesh):
     if not p.exists():
         raise MeshslideError(f"{path}: no such weights file")
     try:
-        if p.suffix == ".npy":
-            w = np.load(p, allow_pickle=False)
-        else:
-            w = np.loadtxt(p, dtype=np.float64, ndmin=1, delimiter="," if p.suffix == ".csv" else None)
-    except (ValueError, OSError) as exc:
+        with warnings.catch_warnings():  # an empty file is an error below, not a warning too
+            warnings.simplefilter("ignore")
+            if p.suffix == ".npy":
+                w = np.load(p, allow_pickle=False)
+            else:
+                w = np.loadtxt(p, dtype=np.float64, ndmin=1, delimiter="," if p.suffix == ".csv" else None)
+    except (ValueError, OSError, EOFError, UnicodeDecodeError) as exc:
         raise MeshslideError(f"{path}: cannot read weights ({exc}); expected a .npy array or a text file of one number per vertex") from None
-    w = np.asarray(w, dtype=np.float64).ravel()
+    try:
+        w = np.asarray(w, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        raise MeshslideError(f"{path}: the weights are not numbers (dtype {w.dtype})") from None
     if w.size != mesh.n_vertices:
         raise MeshslideError(f"{path}: {w.size} weights for a mesh of {mesh.n_vertices} vertices")
     return w
@@ -166,27 +319,52 @@ def _summary(res, mesh, seconds) -> list[tuple[str, str]]:
 # --------------------------------------------------------------------------- commands
 
 
-def cmd_info(args, out: _Out) -> int:
-    mesh = _load(args.mesh)
+def _facts(mesh) -> dict:
+    """What ``meshslide info`` tells of a mesh, as numbers (``--json`` prints them as they are)."""
     sizes = np.bincount(np.minimum(mesh.face_sizes, 5), minlength=6)
     loops = mesh.boundary_loops()
-    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
-    unreferenced = int(np.sum(np.diff(mesh.topology.vertex_offsets) == 0))
-    rows = [
-        ("vertices", f"{mesh.n_vertices:,}" + (f" ({unreferenced:,} unreferenced)" if unreferenced else "")),
-        ("faces", f"{mesh.n_faces:,}: {sizes[3]:,} triangles, {sizes[4]:,} quads, {sizes[5]:,} n-gons"),
-        ("components", f"{mesh.n_components:,}"),
-        ("boundary loops", f"{len(loops):,}" + (f" ({sum(len(l) for l in loops):,} edges)" if loops else " (closed)")),
-        ("manifold", "yes, consistently oriented"),
-        ("mean edge length", f"{mesh.mean_edge_length:.6g}"),
-        ("bounding box", f"{np.array2string(lo, precision=4)} to {np.array2string(hi, precision=4)}"),
-        ("attributes", ", ".join([f"corner {k}" for k in mesh.corner_data] + [f"vertex {k}" for k in mesh.vertex_data]
-                                 + [f"face {k}" for k in mesh.face_data]) or "none"),
-    ]
+    box = None
+    if mesh.n_vertices:
+        box = [mesh.vertices.min(axis=0).tolist(), mesh.vertices.max(axis=0).tolist()]
+    return {
+        "vertices": mesh.n_vertices,
+        "unreferenced_vertices": int(np.sum(np.diff(mesh.topology.vertex_offsets) == 0)),
+        "faces": mesh.n_faces,
+        "triangles": int(sizes[3]),
+        "quads": int(sizes[4]),
+        "ngons": int(sizes[5]),
+        "components": mesh.n_components,
+        "boundary_loops": len(loops),
+        "boundary_edges": int(sum(len(loop) for loop in loops)),
+        "manifold": True,  # a mesh that loads is manifold and consistently oriented
+        "mean_edge_length": mesh.mean_edge_length,
+        "bounding_box": box,
+        "attributes": [f"corner {k}" for k in mesh.corner_data] + [f"vertex {k}" for k in mesh.vertex_data]
+                      + [f"face {k}" for k in mesh.face_data],
+    }
+
+
+def cmd_info(args, out: _Out) -> int:
+    facts = _facts(_load(args.mesh, args.time))
     if args.json:
-        print(json.dumps({k: v for k, v in rows}))
-    else:
-        out.table(str(args.mesh), rows)
+        print(json.dumps(facts))
+        return 0
+    f = facts
+    box = f["bounding_box"]
+    rows = [
+        ("vertices", f"{f['vertices']:,}" + (f" ({f['unreferenced_vertices']:,} unreferenced)"
+                                            if f["unreferenced_vertices"] else "")),
+        ("faces", f"{f['faces']:,}: {f['triangles']:,} triangles, {f['quads']:,} quads, {f['ngons']:,} n-gons"),
+        ("components", f"{f['components']:,}"),
+        ("boundary loops", f"{f['boundary_loops']:,}" + (f" ({f['boundary_edges']:,} edges)" if f["boundary_loops"]
+                                                          else " (closed)")),
+        ("manifold", "yes, consistently oriented"),
+        ("mean edge length", f"{f['mean_edge_length']:.6g}"),
+        ("bounding box", "none (no vertices)" if box is None else
+         f"{np.array2string(np.array(box[0]), precision=4)} to {np.array2string(np.array(box[1]), precision=4)}"),
+        ("attributes", ", ".join(f["attributes"]) or "none"),
+    ]
+    out.table(str(args.mesh) + (f" at time {args.time:g}" if args.time is not None else ""), rows)
     return 0
 
 
@@ -261,9 +439,33 @@ def _space(mesh, args, handles=None):
     return DeformationSpace(mesh, handle, args.radius, args.falloff, weights, **opts)
 
 
-def cmd_slide(args, out: _Out) -> int:
+def _write_outputs(args, res, slid) -> None:
+    """The slid mesh and (``--sliding-map``) the sliding map: both, or neither."""
     from .io import save
+    from .io._atomic import committed_together
 
+    with committed_together():
+        save(args.output, slid)
+        if args.sliding_map:
+            _save_sliding_map(args.sliding_map, res)
+
+
+def _check_slide_paths(args) -> None:
+    from .io import SUFFIXES
+
+    _check_paths({"input": args.input, "--handles file": args.handles, "--weights file": args.weights},
+                 {"output": args.output, "--sliding-map": args.sliding_map})
+    suffix = Path(args.output).suffix.lower()
+    if suffix not in SUFFIXES:  # refused before the slide, not after it
+        raise MeshslideError(f"output {args.output}: unknown mesh format ({suffix or 'no suffix'}); "
+                             f"supported suffixes: {', '.join(SUFFIXES)}")
+    for name, path in (("output", args.output), ("--sliding-map", args.sliding_map)):
+        if path is not None and not Path(path).resolve().parent.is_dir():
+            raise MeshslideError(f"{name} {path}: no such folder {str(Path(path).resolve().parent)!r}")
+
+
+def cmd_slide(args, out: _Out) -> int:
+    _check_slide_paths(args)
     mesh = _load(args.input)
     handles = ds = None
     if args.handles:
@@ -275,13 +477,6 @@ def cmd_slide(args, out: _Out) -> int:
     with out.status("deformation space and slide"):
         t0 = time.perf_counter()
         steps = args.steps
-        if steps != "auto":
-            try:
-                steps = int(steps)
-            except ValueError:
-                raise MeshslideError(f"--steps must be a whole number or auto; got {args.steps!r}") from None
-            if steps < 1:
-                raise MeshslideError(f"--steps must be 1 or more; got {steps}")
         space = _space(mesh, args, handles)
         if handles is not None:
             if steps not in ("auto", 1):
@@ -292,10 +487,7 @@ def cmd_slide(args, out: _Out) -> int:
 
             res = displace_in_parts(space, args.displacement, steps)
         seconds = time.perf_counter() - t0
-    slid = _slid_mesh(mesh, res, args.carry_uv, out)
-    save(args.output, slid)
-    if args.sliding_map:
-        _save_sliding_map(args.sliding_map, res)
+    _write_outputs(args, res, _slid_mesh(mesh, res, args.carry_uv, out))
     out.table(f"slid {args.input} -> {args.output} (handles {', '.join(map(str, space.handles))})",
               _summary(res, mesh, seconds))
     return 0
@@ -303,8 +495,7 @@ def cmd_slide(args, out: _Out) -> int:
 
 def cmd_radial(args, out: _Out) -> int:
     """gather / spread: vertices slide toward or away from the handle (§1 of the paper)."""
-    from .io import save
-
+    _check_slide_paths(args)
     mesh = _load(args.input)
     sign = 1.0 if args.command == "gather" else -1.0
     handles = None
@@ -320,18 +511,18 @@ def cmd_radial(args, out: _Out) -> int:
         space = _space(mesh, args, handles)
         res = space.displace_radial(amount)
         seconds = time.perf_counter() - t0
-    save(args.output, _slid_mesh(mesh, res, args.carry_uv, out))
-    if args.sliding_map:
-        _save_sliding_map(args.sliding_map, res)
+    _write_outputs(args, res, _slid_mesh(mesh, res, args.carry_uv, out))
     out.table(f"{args.command} {args.input} -> {args.output}", _summary(res, mesh, seconds))
     return 0
 
 
 def cmd_render(args, out: _Out) -> int:
-    from .render import render_before_after, render_png
+    from .render import picture_format, render_before_after, render_png
 
-    mesh = _load(args.input)
-    before = _load(args.before) if args.before else None
+    _check_paths({"input": args.input, "--before mesh": args.before}, {"output": args.output})
+    picture_format(args.output)  # .png, .jpg or .jpeg: refused before the render
+    mesh = _load(args.input, args.time)
+    before = _load(args.before, args.time) if args.before else None
     opts = dict(view=tuple(args.view) if args.view else None, size=tuple(args.size) if args.size else None,
                 focus="moved" if args.focus_moved else None, title=args.title)
     opts = {k: v for k, v in opts.items() if v is not None}
@@ -367,6 +558,7 @@ def cmd_demo(args, out: _Out) -> int:
     from . import DeformationSpace
     from .data import ict_face
     from .io import save
+    from .io._atomic import committed_together
 
     folder = Path(args.folder) if args.folder else _new_folder(Path.cwd() / "meshslide-demo")
     folder.mkdir(parents=True, exist_ok=True)
@@ -393,19 +585,20 @@ def cmd_demo(args, out: _Out) -> int:
     t2 = time.perf_counter()
     slid = mesh.with_positions(res.positions)
     out_mesh = folder / "ict_face_slid.obj"
-    save(out_mesh, slid)
-    save(folder / "ict_face.obj", mesh)
-    _save_sliding_map(folder / "sliding_map.npz", res)
     picture = folder / "before_after.png"
-    try:
-        from .render import render_before_after
+    with committed_together():  # the demo's files appear together, or none of them
+        save(out_mesh, slid)
+        save(folder / "ict_face.obj", mesh)
+        _save_sliding_map(folder / "sliding_map.npz", res)
+        try:
+            from .render import render_before_after
 
-        with out.status("render the before/after picture"):
-            render_before_after(picture, mesh, slid, focus=(P[handle], 1.6 * radius), view=(15.0, 5.0),
-                                title="meshslide demo: the brow skin slides up the forehead; the shape stays")
-    except MeshslideError as exc:
-        picture = None
-        out.print(f"no picture: {exc}")
+            with out.status("render the before/after picture"):
+                render_before_after(picture, mesh, slid, focus=(P[handle], 1.6 * radius), view=(15.0, 5.0),
+                                    title="meshslide demo: the brow skin slides up the forehead; the shape stays")
+        except MeshslideError as exc:
+            picture = None
+            out.print(f"no picture: {exc}")
     rows = _summary(res, mesh, t2 - t0) + [
         ("deformation space", f"{(t1 - t0) * 1e3:.1f} ms (charts + region basis)"),
         ("displace", f"{(t2 - t1) * 1e3:.2f} ms"),
@@ -432,17 +625,19 @@ def _parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("info", help="counts, face kinds, components, boundary loops, manifold check")
     s.add_argument("mesh", help="a mesh file (.obj .ply .off .usd .usda .usdc)")
-    s.add_argument("--json", action="store_true", help="print the facts as one JSON object")
+    s.add_argument("--json", action="store_true", help="print the facts as one JSON object (numbers as numbers)")
+    s.add_argument("--time", type=_number(), metavar="T", help="USD input: the time code to read (default: the stage's)")
     s.set_defaults(run=cmd_info)
 
     def region_options(s, displacement=True):
         g = s.add_mutually_exclusive_group()
-        g.add_argument("--handle", type=int, metavar="ID", help="the handle vertex")
-        g.add_argument("--near", type=float, nargs=3, metavar=("X", "Y", "Z"), help="take the vertex nearest this point")
+        g.add_argument("--handle", type=_whole(), metavar="ID", help="the handle vertex")
+        g.add_argument("--near", type=_number(), nargs=3, metavar=("X", "Y", "Z"), help="take the vertex nearest this point")
         g.add_argument("--handles", metavar="FILE.json",
                        help="several handles: a JSON list of {vertex|near, " + ("displacement, " if displacement else "amount, ")
                        + "radius|weights, falloff}")
-        s.add_argument("--radius", "-r", type=float, help="region radius (may be omitted with --weights)")
+        s.add_argument("--radius", "-r", type=_number(0.0, above=True),
+                       help="region radius (may be omitted with --weights)")
         s.add_argument("--falloff", default="cubic", choices=sorted(FALLOFFS), help="default: cubic")
         s.add_argument("--weights", metavar="FILE", help="per-vertex weights in [0, 1] (.npy, or text: one per vertex)")
         s.add_argument("--region", default="ball", choices=["ball", "surface"],
@@ -460,40 +655,42 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("slide", help="slide the vertices around a handle by a displacement")
     s.add_argument("input", help="the mesh to slide")
     s.add_argument("output", help="where to write the slid mesh (any supported format)")
-    s.add_argument("--displacement", "-d", type=float, nargs=3, metavar=("DX", "DY", "DZ"),
+    s.add_argument("--displacement", "-d", type=_number(), nargs=3, metavar=("DX", "DY", "DZ"),
                    help="the handle's displacement (its part along the normal is dropped)")
     region_options(s)
-    s.add_argument("--steps", default="auto", metavar="K",
+    s.add_argument("--steps", default="auto", type=_steps, metavar="K",
                    help="make the slide in K parts, each traced on the surface from where the last landed "
                         "(converges as K grows); default auto: one part while the longest move is within "
-                        "four edge lengths, one more for every four beyond")
+                        "four edge lengths, one more for every four beyond; at most 1024)")
     s.set_defaults(run=cmd_slide)
 
     for name, what in (("gather", "toward"), ("spread", "away from")):
         s = sub.add_parser(name, help=f"slide the vertices {what} the handle: more (or less) resolution there, same shape")
         s.add_argument("input")
         s.add_argument("output")
-        s.add_argument("--amount", "-a", type=float, default=0.5,
+        s.add_argument("--amount", "-a", type=_number(hi=1.0, below=True), default=0.5,
                        help="the fraction of each vertex's distance to the handle it moves, times the falloff (default 0.5)")
         region_options(s, displacement=False)
         s.set_defaults(run=cmd_radial)
 
     s = sub.add_parser("render", help="a picture of a mesh; with --before, moved vertices coloured by distance")
     s.add_argument("input")
-    s.add_argument("output", help="the PNG to write")
+    s.add_argument("output", help="the picture to write: .png, or .jpg/.jpeg for JPEG")
     s.add_argument("--before", metavar="MESH", help="the same mesh before it moved")
     s.add_argument("--side-by-side", action="store_true", help="with --before: two panels, before and after")
     s.add_argument("--focus-moved", action="store_true", help="frame the vertices that moved")
-    s.add_argument("--view", type=float, nargs=2, metavar=("AZIMUTH", "ELEVATION"), help="degrees; default 0 10")
-    s.add_argument("--size", type=int, nargs=2, metavar=("W", "H"), help="pixels")
+    s.add_argument("--view", type=_number(), nargs=2, metavar=("AZIMUTH", "ELEVATION"), help="degrees; default 0 10")
+    s.add_argument("--size", type=_whole(32, 16384), nargs=2, metavar=("W", "H"), help="pixels (32 to 16384)")
+    s.add_argument("--time", type=_number(), metavar="T", help="USD input: the time code to render (default: the stage's)")
     s.add_argument("--title", help="the title line ('' for none)")
     s.set_defaults(run=cmd_render)
 
     s = sub.add_parser("view", help="the brush: slide vertices interactively in a local web page")
     s.add_argument("mesh")
-    s.add_argument("--port", type=int, default=8080)
+    s.add_argument("--port", type=_whole(0, 65535), default=8080,
+                   help="the first port to try (0: any free one; default 8080, or the next free one)")
     s.add_argument("--host", default="127.0.0.1", help="listen address (default 127.0.0.1: this machine only)")
-    s.add_argument("--radius", type=float, help="first brush size (default: 8 mean edge lengths)")
+    s.add_argument("--radius", type=_number(0.0, above=True), help="first brush size (default: 8 mean edge lengths)")
     s.add_argument("--falloff", default="cubic", choices=sorted(FALLOFFS))
     s.set_defaults(run=cmd_view)
 
@@ -504,14 +701,21 @@ def _parser() -> argparse.ArgumentParser:
     from .deform import add_bake_command
 
     add_bake_command(sub)
+    for s in sub.choices.values():
+        _add_quiet(s)
     return p
 
 
 def main(argv=None) -> int:
-    """Run the command line; returns the exit status."""
+    """Run the command line; returns the exit status (0, 2 for bad input, 130 on Ctrl+C, 143 on SIGTERM)."""
+    args = None
     try:
-        args = _parser().parse_args(argv)
-        return args.run(args, _Out(args.quiet))
+        with _signals(), warnings.catch_warnings():
+            # The promise is one line on stderr: what a library warns of is either an error
+            # below or nothing the user can act on.
+            warnings.simplefilter("ignore")
+            args = _parser().parse_args(argv)
+            return args.run(args, _Out(args.quiet))
     except MeshslideError as exc:
         print(f"meshslide: error: {exc}", file=sys.stderr)
         return 2
@@ -520,8 +724,11 @@ def main(argv=None) -> int:
         print(f"meshslide: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("meshslide: interrupted (a bake continues where it stopped when run again)", file=sys.stderr)
+        print(_interrupted(args, "interrupted"), file=sys.stderr)
         return 130
+    except _Terminated:
+        print(_interrupted(args, "terminated"), file=sys.stderr)
+        return 143
 
 
 if __name__ == "__main__":

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -880,49 +879,41 @@ def _render_panels(panels, *, panel_titles, frame_points, focus, colour, view, s
     return _compose(layout, views, lo, hi)
 
 
-def _umask() -> int:
-    try:  # Linux: read it without changing it
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
+# The picture formats, by suffix: what Pillow is told to write.
+PICTURE_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG"}
 
 
-def _write_png_atomic(path, array):
-    """Write an (H, W, 3) uint8 array as PNG: a temporary file beside ``path``, then os.replace."""
+def picture_format(path) -> str:
+    """The Pillow format the suffix of ``path`` names (``.png``, ``.jpg``, ``.jpeg``).
+
+    Raises
+    ------
+    MeshslideError
+        Any other suffix: a picture is written in the format its name says, or not at all.
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix not in PICTURE_FORMATS:
+        got = f"suffix {suffix!r}" if suffix else "no suffix"
+        raise MeshslideError(f"{os.fspath(path)}: a picture is written as PNG (.png) or JPEG (.jpg, .jpeg); got {got}")
+    return PICTURE_FORMATS[suffix]
+
+
+def _write_picture_atomic(path, array):
+    """Write an (H, W, 3) uint8 array in the format its suffix names, atomically
+    (:mod:`meshslide.io._atomic`: whole or not at all, nothing left behind)."""
+    from .io._atomic import atomic_write
+
+    fmt = picture_format(path)
     Image, _, _ = _pil()
     path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise MeshslideError(f"cannot write {str(path)!r}: the folder {str(folder)!r} does not exist")
-    try:
-        mode = path.stat().st_mode & 0o7777  # keep an existing file's permissions
-    except OSError:
-        mode = 0o666 & ~_umask()  # those of a freshly created file
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            Image.fromarray(array, "RGB").save(fh, format="PNG", optimize=False)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, mode)  # mkstemp makes the file private (0600)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    options = {"optimize": False} if fmt == "PNG" else {"quality": 95}
+    with atomic_write(path) as fh:
+        Image.fromarray(array, "RGB").save(fh, format=fmt, **options)
     return path
 
 
 def render_png(path, mesh, **options) -> Path:
-    """Render ``mesh`` like :func:`render_image` and write the picture to a PNG file.
+    """Render ``mesh`` like :func:`render_image` and write the picture to a PNG or JPEG file.
 
     The file is written atomically: to a temporary file in the same folder, then
     renamed over ``path``; on any error no file (and no partial file) is left.
@@ -930,7 +921,8 @@ def render_png(path, mesh, **options) -> Path:
     Parameters
     ----------
     path : str or os.PathLike
-        Where to write the PNG.
+        Where to write the picture: ``.png``, or ``.jpg``/``.jpeg`` for JPEG (any other
+        suffix is refused).
     mesh : Mesh
     **options
         The keyword options of :func:`render_image`.
@@ -940,7 +932,8 @@ def render_png(path, mesh, **options) -> Path:
     pathlib.Path
         ``path``.
     """
-    return _write_png_atomic(path, render_image(mesh, **options))
+    picture_format(path)  # a wrong suffix is refused before the render
+    return _write_picture_atomic(path, render_image(mesh, **options))
 
 
 def render_before_after(
@@ -967,7 +960,7 @@ def render_before_after(
     Parameters
     ----------
     path : str or os.PathLike
-        Where to write the PNG (atomically, as :func:`render_png`).
+        Where to write the picture (``.png``, ``.jpg``, ``.jpeg``; atomically, as :func:`render_png`).
     before, after : Mesh, or one of them a (V, 3) array of positions
         The same mesh at two positions; an array takes the other's faces.
     focus, view, title, wireframe, colorbar_label, projection, value_range, supersample
@@ -984,6 +977,7 @@ def render_before_after(
     MeshError
         The two do not have the same vertex count (both counts are named) or faces.
     """
+    picture_format(path)
     _pil()
     if hasattr(after, "face_offsets"):
         Pa, fo, fv = _mesh_arrays(after, "after")
@@ -1014,4 +1008,4 @@ def render_before_after(
         projection=projection,
         supersample=supersample,
     )
-    return _write_png_atomic(path, arr)
+    return _write_picture_atomic(path, arr)

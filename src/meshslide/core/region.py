@@ -219,7 +219,10 @@ def support_region(mesh, handle: int, radius, falloff: Falloff, weights, region:
         raise SlideError(f"unknown region {region!r}; expected one of {list(REGIONS)}")
     referenced = t.referenced
     if weights is not None:
-        w = np.asarray(weights, dtype=np.float64)
+        try:
+            w = np.asarray(weights, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise SlideError(f"weights must be an array of numbers, one per vertex; got {weights!r:.60}") from None
         if w.shape != (V,):
             raise SlideError(f"weights must have one value per vertex, shape ({V},); got {w.shape}")
         bad = np.flatnonzero(~np.isfinite(w) | (w < 0) | (w > 1))

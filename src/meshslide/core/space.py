@@ -36,10 +36,18 @@ from .region import REGIONS, check_handle, support_region
 from .transport import DEFAULT_TRANSPORT, TRANSPORTS, carry_region_basis
 
 __all__ = ["DeformationSpace", "Handle", "SlideResult", "slide", "STATUS_OK", "STATUS_BOUNDARY", "STATUS_STALLED",
-           "BOUNDARY_MODES"]
+           "BOUNDARY_MODES", "MAX_SLIDE_EDGES", "MAX_STEPS"]
 
 # Faces a single located point may cross beyond its 1-ring before it stops.
 MAX_WALK_FACES = 4096
+# The farthest a slide may carry a vertex, in edge lengths of its region (the mean
+# radius of the active vertices' 1-ring charts), and the most parts a slide may be made
+# in.  A located point walks at most MAX_WALK_FACES faces, and a slide in parts takes
+# one for every four edge lengths (strokes.AUTO_STEP_EDGES), so together they bound a
+# slide's work by its region: at most MAX_STEPS traced parts of each active vertex.
+# A longer move is refused with these limits named, never run without end.
+MAX_SLIDE_EDGES = 4096.0
+MAX_STEPS = 1024
 BOUNDARY_MODES = ("stop", "slide")
 # Vertices beyond its 1-ring that a chart keeps from one drag to the next (a drag of a
 # few edge lengths grows a chart by a handful; 16 keep 400 bytes a vertex).
@@ -414,6 +422,7 @@ class DeformationSpace:
             a.setflags(write=False)
         self._falloff = self.falloffs[0] if H == 1 else self.falloffs.sum(axis=0)
         self._falloff.setflags(write=False)
+        self._falloff_max = [float(f.max(initial=0.0)) for f in self.falloffs]
 
     def __getstate__(self):
         # A space travels (to a Dask worker, into a cache) without its lock; the charts
@@ -456,6 +465,42 @@ class DeformationSpace:
     def n_active(self) -> int:
         return int(self.active.size)
 
+    # ------------------------------------------------------------------ the bound on a slide
+    @cached_property
+    def edge_length(self) -> float:
+        """The region's edge length: the mean radius of the active vertices' 1-ring charts."""
+        ring = np.hypot(self.chart_uv[:, 0], self.chart_uv[:, 1])
+        ring = ring[ring > 0]
+        return float(ring.mean()) if ring.size else float(self.mesh.mean_edge_length)
+
+    def reach(self, displacement) -> float:
+        """The longest move ``displacement`` asks of an active vertex: the tangential part of
+        each handle's displacement times its largest falloff, summed over the handles."""
+        d = _check_displacements(displacement, len(self.handles))
+        longest = 0.0
+        for k, dk in enumerate(d.tolist()):  # Python floats: a drag's few handles
+            (a1, a2) = self.region_bases[k].tolist()
+            s = dk[0] * a1[0] + dk[1] * a1[1] + dk[2] * a1[2]
+            t = dk[0] * a2[0] + dk[1] * a2[1] + dk[2] * a2[2]
+            longest += math.hypot(s, t) * self._falloff_max[k]
+        return longest
+
+    def check_reach(self, longest: float, what: str = "displacement") -> None:
+        """Refuse a move of ``longest`` beyond ``MAX_SLIDE_EDGES`` edge lengths of the region.
+
+        Raises
+        ------
+        SlideError
+            Naming the move, the region's edge length and the limit.
+        """
+        edge = self.edge_length
+        limit = MAX_SLIDE_EDGES * edge
+        if math.isfinite(longest) and (longest <= limit or edge <= 0.0):
+            return
+        far = f"{longest:.4g} ({longest / edge:.4g} edge lengths of the region)" if math.isfinite(longest) else "infinitely far"
+        raise SlideError(f"the {what} moves a vertex {far}; a slide moves a vertex at most MAX_SLIDE_EDGES = "
+                         f"{MAX_SLIDE_EDGES:g} edge lengths ({limit:.4g} here): make it shorter or the region larger")
+
     # ------------------------------------------------------------------ §3.3
     def displace(self, displacement) -> SlideResult:
         """Slide the region by the handle displacement ``d`` (§3.3).
@@ -468,8 +513,15 @@ class DeformationSpace:
         Returns
         -------
         SlideResult
+
+        Raises
+        ------
+        SlideError
+            A displacement that is not a finite 3-vector (one per handle), or that moves a
+            vertex farther than ``MAX_SLIDE_EDGES`` edge lengths of the region.
         """
         d = _check_displacements(displacement, len(self.handles))
+        self.check_reach(self.reach(d))
         targets, dp = vertex_displacements(d, self.region_bases, self.falloffs, self._frames2d, self.frame_sets)
         return self._locate(targets, dp)
 
@@ -497,6 +549,7 @@ class DeformationSpace:
             self._radial = self._radial_directions()
         unit2d, dist, unit3d = self._radial
         step = self.falloffs * a[:, None] * dist
+        self.check_reach(float(np.abs(step).sum(axis=0).max(initial=0.0)), "amount")
         targets = (step[:, :, None] * unit2d).sum(axis=0)
         dp = (step[:, :, None] * unit3d).sum(axis=0)
         return self._locate(targets, dp)

@@ -30,7 +30,7 @@ from ..errors import SlideError
 from ..mesh import Mesh
 from .displace import corner_coords
 from .charts import CHARTS
-from .space import MAX_WALK_FACES, STATUS_OK, DeformationSpace, SlideResult, _check_displacements
+from .space import MAX_STEPS, MAX_WALK_FACES, STATUS_OK, DeformationSpace, SlideResult, _check_displacements
 from .closest import closest_on_face
 from .trace import trace_steps
 
@@ -132,6 +132,8 @@ def _check_steps(steps) -> int | None:
         return None
     if isinstance(steps, (bool, np.bool_)) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise SlideError(f"steps must be a whole number >= 1 or 'auto'; got {steps!r}")
+    if steps > MAX_STEPS:
+        raise SlideError(f"steps must be at most MAX_STEPS = {MAX_STEPS} (the bound on a slide's work); got {steps!r}")
     return int(steps)
 
 
@@ -146,13 +148,12 @@ def auto_steps(space: DeformationSpace, d) -> int:
     """The automatic part count for the displacement ``d`` of ``space``'s handle: one while
     the longest vertex displacement is at most ``AUTO_STEP_EDGES`` of the region's edges
     (the chart of a vertex reaches that far with a few grown faces), more beyond."""
-    n = space._N[space.handle]
-    longest = float(np.linalg.norm(d - (d @ n) * n)) * float(space.falloff.max(initial=0.0))
-    ring = np.hypot(space.chart_uv[:, 0], space.chart_uv[:, 1])
-    edge = float(ring[ring > 0].mean()) if np.any(ring > 0) else 0.0
-    if edge <= 0.0 or not np.isfinite(longest):
+    longest = space.reach(d)
+    space.check_reach(longest)
+    edge = space.edge_length
+    if edge <= 0.0:
         return 1
-    return max(1, int(np.ceil(longest / (AUTO_STEP_EDGES * edge) - 1e-9)))
+    return min(MAX_STEPS, max(1, int(np.ceil(longest / (AUTO_STEP_EDGES * edge) - 1e-9))))
 
 
 class Strokes:
@@ -347,6 +348,8 @@ def _stepped(reference, state, space, d, steps):
     (None: automatic), taken back onto the reference: the result and the new state."""
     if steps is None:
         steps = auto_steps(space, d)
+    else:
+        space.check_reach(space.reach(d))
     if steps == 1:
         return _one_step(reference, state, space, d)
     # The first part through each vertex's own chart (the paper's slide of d / k), taken

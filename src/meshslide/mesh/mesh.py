@@ -25,19 +25,38 @@ def _faces_to_csr(faces) -> tuple[np.ndarray, np.ndarray]:
                 raise MeshError(f"face indices must be whole numbers; got dtype {faces.dtype}")
         F, k = faces.shape
         return np.arange(F + 1, dtype=np.int64) * k, faces.astype(np.int64).ravel()
-    try:
-        counts = np.fromiter((len(f) for f in faces), dtype=np.int64)
-    except TypeError as exc:
-        raise MeshError(f"faces must be a list of index lists or an (F, k) int array; got {type(faces).__name__}") from exc
+    if isinstance(faces, (str, bytes)) or not hasattr(faces, "__iter__"):
+        raise MeshError(f"faces must be a list of index lists or an (F, k) int array; got {type(faces).__name__}")
+    faces = list(faces)
+    for k, f in enumerate(faces):
+        if isinstance(f, (str, bytes)) or not hasattr(f, "__len__"):
+            raise MeshError(f"face {k} must be a list of vertex indices; got {f!r:.60}")
+    counts = np.fromiter((len(f) for f in faces), dtype=np.int64, count=len(faces))
     offsets = np.zeros(counts.size + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
     flat = [i for f in faces for i in f]
-    arr = np.asarray(flat)
-    if arr.size and not np.issubdtype(arr.dtype, np.integer):
-        bad = [i for i, v in enumerate(flat) if not (isinstance(v, (int, np.integer)) or (float(v).is_integer()))]
-        if bad or arr.dtype == object:
-            raise MeshError(f"face indices must be whole numbers; got {flat[bad[0]] if bad else arr.dtype!r}")
-    return offsets, arr.astype(np.int64)
+    try:
+        arr = np.asarray(flat)
+    except (TypeError, ValueError, OverflowError):
+        arr = None
+    if arr is not None and (arr.size == 0 or (np.issubdtype(arr.dtype, np.integer) and arr.dtype != np.uint64)):
+        return offsets, arr.astype(np.int64)
+
+    def whole(v):
+        if isinstance(v, (bool, np.bool_)):
+            return False
+        if isinstance(v, (int, np.integer)):
+            return -(2**63) <= int(v) < 2**63
+        try:
+            return float(v).is_integer() and abs(float(v)) < 2.0**63
+        except (TypeError, ValueError):
+            return False
+
+    bad = [i for i, v in enumerate(flat) if not whole(v)]
+    if bad:
+        k = int(np.searchsorted(offsets, bad[0], side="right") - 1)
+        raise MeshError(f"face indices must be whole numbers within int64; face {k} has {flat[bad[0]]!r:.40}")
+    return offsets, np.asarray(flat, dtype=np.float64).astype(np.int64)
 
 
 def _check_vertices(vertices, finite: bool = True) -> np.ndarray:

@@ -17,7 +17,7 @@ from .picking import Pick, cast_ray, fan_triangles, pick_handle
 from .session import MODES, BrushSession, DragUpdate, ModeUnavailable, _apply, mode_available
 from .worker import Worker
 
-__all__ = ["run", "serve", "BrushSession", "DragUpdate", "Worker", "Pick", "MODES", "ModeUnavailable",
+__all__ = ["run", "serve", "check_address", "BrushSession", "DragUpdate", "Worker", "Pick", "MODES", "ModeUnavailable",
            "mode_available", "cast_ray", "fan_triangles", "pick_handle"]
 
 
@@ -30,10 +30,53 @@ def _require_viser():
         raise MeshslideError("the brush needs viser: pip install 'meshslide[viewer]'") from None
 
 
+def check_address(host: str, port: int) -> None:
+    """Refuse an address the server could not listen on, before it starts.
+
+    viser binds in a thread of its own and, on an address that is not this machine's,
+    retries port after port and never reports it (or dies there on a port out of
+    range): so the host is resolved and a socket bound to it here, in the caller's
+    thread.  A port in use is fine: viser takes the next free one.
+
+    Raises
+    ------
+    MeshslideError
+        A port outside 0-65535, a host that does not resolve, or one that is not an
+        address of this machine.
+    """
+    import socket
+
+    from ..errors import MeshslideError
+
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+        raise MeshslideError(f"--port must be a whole number from 0 to 65535; got {port!r}")
+    try:
+        infos = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError, ValueError) as exc:
+        raise MeshslideError(f"--host {host}: not an address this machine can resolve ({exc})") from None
+    errors = []
+    for family, kind, proto, _, addr in infos:
+        try:
+            with socket.socket(family, kind, proto) as probe:
+                probe.bind((addr[0], 0) + tuple(addr[2:]))
+            return
+        except OSError as exc:
+            errors.append(exc.strerror or str(exc))
+    raise MeshslideError(f"--host {host}: cannot listen there ({'; '.join(dict.fromkeys(errors))}): "
+                         "give an address of this machine (127.0.0.1, or 0.0.0.0 for every network)")
+
+
 def serve(mesh, *, host: str = "127.0.0.1", port: int = 8080, **options):
     """Start the brush on ``mesh`` (a Mesh or a path) and return the running
-    :class:`~meshslide.viewer.app.BrushApp` (stop it with ``.stop()``)."""
+    :class:`~meshslide.viewer.app.BrushApp` (stop it with ``.stop()``).
+
+    Raises
+    ------
+    MeshslideError
+        A bad mesh, or an address the server cannot listen on (:func:`check_address`).
+    """
     _require_viser()
+    check_address(host, port)
     from ..io import load
     from ..mesh import Mesh
     from .app import BrushApp
