@@ -440,7 +440,7 @@ def test_the_command_line(shot, tmp_path, capsys):
     assert out.read_text().startswith("#usda 1.0")
     for argv, words in (
         (["--frames", "x"], "--frames: 'x' is not a frame range"),
-        (["--workers", "0"], "--workers must be at least 1"),
+        (["--workers", "0"], "argument --workers: must be a whole number from 1 to"),
         (["--serial", "--workers", "2"], "--serial runs in this process"),
         (["--out", str(tmp_path / "b.obj")], "the output is a USD layer"),
         (["--out", str(tmp_path / "no" / "b.usd")], "no such folder"),

@@ -157,13 +157,17 @@ def _signals():
         signal.signal(signal.SIGTERM, old)
 
 
-def _interrupted(args, what: str) -> str:
+def _interrupted(args, what: str, replaced_before: int) -> str:
     """The line for an interrupted command: what happened to its outputs."""
+    from .io._atomic import replaced
+
     command = getattr(args, "command", None)
     if command == "bake":
         return f"meshslide: {what} (the frames baked so far are kept: the same command continues the bake)"
     if command == "view":
         return f"meshslide: {what}"
+    if replaced() != replaced_before:
+        return f"meshslide: {what} after its outputs were written (each is whole)"
     return f"meshslide: {what}; nothing was written (every output is as it was)"
 
 
@@ -708,7 +712,10 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Run the command line; returns the exit status (0, 2 for bad input, 130 on Ctrl+C, 143 on SIGTERM)."""
+    from .io._atomic import replaced
+
     args = None
+    written = replaced()
     try:
         with _signals(), warnings.catch_warnings():
             # The promise is one line on stderr: what a library warns of is either an error
@@ -724,10 +731,10 @@ def main(argv=None) -> int:
         print(f"meshslide: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(_interrupted(args, "interrupted"), file=sys.stderr)
+        print(_interrupted(args, "interrupted", written), file=sys.stderr)
         return 130
     except _Terminated:
-        print(_interrupted(args, "terminated"), file=sys.stderr)
+        print(_interrupted(args, "terminated", written), file=sys.stderr)
         return 143
 
 

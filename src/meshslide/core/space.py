@@ -497,7 +497,9 @@ class DeformationSpace:
         limit = MAX_SLIDE_EDGES * edge
         if math.isfinite(longest) and (longest <= limit or edge <= 0.0):
             return
-        far = f"{longest:.4g} ({longest / edge:.4g} edge lengths of the region)" if math.isfinite(longest) else "infinitely far"
+        ratio = longest / edge if math.isfinite(longest) and edge > 0.0 else math.inf
+        far = (f"{longest:.4g}" + (f" ({ratio:.4g} edge lengths of the region)" if math.isfinite(ratio) else "")
+               if math.isfinite(longest) else "infinitely far")
         raise SlideError(f"the {what} moves a vertex {far}; a slide moves a vertex at most MAX_SLIDE_EDGES = "
                          f"{MAX_SLIDE_EDGES:g} edge lengths ({limit:.4g} here): make it shorter or the region larger")
 

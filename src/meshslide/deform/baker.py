@@ -19,11 +19,14 @@ How a bake runs
    get paths and frame times, not arrays: each opens the stage itself and keeps its
    :class:`~meshslide.deform.Deformer` for the next chunk.  Results come back to the
    client, which alone writes the work folder.
-5. When every frame is there, the output is assembled deterministically: the input
-   stage flattened to one layer, the baked frames' ``points`` (and ``extent``, where
-   the input authors one) set as time samples in frame order, a fixed documentation
-   string (no time stamps, no absolute paths), exported to a temporary file beside the
-   output and moved over it with ``os.replace``.  The work folder is then removed.
+5. When every frame is there, the output is assembled deterministically: by default a
+   sparse layer over the input stage (its sublayer, by a path relative to the output)
+   that holds only the mesh's ``points`` (and ``extent``, where the input authors one)
+   as time samples, the baked frames slid and the input's other samples as they are;
+   with ``flatten`` the whole input stage flattened to one layer with the baked
+   frames' samples set.  Either has a fixed documentation string (no time stamps, no
+   absolute paths) and is exported to a temporary file beside the output and moved over
+   it with ``os.replace``.  The work folder is then removed.
    An interrupted bake therefore finishes with a file byte-identical to an
    uninterrupted one, and the output is never half written.
 """
@@ -52,6 +55,9 @@ __all__ = ["bake", "bake_shots", "BakeJob", "BakeReport", "parse_frames", "compu
 
 MANIFEST = "manifest.json"
 _FORMAT = 1
+# The most frames one bake may take (a day of film at 24 fps is about two million): a
+# typo such as 1:1e12 is refused at once rather than filling the memory with frame times.
+MAX_FRAMES = 10_000_000
 
 
 class BakeError(MeshslideError):
@@ -87,6 +93,8 @@ def parse_frames(text: str) -> list[float]:
         if step <= 0 or b < a:
             raise BakeError(f"--frames: {part!r} is empty; expected A <= B and STEP > 0")
         n = int(math.floor((b - a) / step + 1e-9)) + 1
+        if n + len(out) > MAX_FRAMES:
+            raise BakeError(f"--frames: {part!r} is {n:,} frames; a bake takes at most MAX_FRAMES = {MAX_FRAMES:,}")
         out.update(a + k * step for k in range(n))
     return sorted(out)
 
@@ -255,6 +263,10 @@ def _make_plan(job: BakeJob, restart: bool) -> _Plan:
         raise BakeError(f"--out {job.output}: the output is a USD layer (.usd, .usda or .usdc); got {output.suffix or 'no suffix'!r}")
     if os.path.exists(output) and os.path.exists(src) and os.path.samefile(output, src):
         raise BakeError(f"--out {job.output} is the input stage; a bake never modifies its input")
+    others = [("the rig file", rig.path)] + [("a weights file", sl.weights_file) for sl in rig.sliders]
+    for what, p in others:
+        if p is not None and os.path.exists(output) and os.path.exists(p) and os.path.samefile(output, p):
+            raise BakeError(f"--out {job.output} is {what}; a bake never modifies its input")
     if not output.parent.is_dir():
         raise BakeError(f"--out {job.output}: no such folder {str(output.parent)!r}")
     deformer = Deformer(rig, Animation(src, rig.mesh))
@@ -317,8 +329,41 @@ def _make_plan(job: BakeJob, restart: bool) -> _Plan:
 # --------------------------------------------------------------------------- assembling the output
 
 
-def _assemble(plan: _Plan) -> float:
-    """Write the output layer from the frame files; returns the seconds it took."""
+# The input root layer's metadata a sparse bake repeats in its own root layer: a stage
+# reads them from its root layer only (time codes, frame rate, axis, units, default prim).
+_STAGE_METADATA = ("defaultPrim", "startTimeCode", "endTimeCode", "timeCodesPerSecond", "framesPerSecond", "upAxis",
+                   "metersPerUnit")
+
+
+def _baked_points(plan: _Plan, with_input: bool):
+    """Yield ``(t, points (V, 3) float32, baked)`` in time order: every baked frame with its
+    slid points, and (``with_input``: for a sparse layer, whose samples hide all of the
+    input's) every other time sample of the input's points as the input has it."""
+    a = plan.deformer.animation
+    V = a.n_vertices
+    baked = {t: i for i, t in enumerate(plan.frames)}
+    times = set(baked) | ({float(x) for x in a._points.GetTimeSamples()} if with_input else set())
+    for t in sorted(times):
+        P = a.points32(t)
+        if t in baked:
+            got = _load_frame(plan.frame_file(baked[t]), t, V)
+            if got is None:
+                raise BakeError(f"{plan.frame_file(baked[t])}: the frame file went missing or is damaged; "
+                                "re-run the bake to redo it")
+            ids, pts = got
+            P[ids] = pts
+        yield t, P, t in baked
+
+
+def _assemble(plan: _Plan, flatten: bool = False) -> float:
+    """Write the output layer from the frame files; returns the seconds it took.
+
+    By default the layer is sparse: the input stage is its sublayer (by a path relative to
+    the output), and it holds only what the bake changed, the mesh's ``points`` (and
+    ``extent``, where the input authors one) as time samples, over the input's prims.
+    Opening it shows the input's animation with the skin slid.  ``flatten``: the whole
+    input stage flattened into the one layer, with the same samples set.
+    """
     from ..io.usd import _pxr
 
     from .. import __version__
@@ -328,25 +373,32 @@ def _assemble(plan: _Plan) -> float:
     Sdf, Vt = pxr.Sdf, pxr.Vt
     a = plan.deformer.animation
     stage = a.stage
-    layer = stage.Flatten()
-    doc = stage.GetRootLayer().documentation
+    root = stage.GetRootLayer()
     rig = plan.deformer.rig
     rig_name = os.path.basename(rig.path) if rig.path else "a rig"
     note = (f"Baked by meshslide {__version__} (the sliding deformer): {rig_name} on {os.path.basename(a.path)}, "
             f"{_frame_label(plan.frames)}, mode {rig.mode}.")
-    layer.documentation = f"{doc}\n\n{note}" if doc else note
     prim = Sdf.Path(a.prim_path)
     points_path = prim.AppendProperty("points")
     extent_path = prim.AppendProperty("extent")
-    has_extent = layer.GetAttributeAtPath(extent_path) is not None
-    V = a.n_vertices
-    for i, t in enumerate(plan.frames):
-        got = _load_frame(plan.frame_file(i), t, V)
-        if got is None:
-            raise BakeError(f"{plan.frame_file(i)}: the frame file went missing or is damaged; re-run the bake to redo it")
-        ids, pts = got
-        P = a.points32(t)
-        P[ids] = pts
+    has_extent = stage.GetPrimAtPath(a.prim_path).GetAttribute("extent").HasAuthoredValue()
+    if flatten:
+        layer = stage.Flatten()
+        doc = root.documentation
+        layer.documentation = f"{doc}\n\n{note}" if doc else note
+    else:
+        layer = Sdf.Layer.CreateAnonymous(plan.output.suffix.lower())
+        for key in _STAGE_METADATA:
+            if root.pseudoRoot.HasInfo(key):
+                layer.pseudoRoot.SetInfo(key, root.pseudoRoot.GetInfo(key))
+        layer.documentation = note
+        layer.subLayerPaths.append(Path(os.path.relpath(a.path, plan.output.parent)).as_posix())
+        spec = Sdf.CreatePrimInLayer(layer, prim)
+        Sdf.AttributeSpec(spec, "points", Sdf.ValueTypeNames.Point3fArray)
+        if has_extent:
+            Sdf.AttributeSpec(spec, "extent", Sdf.ValueTypeNames.Float3Array)
+    # The flattened layer has the input's own samples already; a sparse one repeats them.
+    for t, P, _ in _baked_points(plan, with_input=not flatten):
         layer.SetTimeSample(points_path, t, Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(P)))
         if has_extent:
             layer.SetTimeSample(extent_path, t, Vt.Vec3fArray.FromNumpy(np.stack([P.min(0), P.max(0)])))
@@ -382,7 +434,8 @@ def _dask():
 def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler: str | None = None,
                client=None, serial: bool | None = None, restart: bool = False,
                progress: Callable[[int, int], None] | None = None, chunk_frames: int | None = None,
-               frame_delay: float = 0.0, log: Callable[[str], None] | None = None) -> list[BakeReport]:
+               frame_delay: float = 0.0, log: Callable[[str], None] | None = None,
+               flatten: bool = False) -> list[BakeReport]:
     """Bake several shots; their frames go out together as one set of tasks.
 
     Parameters
@@ -408,6 +461,10 @@ def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler
     frame_delay : float
         Seconds to sleep after each frame (for tests that interrupt a bake).
     log : callable(str), optional
+    flatten : bool
+        Write the whole input stage flattened into the output, instead of a sparse layer
+        over it (the default: the input as sublayer, only the slid ``points`` and
+        ``extent`` as time samples).
 
     Returns
     -------
@@ -508,7 +565,7 @@ def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler
     t_compute = _time.perf_counter() - t_compute
     for p in plans:
         p.report.compute_seconds = t_compute if work else 0.0
-        p.report.write_seconds = _assemble(p)
+        p.report.write_seconds = _assemble(p, flatten)
         p.report.runner = runner
         p.report.seconds = _time.perf_counter() - t_start
     return [p.report for p in plans]

@@ -19,6 +19,37 @@ with the same arguments, continues where it stopped (its work folder is OUT.part
 the finished file is the same as an uninterrupted bake's.  See docs/deformer.md."""
 
 
+# The most worker processes, and frames per task, a bake takes (more is a typo, and a
+# number past int64 would reach Dask and numpy as an overflow).
+_MAX_COUNT = 1 << 20
+
+
+def _count(name):
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number; got {text!r}") from None
+        if not 1 <= n <= _MAX_COUNT:
+            raise argparse.ArgumentTypeError(f"must be a whole number from 1 to {_MAX_COUNT:,}; got {text}")
+        return n
+
+    parse.__name__ = name
+    return parse
+
+
+def _delay(text: str) -> float:
+    import math
+
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number; got {text!r}") from None
+    if not (math.isfinite(x) and 0.0 <= x <= 3600.0):
+        raise argparse.ArgumentTypeError(f"must be seconds from 0 to 3600; got {text}")
+    return x
+
+
 def add_bake_command(subparsers) -> argparse.ArgumentParser:
     """Add ``bake`` to an argparse subparsers object; the parser runs :func:`cmd_bake` (``args.run``)."""
     s = subparsers.add_parser("bake", help=_HELP, description=_HELP + ".", epilog=_EPILOG,
@@ -30,12 +61,17 @@ def add_bake_command(subparsers) -> argparse.ArgumentParser:
                    help="the USD layer to write (.usd/.usdc binary, .usda text)")
     s.add_argument("--frames", metavar="A:B", help="inclusive range A:B, A:B:STEP, or a comma list (default: the "
                                                    "points' time samples)")
-    s.add_argument("--workers", type=int, metavar="N", help="worker processes of the local Dask cluster (default: cores)")
+    s.add_argument("--workers", type=_count("--workers"), metavar="N",
+                   help="worker processes of the local Dask cluster (default: cores)")
     s.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS (tcp://host:8786)")
     s.add_argument("--serial", action="store_true", help="bake in this process, without Dask")
-    s.add_argument("--chunk", type=int, metavar="FRAMES", help="frames per task (default: about 4 tasks per worker)")
+    s.add_argument("--chunk", type=_count("--chunk"), metavar="FRAMES",
+                   help="frames per task (default: about 4 tasks per worker)")
+    s.add_argument("--flatten", action="store_true",
+                   help="write the whole input stage flattened into the output (default: a sparse layer over the "
+                        "input, holding only the slid points and extent)")
     s.add_argument("--restart", action="store_true", help="discard an interrupted bake made with other arguments")
-    s.add_argument("--frame-delay", type=float, default=0.0, help=argparse.SUPPRESS)  # tests: make a bake slow to kill
+    s.add_argument("--frame-delay", type=_delay, default=0.0, help=argparse.SUPPRESS)  # tests: make a bake slow to kill
     s.set_defaults(run=cmd_bake)
     return s
 
@@ -85,10 +121,6 @@ def cmd_bake(args, out) -> int:
         inputs = inputs * len(outputs)
     if len(inputs) != len(outputs):
         raise BakeError(f"give one --out per --in; got {len(inputs)} --in and {len(outputs)} --out")
-    if args.workers is not None and args.workers < 1:
-        raise BakeError(f"--workers must be at least 1; got {args.workers}")
-    if args.chunk is not None and args.chunk < 1:
-        raise BakeError(f"--chunk must be at least 1; got {args.chunk}")
     if args.serial and (args.scheduler or args.workers):
         raise BakeError("--serial runs in this process; it does not go with --scheduler or --workers")
     frames = parse_frames(args.frames) if args.frames else None
@@ -98,7 +130,8 @@ def cmd_bake(args, out) -> int:
     try:
         reports = bake_shots(jobs, workers=args.workers, scheduler=args.scheduler,
                              serial=True if args.serial else None, restart=args.restart, progress=progress,
-                             chunk_frames=args.chunk, frame_delay=args.frame_delay, log=out.print)
+                             chunk_frames=args.chunk, frame_delay=args.frame_delay, log=out.print,
+                             flatten=args.flatten)
     finally:
         progress.close()
     seconds = time.perf_counter() - t0

@@ -28,10 +28,24 @@ from typing import BinaryIO, Iterator
 
 from ..errors import FormatError
 
-__all__ = ["atomic_path", "atomic_write", "committed_together", "remove_stale", "temp_pattern"]
+__all__ = ["atomic_path", "atomic_write", "committed_together", "remove_stale", "temp_pattern", "replaced"]
 
 # The pending renames of the innermost committed_together() block, or None outside one.
 _GROUP: contextvars.ContextVar[list | None] = contextvars.ContextVar("meshslide_atomic_group", default=None)
+
+
+_REPLACED = [0]
+
+
+def replaced() -> int:
+    """How many targets this process has replaced so far (a command line tells by it
+    whether an interrupted command had written anything)."""
+    return _REPLACED[0]
+
+
+def _replace(tmp: str, dest: str) -> None:
+    os.replace(tmp, dest)
+    _REPLACED[0] += 1
 
 
 def _umask() -> int:
@@ -139,7 +153,7 @@ def atomic_path(path) -> Iterator[str]:
         if group is not None:
             group.append((tmp, dest))
         else:
-            os.replace(tmp, dest)
+            _replace(tmp, dest)
     except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
@@ -193,7 +207,7 @@ def committed_together() -> Iterator[None]:
         return
     try:
         for k, (tmp, dest) in enumerate(group):
-            os.replace(tmp, dest)
+            _replace(tmp, dest)
     except BaseException as exc:
         for tmp, _ in group[k:]:
             with contextlib.suppress(OSError):
