@@ -405,9 +405,9 @@ def _options(data, command):
     argv = []
     if command in ("slide", "gather", "spread"):
         if data.draw(st.booleans()):
-            argv += ["--handle", data.draw(_NUMBERS)]
+            argv += ["--handle", data.draw(st.one_of(st.integers(0, 31).map(str), _NUMBERS))]
         else:
-            argv += ["--near"] + [data.draw(_NUMBERS) for _ in range(3)]
+            argv += ["--near"] + [data.draw(st.one_of(st.sampled_from(["0", "-1e0", "2.5"]), _NUMBERS)) for _ in range(3)]
         argv += ["--radius", data.draw(st.one_of(_NUMBERS, st.sampled_from(["0.5", "1.5", "3"])))]
         if command == "slide":
             argv += ["-d"] + [data.draw(st.one_of(_NUMBERS, st.sampled_from(["0.1", "-0.2", "0"]))) for _ in range(3)]
@@ -427,7 +427,7 @@ def _options(data, command):
     return argv + data.draw(st.lists(st.sampled_from(_TOKENS), max_size=3))
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=120, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 @given(data=st.data())
 def test_garbage_arguments_and_files_exit_0_or_2_with_one_line(data):
     command = data.draw(st.sampled_from(["slide", "gather", "spread", "info", "render"]))
@@ -467,7 +467,7 @@ def test_garbage_reaches_the_slides_too():
     """The property above is no test if every example fails in the parser: some succeed."""
     if not _OUTCOMES:
         pytest.skip("runs after the property test")
-    assert _OUTCOMES.get(0, 0) >= 5, _OUTCOMES
+    assert _OUTCOMES.get(0, 0) >= 10, _OUTCOMES
 
 
 # --------------------------------------------------------------------------- kills
