@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import pathlib
 import signal
 import subprocess
@@ -510,3 +511,92 @@ def test_the_examples_run(shot, serial_bake, tmp_path):
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# --------------------------------------------------------------------------- what the bake writes
+
+
+def test_the_bake_is_a_sparse_layer_over_the_input(shot, serial_bake, tmp_path):
+    from pxr import Sdf
+
+    out = serial_bake[0]
+    layer = Sdf.Layer.FindOrOpen(str(out))
+    assert list(layer.subLayerPaths) == [os.path.relpath(shot[0], out.parent)]
+    specs = []
+    layer.Traverse(layer.pseudoRoot.path, lambda p: specs.append(p))
+    props = sorted(str(p) for p in specs if p.IsPropertyPath())
+    assert props == ["/World/face.extent", "/World/face.points"]
+    assert all(layer.GetPrimAtPath(p).specifier == Sdf.SpecifierOver for p in specs if p.IsPrimPath())
+    src = Usd.Stage.Open(str(shot[0]))
+    for key in ("startTimeCode", "endTimeCode", "timeCodesPerSecond", "upAxis"):
+        assert layer.pseudoRoot.GetInfo(key) == src.GetRootLayer().pseudoRoot.GetInfo(key), key
+    flat = tmp_path / "flat.usdc"
+    assert bake_main(["bake", str(shot[1]), "--in", str(shot[0]), "--out", str(flat), "--serial", "--flatten",
+                      "-q"]) == 0
+    flat_layer = Sdf.Layer.FindOrOpen(str(flat))
+    assert list(flat_layer.subLayerPaths) == [] and flat_layer.GetPrimAtPath("/World/head/brow_l_end")
+    assert out.stat().st_size < flat.stat().st_size
+    # Composed, the two are the same animation.
+    stages = [Usd.Stage.Open(str(p)) for p in (out, flat)]  # kept open while their prims are used
+    a, b = (UsdGeom.Mesh(s.GetPrimAtPath("/World/face")) for s in stages)
+    for t in range(1, N_FRAMES + 1):
+        assert np.array_equal(np.asarray(a.GetPointsAttr().Get(t)), np.asarray(b.GetPointsAttr().Get(t))), t
+        assert np.array_equal(np.asarray(a.GetExtentAttr().Get(t)), np.asarray(b.GetExtentAttr().Get(t))), t
+
+
+def test_the_readme_bake_runs_as_pasted(tmp_path):
+    """The README's animation block, run in a copy of examples/ (it writes examples/sample/)."""
+    import re
+    import shutil
+
+    block = re.search(r"```bash\n(pip install \"\.\[usd,cli\]\".*?)```", (ROOT / "README.md").read_text(), re.S).group(1)
+    lines = [l.split("#")[0].strip() for l in block.splitlines() if l.strip() and not l.startswith("pip ")]
+    assert lines == ["python examples/make_sample.py",
+                     "meshslide bake examples/brow_slide.toml --out examples/sample/face_slid.usdc"]
+    (tmp_path / "examples").mkdir()
+    for name in ("make_sample.py", "brow_slide.toml"):
+        shutil.copy(ROOT / "examples" / name, tmp_path / "examples" / name)
+    meshslide = str(pathlib.Path(sys.executable).with_name("meshslide"))
+    for line in lines:
+        argv = line.split()
+        argv = ([sys.executable] + argv[1:] if argv[0] == "python" else [meshslide] + argv[1:])
+        if argv[-1].endswith("make_sample.py"):
+            argv += ["--frames", "4"]  # the README's 48, shortened for the test
+        run = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+        assert run.returncode == 0, (line, run.stderr)
+    assert sorted(p.name for p in (tmp_path / "examples" / "sample").iterdir()) == ["face_anim.usdc", "face_slid.usdc"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_a_bake_killed_at_random_moments_ends_with_only_its_output(sig, shot, tmp_path):
+    import random
+
+    folder = tmp_path / "shot"
+    folder.mkdir()
+    stage = folder / "anim.usdc"
+    stage.write_bytes(pathlib.Path(shot[0]).read_bytes())
+    out = folder / "slid.usdc"
+    cmd = [sys.executable, "-m", "meshslide.deform", "bake", str(shot[1]), "--in", str(stage), "--out", str(out),
+           "--serial", "-q"]
+    before = sha(stage)
+    rng = random.Random(int(sig))
+    t0 = time.monotonic()
+    ref = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    whole = time.monotonic() - t0
+    assert ref.returncode == 0, ref.stderr
+    want = out.read_bytes()
+    out.unlink()
+    for _ in range(3):
+        proc = subprocess.Popen(cmd + ["--frame-delay", "0.05"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+        time.sleep(rng.uniform(0.3, whole + 0.4))
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=120)
+        if proc.returncode == 143:
+            assert err.count("\n") == 1 and "the same command continues the bake" in err, err
+            assert not [n for n in os.listdir(folder) if n.startswith(".slid.usdc.")]  # its own are removed
+        assert sha(stage) == before
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert sorted(os.listdir(folder)) == ["anim.usdc", "slid.usdc"]
+    assert out.read_bytes() == want and sha(stage) == before
