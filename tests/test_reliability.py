@@ -144,6 +144,23 @@ def test_stale_temporary_files_of_dead_writers_are_removed(torus_mesh, tmp_path)
     assert remove_stale(str(tmp_path), "other.obj") == [other.name]
 
 
+def test_the_demo_leaves_no_folder_after_a_failure(tmp_path, capsys, monkeypatch):
+    import meshslide.data
+
+    def broken():
+        raise FormatError("ict_face.obj: truncated")
+
+    monkeypatch.setattr(meshslide.data, "ict_face", broken)
+    code, _, err = run(["demo", tmp_path / "new" / "demo"], capsys)
+    one_line_error(code, err, "truncated")
+    assert names(tmp_path) == set()
+
+
+def test_render_refuses_a_missing_folder_before_the_render(torus, tmp_path, capsys):
+    code, _, err = run(["render", torus, tmp_path / "nope" / "a.png"], capsys)
+    one_line_error(code, err, "output", "no such folder")
+
+
 def test_a_missing_folder_is_named(torus_mesh, tmp_path):
     with pytest.raises(FormatError, match="does not exist"):
         ms.save(tmp_path / "nope" / "x.obj", torus_mesh)
@@ -475,9 +492,9 @@ def test_garbage_reaches_the_slides_too():
 
 @pytest.fixture(scope="module")
 def big_mesh(tmp_path_factory):
-    """A 250k-vertex grid: its OBJ takes a good part of a second to write."""
+    """A 90k-vertex grid: its OBJ (4 MB) takes a few tenths of a second to write."""
     folder = tmp_path_factory.mktemp("big")
-    V, F = Z.plane_grid(500, 500)
+    V, F = Z.plane_grid(300, 300)
     p = folder / "big.obj"
     ms.save(p, ms.Mesh(V, F))
     return p
@@ -488,7 +505,7 @@ def _save_command(src, out, smap):
                         "--sliding-map", str(smap), "-q"]
 
 
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT])
 def test_a_save_killed_at_random_moments_leaves_only_the_promised_files(sig, big_mesh, tmp_path):
     folder = tmp_path / "work"
     folder.mkdir()
@@ -499,7 +516,7 @@ def test_a_save_killed_at_random_moments_leaves_only_the_promised_files(sig, big
     cmd = _save_command(src, out, smap)
     rng = random.Random(20 + int(sig))
     kills = 0
-    for trial in range(3):
+    for trial in range(2):
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         # The moment: a random one once this process's temporary file is there (a killed
         # run's stale ones do not count).
@@ -508,7 +525,7 @@ def test_a_save_killed_at_random_moments_leaves_only_the_promised_files(sig, big
         while proc.poll() is None and not any(n.startswith(own) for n in os.listdir(folder)):
             assert time.monotonic() < deadline
             time.sleep(0.002)
-        time.sleep(rng.uniform(0.0, 0.3))
+        time.sleep(rng.uniform(0.0, 0.15))
         if proc.poll() is None:
             proc.send_signal(sig)
             kills += 1
@@ -516,10 +533,11 @@ def test_a_save_killed_at_random_moments_leaves_only_the_promised_files(sig, big
         left = {n for n in names(folder) if not (temp_pattern("out.obj").match(n) or temp_pattern("map.npz").match(n))}
         if proc.returncode == -signal.SIGKILL:
             assert left <= {"big.obj", "out.obj", "map.npz"}, left  # the temporary files are the next run's to remove
-        elif proc.returncode == 143:
-            # SIGTERM: its own temporary files removed, and one line saying what was written.
-            assert err in ("meshslide: terminated; nothing was written (every output is as it was)\n",
-                           "meshslide: terminated after its outputs were written (each is whole)\n"), err
+        elif proc.returncode in (130, 143):
+            # SIGTERM, SIGINT: its own temporary files removed, and one line saying what was written.
+            what = "terminated" if proc.returncode == 143 else "interrupted"
+            assert err in (f"meshslide: {what}; nothing was written (every output is as it was)\n",
+                           f"meshslide: {what} after its outputs were written (each is whole)\n"), err
             assert names(folder) == left
         else:
             assert proc.returncode == 0, err

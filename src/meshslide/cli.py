@@ -463,7 +463,12 @@ def _check_slide_paths(args) -> None:
     if suffix not in SUFFIXES:  # refused before the slide, not after it
         raise MeshslideError(f"output {args.output}: unknown mesh format ({suffix or 'no suffix'}); "
                              f"supported suffixes: {', '.join(SUFFIXES)}")
-    for name, path in (("output", args.output), ("--sliding-map", args.sliding_map)):
+    _check_folders({"output": args.output, "--sliding-map": args.sliding_map})
+
+
+def _check_folders(outputs: dict) -> None:
+    """Refuse, before any work, an output whose folder does not exist."""
+    for name, path in outputs.items():
         if path is not None and not Path(path).resolve().parent.is_dir():
             raise MeshslideError(f"{name} {path}: no such folder {str(Path(path).resolve().parent)!r}")
 
@@ -525,6 +530,7 @@ def cmd_render(args, out: _Out) -> int:
 
     _check_paths({"input": args.input, "--before mesh": args.before}, {"output": args.output})
     picture_format(args.output)  # .png, .jpg or .jpeg: refused before the render
+    _check_folders({"output": args.output})
     mesh = _load(args.input, args.time)
     before = _load(args.before, args.time) if args.before else None
     opts = dict(view=tuple(args.view) if args.view else None, size=tuple(args.size) if args.size else None,
@@ -559,13 +565,27 @@ def _new_folder(base: Path) -> Path:
 
 def cmd_demo(args, out: _Out) -> int:
     """Slide the bundled ICT face: the brow skin up the forehead, as the paper's deformer does."""
+    folder = Path(args.folder) if args.folder else _new_folder(Path.cwd() / "meshslide-demo")
+    if folder.exists() and not folder.is_dir():
+        raise MeshslideError(f"{folder}: is a file, not a folder for the demo's files")
+    created = [p for p in [folder, *folder.parents] if not p.exists()]
+    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        return _demo(folder, out)
+    except BaseException:
+        # Nothing left behind: the folders this run made go again while they are empty.
+        for p in created:
+            with contextlib.suppress(OSError):
+                p.rmdir()
+        raise
+
+
+def _demo(folder: Path, out: _Out) -> int:
     from . import DeformationSpace
     from .data import ict_face
     from .io import save
     from .io._atomic import committed_together
 
-    folder = Path(args.folder) if args.folder else _new_folder(Path.cwd() / "meshslide-demo")
-    folder.mkdir(parents=True, exist_ok=True)
     with out.status("load the ICT face"):
         mesh = ict_face()
     P = mesh.vertices
