@@ -279,6 +279,16 @@ def test_the_viewer_reports_its_bind_errors_and_exits_2(argv, words, torus):
     assert run_.stderr.count("\n") == 1 and words in run_.stderr, run_.stderr
 
 
+def test_the_viewer_checks_its_address_in_the_api():
+    from meshslide.viewer import check_address
+
+    with pytest.raises(MeshslideError, match="--port must be a whole number from 0 to 65535; got 70000"):
+        check_address("127.0.0.1", 70000)
+    with pytest.raises(MeshslideError, match="cannot listen there"):
+        check_address("192.0.2.1", 8080)
+    check_address("127.0.0.1", 0)
+
+
 # --------------------------------------------------------------------------- conventions
 
 
@@ -448,7 +458,7 @@ def _options(data, command):
 @given(data=st.data())
 def test_garbage_arguments_and_files_exit_0_or_2_with_one_line(data):
     command = data.draw(st.sampled_from(["slide", "gather", "spread", "info", "render"]))
-    suffix = data.draw(st.sampled_from([".obj", ".ply", ".off", ".obj"]))
+    suffix = data.draw(st.sampled_from([".obj", ".ply", ".off", ".obj", ".usda"]))
     content = _garbage_file(data)
     tokens = _options(data, command)
     with tempfile.TemporaryDirectory() as folder:
