@@ -600,3 +600,24 @@ def test_a_bake_killed_at_random_moments_ends_with_only_its_output(sig, shot, tm
     assert done.returncode == 0, done.stderr
     assert sorted(os.listdir(folder)) == ["anim.usdc", "slid.usdc"]
     assert out.read_bytes() == want and sha(stage) == before
+
+
+def test_a_dask_bake_terminated_says_one_line(shot, tmp_path):
+    pytest.importorskip("distributed")
+    out = tmp_path / "slid.usdc"
+    cmd = [sys.executable, "-m", "meshslide.deform", "bake", str(shot[1]), "--in", str(shot[0]), "--out", str(out),
+           "--workers", "1", "--frame-delay", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stdout:  # the tasks are out on the cluster
+            if "tasks for" in line:
+                break
+        time.sleep(1.5)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 143
+    assert err == "meshslide: terminated (the frames baked so far are kept: the same command continues the bake)\n"
+    assert not out.exists() and not [n for n in os.listdir(tmp_path) if n.startswith(".slid.usdc.")]

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import os
 import shutil
@@ -532,8 +533,11 @@ def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler
                     runner = f"on the Dask scheduler at {scheduler}"
                 else:
                     n = workers or os.cpu_count() or 1
+                    # The cluster's own log lines (a worker killed on shutdown, a task cancelled by
+                    # Ctrl+C) are not the bake's to print: the command says in one line what happened.
                     own_cluster = dd.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                  dashboard_address=":0", env={"NUMBA_NUM_THREADS": "1"})
+                                                  dashboard_address=":0", env={"NUMBA_NUM_THREADS": "1"},
+                                                  silence_logs=logging.CRITICAL)
                     client = own_client = dd.Client(own_cluster)
                     runner = f"on a local Dask cluster of {n} worker{'s' if n != 1 else ''}"
             else:
