@@ -78,9 +78,10 @@ def names(folder) -> set[str]:
     (["slide", "{t}", "{o}", "--handle", 5, "-r", 1, "-d", 0.1, 0, 0, "--sliding-map", "{t}"], "--sliding-map {t} is the input"),
     (["slide", "{t}", "{o}", "--handle", 5, "-r", 1, "-d", 0.1, 0, 0, "--sliding-map", "{o}"], "is also the output"),
     (["render", "{t}", "{t}"], "output {t} is the input"),
+    (["slide", "{t}", "{o}", "--handle", 5, "-r", 1, "-d", 0.1, 0, 0, "--sliding-map", "{o}.txt"], ".npz archive"),
 ])
 def test_an_output_that_is_an_input_is_refused_before_any_work(argv, words, torus, tmp_path, capsys):
-    subs = {"{t}": str(torus), "{o}": str(tmp_path / "o.obj")}
+    subs = {"{t}": str(torus), "{o}": str(tmp_path / "o.obj"), "{o}.txt": str(tmp_path / "o.txt")}
     before = sha(torus)
     code, _, err = run([subs.get(str(a), a) for a in argv], capsys)
     one_line_error(code, err, words.format(t=torus, o=tmp_path / "o.obj"))

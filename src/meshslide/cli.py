@@ -455,14 +455,14 @@ def _write_outputs(args, res, slid) -> None:
 
 
 def _check_slide_paths(args) -> None:
-    from .io import SUFFIXES
+    from .io import _format
 
     _check_paths({"input": args.input, "--handles file": args.handles, "--weights file": args.weights},
                  {"output": args.output, "--sliding-map": args.sliding_map})
-    suffix = Path(args.output).suffix.lower()
-    if suffix not in SUFFIXES:  # refused before the slide, not after it
-        raise MeshslideError(f"output {args.output}: unknown mesh format ({suffix or 'no suffix'}); "
-                             f"supported suffixes: {', '.join(SUFFIXES)}")
+    _format(os.fspath(args.output), None)  # an unknown suffix is refused before the slide, not after it
+    if args.sliding_map is not None and Path(args.sliding_map).suffix.lower() != ".npz":
+        raise MeshslideError(f"--sliding-map {args.sliding_map}: the sliding map is written as a numpy .npz archive; "
+                             "give a path ending in .npz")
     _check_folders({"output": args.output, "--sliding-map": args.sliding_map})
 
 
