@@ -33,6 +33,10 @@ __all__ = [
     "icosphere",
     "cube",
     "bent_cylinder",
+    "torus",
+    "latlong_ellipsoid",
+    "cube_ellipsoid",
+    "saddle",
     # smooth surfaces
     "project_to_plane",
     "plane_normal",
@@ -569,6 +573,69 @@ def icosphere(level=3, radius=1.0):
         ]).astype(np.int64)
         V = np.concatenate([V, mid])
     V = V / np.linalg.norm(V, axis=1, keepdims=True) * radius
+    return V, F
+
+
+
+# ---------------------------------------------------------------------------
+# surfaces without closed-form geodesics (reference.Torus, Ellipsoid, Saddle)
+# ---------------------------------------------------------------------------
+
+def torus(n_around=192, n_tube=96, R=1.0, r=0.4, kind="quad"):
+    """A torus about z: ring radius ``R``, tube radius ``r``.
+
+    Vertex ``j*n_around + i`` is at ring angle ``u = 2*pi*i/n_around`` and tube
+    angle ``v = 2*pi*j/n_tube`` (``v = 0`` the outer equator, ``pi`` the inner):
+    ``((R + r cos v) cos u, (R + r cos v) sin u, r sin v)``.  Both seams are welded.
+
+    Parameters
+    ----------
+    kind : {"quad", "tri"}
+        ``"tri"`` splits each quad along a checkerboard of diagonals (even counts keep
+        it consistent across the seams).
+
+    Returns
+    -------
+    V : (n_around*n_tube, 3) float64 array
+    F : (n_around*n_tube, 4) or (2*n_around*n_tube, 3) int64 array
+        Outward normals (``e_u x e_v`` points out of the tube).
+    """
+    n_around, n_tube = int(n_around), int(n_tube)
+    if n_around < 3 or n_tube < 3:
+        raise ValueError("torus needs n_around >= 3 and n_tube >= 3")
+    u = 2.0 * np.pi * np.arange(n_around) / n_around
+    v = 2.0 * np.pi * np.arange(n_tube) / n_tube
+    V_, U_ = np.meshgrid(v, u, indexing="ij")  # (n_tube, n_around)
+    w = R + r * np.cos(V_)
+    V = np.stack([(w * np.cos(U_)).ravel(), (w * np.sin(U_)).ravel(), (r * np.sin(V_)).ravel()], axis=1)
+    idx = np.arange(n_around * n_tube, dtype=np.int64).reshape(n_tube, n_around)
+    quads = _grid_quads(np.concatenate([idx, idx[:1]]), wrap_i=True)
+    if kind == "quad":
+        return V, quads
+    if kind == "tri":
+        jj, ii = np.divmod(np.arange(n_around * n_tube), n_around)
+        return V, _split_quads(quads, (ii + jj) % 2 == 1)
+    raise ValueError(f"torus: unknown kind {kind!r}; use 'quad' or 'tri'")
+
+
+def latlong_ellipsoid(n_rings=96, n_segments=192, axes=(1.0, 0.7, 0.5)):
+    """:func:`latlong_sphere` scaled by ``axes``: quads between the rings (planar:
+    each has two edges on parallel rings), triangles at the poles."""
+    V, F = latlong_sphere(n_rings, n_segments)
+    return V * np.asarray(axes, float), F
+
+
+def cube_ellipsoid(n=48, axes=(1.0, 0.7, 0.5)):
+    """:func:`quad_sphere` scaled by ``axes``: every quad off the three planes of
+    symmetry is non-planar."""
+    V, F = quad_sphere(n)
+    return V * np.asarray(axes, float), F
+
+
+def saddle(n=64, size=1.2, k=0.3, kind="quad"):
+    """The height field ``z = k (x² - y²)`` over the square grid of :func:`plane_grid`."""
+    V, F = plane_grid(n, n, size, kind=kind)
+    V[:, 2] = k * (V[:, 0] ** 2 - V[:, 1] ** 2)
     return V, F
 
 

@@ -46,6 +46,7 @@ from __future__ import annotations
 import heapq
 import math
 import threading
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -58,9 +59,10 @@ TRANSPORT_PAPER = 0
 TRANSPORT_NORMAL_CURVE = 1
 TRANSPORT_UPWIND = 2
 TRANSPORT_FAN = 3
-DEFAULT_TRANSPORT = "fan"
+TRANSPORT_GEODESIC = 4  # the fan of geodesics: meshslide.core.geodesic_fan
+DEFAULT_TRANSPORT = "geodesic"
 TRANSPORTS = {"paper": TRANSPORT_PAPER, "normal-curve": TRANSPORT_NORMAL_CURVE, "upwind": TRANSPORT_UPWIND,
-              "fan": TRANSPORT_FAN}
+              "fan": TRANSPORT_FAN, "geodesic": TRANSPORT_GEODESIC}
 # A normal curve from the handle gives up when it is this many times longer than the
 # chord to its vertex (a curve that long has gone round a fold; the vertex is settled
 # from its neighbours instead).  4 and 2 gave the same curves on every mesh of the
@@ -523,19 +525,24 @@ def fan_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, toleranc
     room = np.ceil(FAN_ROOM * reach / e).astype(np.int64) + 8 if e > 0.0 else np.full(reach.size, 8, np.int64)
     offsets = np.zeros(reach.size + 1, np.int64)
     np.cumsum(room, out=offsets[1:])
-    rows = int(offsets[-1])
-    with _FAN_POOL_LOCK:
-        buf = _FAN_POOL.pop() if _FAN_POOL else np.empty(0)
-    if buf.size < rows * FAN_COLUMNS:
-        buf = np.empty(max(rows * FAN_COLUMNS, buf.size * 3 // 2))
-    try:
-        samples = buf[:rows * FAN_COLUMNS].reshape(rows, FAN_COLUMNS)
+    with fan_buffer(int(offsets[-1])) as samples:
         start, count = _fan_walk(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
                                  t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, handle, a1, angles, reach,
                                  stretch, offsets, samples, get_num_threads())
         return _fan_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
                            t.vertex_offsets, t.vertex_corners, handle, a1, active, sector, alpha, chord, start,
                            samples, count, stretch, tolerance * spacing * e, min_cos, min_frame_cos)
+
+
+@contextmanager
+def fan_buffer(rows):
+    """A ``(rows, FAN_COLUMNS)`` array for a fan's crossings, from the pool and back to it."""
+    with _FAN_POOL_LOCK:
+        buf = _FAN_POOL.pop() if _FAN_POOL else np.empty(0)
+    if buf.size < rows * FAN_COLUMNS:
+        buf = np.empty(max(rows * FAN_COLUMNS, buf.size * 3 // 2))
+    try:
+        yield buf[:rows * FAN_COLUMNS].reshape(rows, FAN_COLUMNS)
     finally:
         if buf.nbytes <= FAN_POOL_BYTES:
             with _FAN_POOL_LOCK:
@@ -836,7 +843,13 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
     # curves would have left them (on the ICT brow: 188 of 512, walking 1 ms a frame).
     component = t.vertex_component
     reached = component[active] == component[handle]
-    if mode == TRANSPORT_FAN and active.size >= FAN_MIN_ACTIVE:
+    if mode == TRANSPORT_GEODESIC:
+        from .geodesic_fan import geodesic_frames  # it builds on the fan's parts here
+
+        frames, ok = geodesic_frames(mesh, N, handle, a1, active, stretch)
+        ok &= reached
+        walk = ~ok & reached
+    elif mode == TRANSPORT_FAN and active.size >= FAN_MIN_ACTIVE:
         frames, ok = fan_frames(mesh, N, handle, a1, active, stretch)
         ok &= reached
         walk = ~ok & reached

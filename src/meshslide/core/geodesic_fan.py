@@ -1,0 +1,302 @@
+"""The region basis carried along geodesics (§3.2, ``transport="geodesic"``, the default).
+
+The contract carries the region basis from the handle to each active vertex by parallel
+transport along the geodesic between them.  The ``"fan"`` and ``"normal-curve"``
+transports carry it along *normal sections* (the surface cut by the plane of the
+handle's normal and the chord), which are geodesics only where the surface is a plane,
+a sphere or a cylinder (there every normal section through the handle is a geodesic,
+or the transport along both is the same): elsewhere the two curves part at third order
+in their length, the frames carried along them differ by an amount that does not
+shrink as the mesh is refined, and the slide converges to something other than the
+contract's.
+
+Here the fan's curves are geodesics of the mesh's vertex-normal field.  A curve starts
+from the handle like a normal section, in the direction ``w``, and at every edge it
+crosses its direction of travel ``T`` is turned, with the carried frame, by the minimal
+rotation between the normals interpolated at the last crossing and at this one; the
+next face is cut by the plane through the crossing spanned by the new normal and the
+new ``T``.  A rotation with its axis in the tangent plane turns ``T`` only towards the
+normal, so in the limit the curve's acceleration is normal to the surface (the geodesic
+equation) and the frame's change is normal too (the parallel-transport equation).  Each
+face is crossed along a normal section of its entry point, which parts from the
+geodesic there at third order in the face's size: over a region of ``R`` faces the
+curve and its frame are second-order accurate, as the rest of the slide is.
+
+Intrinsic alternatives measured (``docs/algorithm.md``): unfolding the crossed faces
+about their edges (straightest geodesics of the polyhedral surface) is the same walk
+with face normals in place of interpolated vertex normals, and a quad mesh's faces are
+not planar, so it needs a triangulation the mesh does not have.
+
+The vertices read their frames off the fan as ``"fan"`` does (:mod:`.transport`), with
+one difference: a geodesic from the handle does not leave in the direction of the
+vertices it passes (the chord's direction, which is the normal section's), so each
+vertex finds its place in the fan from where the curves *are* at its distance from the
+handle, not from the directions they left in.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import get_num_threads, kernel, prange, slice_bounds, worker_slices
+from .geometry import _turn, cross_face, dot3, norm3, normals_cache, row, tadd, tcross, tlerp, tscale, tsub, \
+    tunit, vnormal, vnormal_cached
+from .transport import (FAN_FRAME_COS, FAN_NORMAL_COS, FAN_ROOM, FAN_SPACING, FAN_TOLERANCE, TRANSPORT_STRETCH,
+                        _fan_at, _fan_plan, _handle_frame, _keep, _unit_in_plane, fan_buffer)
+
+# How many of the fan's curves a vertex's place may lie from the sector its chord's
+# direction names.  Where a geodesic from the handle and the normal section in the same
+# direction part, they part by a few tenths of a spacing over the regions measured
+# (the torus's inner equator at 384 x 192, a region of 23 edge lengths: 0.6 of one);
+# a vertex whose place is not found within this many is walked on its own.
+GEODESIC_SEARCH = 8
+
+
+@kernel(parallel=True)
+def _geodesic_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
+                   vertex_corners, handle, a1, angles, reach, stretch, offsets, samples, n_threads):
+    """The fan's geodesics from the handle, each walked once with the frame carried:
+    :func:`meshslide.core.transport._fan_walk` with :func:`_geodesic_curve` for its
+    curves (the same rows, the same columns)."""
+    K = reach.size
+    count = np.zeros(K, np.int64)
+    start = np.zeros(K, np.int64)
+    X0, n0, e1, e2 = _handle_frame(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                   vertex_offsets, vertex_corners, handle, a1)
+    n_workers, n_slices = worker_slices(K, n_threads)
+    for worker in prange(n_workers):
+        cache_ids, cache_normals = normals_cache()
+        for sl in range(worker, n_slices, n_workers):
+            k0, k1 = slice_bounds(sl, K, n_slices)
+            r = offsets[k0]
+            for k in range(k0, k1):
+                w = tadd(tscale(math.cos(angles[k]), e1), tscale(math.sin(angles[k]), e2))
+                start[k] = r
+                count[k] = _geodesic_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
+                                           prev_corner, twin, vertex_offsets, vertex_corners, handle, X0, n0, e1, w,
+                                           reach[k], stretch, r, r + offsets[k + 1] - offsets[k], samples,
+                                           cache_ids, cache_normals)
+                r += count[k]
+    return start, count
+
+
+@kernel(nrt=False)
+def _geodesic_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
+                    vertex_corners, handle, X0, n0, e1, w, reach, stretch, r, r_end, samples, cache_ids,
+                    cache_normals):
+    """One geodesic of :func:`_geodesic_walk`, leaving the handle in the direction ``w``
+    (unit, in the handle's tangent plane), kept in rows ``r`` to ``r_end`` of ``samples``:
+    how many rows it kept (see the module's notes for the walk)."""
+    m = tunit(tcross(n0, w))
+    _keep(samples, r, 0.0, 0.0, 0.0, X0, e1, n0)
+    n = 1
+    room = r_end - r
+    # The first crossing, as the fan's: the edge opposite the handle that the half-plane
+    # of n0 and w cuts, the most nearly straight ahead.
+    exit_h = -1
+    tau = 0.0
+    Y = X0
+    best_cos = -np.inf
+    for kk in range(vertex_offsets[handle], vertex_offsets[handle + 1]):
+        h = vertex_corners[kk]
+        e = next_corner[h]
+        while next_corner[e] != h:
+            Pa = row(P, face_vertices[e])
+            Pb = row(P, face_vertices[next_corner[e]])
+            sa = dot3(m, tsub(Pa, X0))
+            sb = dot3(m, tsub(Pb, X0))
+            if (sa >= 0.0) != (sb >= 0.0):
+                t = sa / (sa - sb)
+                Z = tlerp(Pa, Pb, t)
+                dz = tsub(Z, X0)
+                lz = norm3(dz)
+                c = dot3(dz, w) / lz if lz > 0.0 else -np.inf
+                if c > 0.0 and c > best_cos:
+                    best_cos = c
+                    exit_h = e
+                    tau = t
+                    Y = Z
+            e = next_corner[e]
+    if exit_h < 0 or reach == 0.0:
+        return n
+    f = e1
+    T = w
+    nX = n0
+    length = 0.0
+    budget = stretch * reach
+    Xc = X0
+    reached = 0.0
+    while True:
+        na = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                            vertex_offsets, vertex_corners, face_vertices[exit_h], cache_ids, cache_normals)
+        nb = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                            vertex_offsets, vertex_corners, face_vertices[next_corner[exit_h]], cache_ids,
+                            cache_normals)
+        nY = tunit(tlerp(na, nb, tau))
+        length += norm3(tsub(Y, Xc))
+        # The frame and the direction of travel, turned together.
+        f, T = _turn(f, T, 2, nX, nY)
+        Xc = Y
+        nX = nY
+        c = norm3(tsub(Y, X0))
+        reached = max(reached, c)
+        _keep(samples, r + n, c, reached, length, Y, f, nY)
+        n += 1
+        if c >= reach or length > budget or n == room:
+            return n
+        tw = twin[exit_h]
+        if tw < 0:
+            return n
+        # The next face is cut by the plane through the crossing spanned by its normal
+        # and the direction of travel (T stays in the tangent plane of nY to rounding;
+        # the cross product ignores any part along nY).
+        mc = tcross(nY, T)
+        Lm = norm3(mc)
+        if Lm == 0.0:
+            return n
+        mc = tscale(1.0 / Lm, mc)
+        has_s, _, best, tau, Y = cross_face(P, face_vertices, next_corner, tw, mc, Xc, Xc, T, handle, -1)
+        if has_s or best < 0:
+            return n
+        exit_h = best
+
+
+@kernel(nrt=False)
+def _angle_at(X, X0, e1, e2):
+    d = tsub(X, X0)
+    return math.atan2(dot3(d, e2), dot3(d, e1))
+
+
+@kernel(nrt=False)
+def _wrap(a):
+    """``a`` (a difference of two angles from atan2, so within ``(-2π, 2π)``) taken
+    into ``(-π, π]``."""
+    if a > math.pi:
+        a -= 2.0 * math.pi
+    elif a <= -math.pi:
+        a += 2.0 * math.pi
+    return a
+
+
+@kernel(parallel=True)
+def _geodesic_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                     vertex_corners, handle, a1, active, sector, chord, start, samples, count, stretch, tol, min_cos,
+                     min_frame_cos, search):
+    """Each active vertex's frame from the two geodesics of the fan on either side of it.
+
+    At the vertex's distance ``c`` from the handle the fan's curves stand on a closed
+    line round the handle; the vertex stands on it too.  Its place is found from the
+    directions, seen in the handle's tangent plane, of the curves' points there and of
+    the vertex: starting at the sector its own direction names (``sector``), the fan is
+    searched up to ``search`` curves either way for the two whose points bracket it, and
+    the two frames (each turned into the vertex's tangent plane) are weighted by where
+    it lies between those points.  ``ok`` is False where that fails, and where the
+    fan's own checks fail (:func:`meshslide.core.transport._fan_frames`).
+    """
+    A = active.size
+    K = count.size
+    out = np.zeros((A, 3))
+    ok = np.zeros(A, np.bool_)
+    t1 = (a1[0], a1[1], a1[2])
+    X0, _, e1, e2 = _handle_frame(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
+                                  vertex_offsets, vertex_corners, handle, a1)
+    for i in prange(A):
+        p = active[i]
+        if p == handle:
+            out[i, 0], out[i, 1], out[i, 2] = t1
+            ok[i] = True
+            continue
+        c = chord[i]
+        Xp = row(P, p)
+        theta = _angle_at(Xp, X0, e1, e2)
+        n = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
+                    vertex_corners, p)
+        k0 = sector[i]
+        found0, Y0, G0, L0, cos0 = _fan_at(samples, start[k0], count[k0], c, n)
+        if not found0:
+            continue
+        d0 = _wrap(theta - _angle_at(Y0, X0, e1, e2))
+        k1 = (k0 + 1) % K
+        found1, Y1, G1, L1, cos1 = _fan_at(samples, start[k1], count[k1], c, n)
+        if not found1:
+            continue
+        d1 = _wrap(theta - _angle_at(Y1, X0, e1, e2))
+        # Bracketed when the vertex is at or past curve k0 and short of curve k1.
+        steps = 0
+        good = True
+        while not (d0 >= 0.0 and d1 < 0.0):
+            steps += 1
+            if steps > search or K < 3:
+                good = False
+                break
+            if d0 < 0.0:
+                k1, found1, Y1, G1, L1, cos1, d1 = k0, found0, Y0, G0, L0, cos0, d0
+                k0 = (k0 - 1) % K
+                found0, Y0, G0, L0, cos0 = _fan_at(samples, start[k0], count[k0], c, n)
+                if not found0:
+                    good = False
+                    break
+                d0 = _wrap(theta - _angle_at(Y0, X0, e1, e2))
+            else:
+                k0, found0, Y0, G0, L0, cos0, d0 = k1, found1, Y1, G1, L1, cos1, d1
+                k1 = (k1 + 1) % K
+                found1, Y1, G1, L1, cos1 = _fan_at(samples, start[k1], count[k1], c, n)
+                if not found1:
+                    good = False
+                    break
+                d1 = _wrap(theta - _angle_at(Y1, X0, e1, e2))
+        if not good:
+            continue
+        if max(L0, L1) > stretch * c or min(cos0, cos1) < min_cos:
+            continue
+        if max(norm3(tsub(Y0, Xp)), norm3(tsub(Y1, Xp))) > tol:
+            continue
+        if dot3(G0, G1) < min_frame_cos * norm3(G0) * norm3(G1):
+            continue
+        span = d0 - d1
+        a = d0 / span if span > 0.0 else 0.0
+        f1 = _unit_in_plane(n, tlerp(G0, G1, a))
+        out[i, 0], out[i, 1], out[i, 2] = f1
+        ok[i] = norm3(f1) > 0.0
+    return out, ok
+
+
+def geodesic_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, tolerance=None, min_cos=None,
+                    min_frame_cos=None, search=None):
+    """The first frame vectors ``a1'`` carried along the fan of geodesics from the handle,
+    (A, 3), and where they hold (A,) bool (elsewhere the caller walks or settles them).
+
+    Options left at None take ``TRANSPORT_STRETCH``, ``FAN_SPACING``, ``FAN_TOLERANCE``,
+    ``FAN_NORMAL_COS``, ``FAN_FRAME_COS`` (:mod:`.transport`) and ``GEODESIC_SEARCH``."""
+    stretch = TRANSPORT_STRETCH if stretch is None else stretch
+    spacing = FAN_SPACING if spacing is None else spacing
+    tolerance = FAN_TOLERANCE if tolerance is None else tolerance
+    min_cos = FAN_NORMAL_COS if min_cos is None else min_cos
+    min_frame_cos = FAN_FRAME_COS if min_frame_cos is None else min_frame_cos
+    search = GEODESIC_SEARCH if search is None else search
+    t = mesh.topology
+    P = mesh.vertices
+    angles, sector, _, chord, reach, e = _fan_plan(P, N, t.face_offsets, t.face_vertices, t.corner_face,
+                                                   t.next_corner, t.prev_corner, t.vertex_offsets, t.vertex_corners,
+                                                   handle, a1, active, spacing)
+    # A vertex may lie a few curves from the sector its chord names: the curves round a
+    # sector reach as far as its neighbours' vertices (a curve's cost is its length).
+    K = reach.size
+    if K > 2:
+        near = reach.copy()
+        for s in range(1, min(GEODESIC_SEARCH, (K - 1) // 2) + 1):
+            np.maximum(near, np.roll(reach, s), out=near)
+            np.maximum(near, np.roll(reach, -s), out=near)
+        reach = near
+    room = np.ceil(FAN_ROOM * reach / e).astype(np.int64) + 8 if e > 0.0 else np.full(K, 8, np.int64)
+    offsets = np.zeros(K + 1, np.int64)
+    np.cumsum(room, out=offsets[1:])
+    with fan_buffer(int(offsets[-1])) as samples:
+        start, count = _geodesic_walk(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
+                                      t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, handle, a1, angles,
+                                      reach, stretch, offsets, samples, get_num_threads())
+        return _geodesic_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
+                                t.vertex_offsets, t.vertex_corners, handle, a1, active, sector, chord, start, samples,
+                                count, stretch, tolerance * spacing * e, min_cos, min_frame_cos, search)
