@@ -15,15 +15,15 @@ sys.path.insert(0, str(ROOT / "tests"))
 import accuracy as A  # noqa: E402
 
 
-def pct(s):
-    return f"{100 * s['mean']:.3f} / {100 * s['max']:.3f}"
+def pct(s, digits=3):
+    return f"{100 * s['mean']:.{digits}f} / {100 * s['max']:.{digits}f}"
 
 
 def main() -> None:
     lines = ["# Accuracy against the continuous reference", "",
              "Tangential error / |d_p| in percent (mean / max over active vertices with falloff > 0.1),",
              "|d| = 1.5 edge lengths.  `chart`: `geodesic` (default) or `paper`; `transport`:",
-             "`fan` (default), `normal-curve`, `upwind` or `paper`.  *chart part* replaces the carried basis by the",
+             "`geodesic` (default), `fan`, `normal-curve`, `upwind` or `paper`.  *chart part* replaces the carried basis by the",
              "exact parallel transport, so what remains is the chart and locate steps alone; the",
              "transport columns give the carried basis's angle to exact parallel transport.", "",
              "| case | target | default | chart part | paper chart | paper transport | paper (both) | normal-curve transport | upwind transport | transport angle, default (°) | transport angle, normal-curve (°) | transport angle, upwind (°) | transport angle, paper (°) |",
@@ -51,6 +51,31 @@ def main() -> None:
         for n in ns:
             s = A.measure(name, n=n, **kw)
             lines.append(f"| {label} | {n} | {100 * s['mean']:.4f} | {100 * s['max']:.4f} |")
+    lines += ["", "## Surfaces whose geodesics are not normal sections", "",
+              "The reference integrated numerically (`tests/reference.py`: geodesics and parallel transport on the",
+              "implicit surface, DOP853, the log map by shooting).  Region radius 0.3 on the torus (R 1, r 0.4),",
+              "0.35 on the ellipsoid and the saddle; *coarse → fine* is the default's mean and max ratio",
+              "(×4 is second order).  The geodesic peer is potpourri3d's vector-heat transport and exact",
+              "geodesic trace on the fan-triangulated mesh (`benchmarks/bench_peers.py`).", "",
+              "| case | n | default (geodesic) | chart part | fan | upwind | geodesic peer | coarse → fine |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for label, name, kw, coarse, fine in A.GEODESIC_CASES:
+        got = {}
+        for n in (coarse, fine):
+            got[n] = A.measure(name, n=n, **kw)
+            c = A.measure(name, n=n, exact_transport=True, **kw)
+            fa = A.measure(name, n=n, transport="fan", **kw)
+            uw = A.measure(name, n=n, transport="upwind", **kw)
+            try:
+                peer = pct(A.measure_peer(name, n=n, **kw), 4)
+            except ImportError:
+                peer = "needs potpourri3d"
+            ratio = ""
+            if n == fine:
+                a, b = got[coarse], got[fine]
+                ratio = f"× {a['mean'] / b['mean']:.1f} / × {a['max'] / b['max']:.1f}"
+            lines.append(f"| {label} | {n} | {pct(got[n], 4)} | {pct(c, 4)} | {pct(fa, 4)} | {pct(uw, 4)} | {peer} | "
+                         f"{ratio} |")
     out = ROOT / "benchmarks" / "results" / "accuracy.md"
     out.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -269,3 +269,18 @@ def measure_peer(name, **kw):
     stats = R.error_stats(err[reg.mask])
     stats["n_active"] = int(reg.ids.size)
     return stats
+
+
+# Surfaces whose geodesics from the handle are not its normal sections, each at a coarse
+# and a fine mesh (the edge halved): (label, case name, options, coarse n, fine n).
+GEODESIC_CASES = [
+    ("torus, inner equator (K < 0), quads", "torus", {"at": "inner"}, 192, 384),
+    ("torus, inner equator (K < 0), triangles", "torus", {"at": "inner", "kind": "tri"}, 192, 384),
+    ("torus, outer equator (K > 0), quads", "torus", {"at": "outer"}, 192, 384),
+    ("torus, outer equator (K > 0), triangles", "torus", {"at": "outer", "kind": "tri"}, 192, 384),
+    ("torus, top circle (K = 0), quads", "torus", {"at": "top"}, 192, 384),
+    ("ellipsoid (1, 0.7, 0.5), lat-long", "latlong_ellipsoid", {}, 96, 192),
+    ("ellipsoid (1, 0.7, 0.5), cube sphere (non-planar quads)", "cube_ellipsoid", {}, 24, 48),
+    ("saddle z = 0.3 (x² - y²), quads", "saddle", {}, 48, 96),
+    ("saddle z = 0.3 (x² - y²), triangles", "saddle", {"kind": "tri"}, 48, 96),
+]

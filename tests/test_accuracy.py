@@ -60,7 +60,7 @@ def test_error_shrinks_as_the_mesh_is_refined(name, coarse, fine, kw):
                                       ("quad_sphere", {"r": 1.2}),
                                       ("latlong_sphere", {"r": 0.7, "at": (0.05, 0.03, 1.0)})])
 def test_the_fan_gives_each_vertex_its_own_normal_curves_frame(name, kw):
-    """The default transport reads the frames off a fan of normal curves from the handle;
+    """The fan transport reads the frames off a fan of normal curves from the handle;
     on the reference surfaces that is, to a hundredth of a degree, what each vertex's
     own normal curve carries, and as close to parallel transport."""
     import numpy as np
@@ -69,10 +69,10 @@ def test_the_fan_gives_each_vertex_its_own_normal_curves_frame(name, kw):
 
     V, F, h, d, r, ref, proj = A.case(name, **kw)
     mesh = ms.Mesh(V, F)
-    fan = ms.DeformationSpace(mesh, h, r)
+    fan = ms.DeformationSpace(mesh, h, r, transport="fan")
     own = ms.DeformationSpace(mesh, h, r, transport="normal-curve")
-    assert fan.transport == "fan" and np.array_equal(fan.active, own.active)
+    assert np.array_equal(fan.active, own.active)
     s = np.linalg.norm(np.cross(fan.frames[:, 0], own.frames[:, 0]), axis=1)
     assert np.degrees(np.arcsin(np.minimum(s, 1.0))).max() < 1e-2
-    a, b = A.transport_angle(name, **kw), A.transport_angle(name, transport="normal-curve", **kw)
+    a, b = A.transport_angle(name, transport="fan", **kw), A.transport_angle(name, transport="normal-curve", **kw)
     assert abs(a["mean"] - b["mean"]) < 1e-3 and abs(a["max"] - b["max"]) < 2e-3

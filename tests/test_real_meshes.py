@@ -144,7 +144,7 @@ def test_the_fan_agrees_with_a_curve_a_vertex_and_walks_where_it_does_not_hold(m
     walked_somewhere = False
     for h in _handles(m, 3, seed=0):
         h = int(h)
-        fan = ms.DeformationSpace(m, h, 8 * e)
+        fan = ms.DeformationSpace(m, h, 8 * e, transport="fan")
         own = ms.DeformationSpace(m, h, 8 * e, transport="normal-curve")
         _, held = T.fan_frames(m, fan._N, h, fan.region_bases[0, 0], fan.active)
         arrived = ~own._settled[0]
@@ -160,21 +160,22 @@ def test_the_fan_agrees_with_a_curve_a_vertex_and_walks_where_it_does_not_hold(m
             assert np.percentile(angle, 99) < 5.0, h
     assert walked_somewhere
     monkeypatch.setattr(T, "FAN_TOLERANCE", -1.0)
-    fan = ms.DeformationSpace(m, h, 8 * e)
+    fan = ms.DeformationSpace(m, h, 8 * e, transport="fan")
     assert np.array_equal(fan.frame_sets, own.frame_sets)
 
 
 def test_vertices_on_another_component_are_settled_without_a_walk():
     """The ball round the ICT brow takes in an eyeball and the inside of the head, which
     are other components: no normal curve from the handle reaches them (walked, every one
-    fails), so they are not walked to, and both curve transports settle them alike."""
+    fails), so they are not walked to, and the curve transports settle them alike."""
     from meshslide.core import transport as T
 
     m = ms.load(DATA / "generic_neutral_mesh.obj")
     t = m.topology
     h = 4234
     own = ms.DeformationSpace(m, h, 2.55, transport="normal-curve")
-    fan = ms.DeformationSpace(m, h, 2.55)
+    fan = ms.DeformationSpace(m, h, 2.55, transport="fan")
+    geo = ms.DeformationSpace(m, h, 2.55)
     comp = t.vertex_component
     other = comp[own.active] != comp[h]
     assert other.sum() > 100
@@ -182,5 +183,6 @@ def test_vertices_on_another_component_are_settled_without_a_walk():
                                            t.next_corner, t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners,
                                            h, own.region_bases[0, 0], own.active[other], 4096, T.TRANSPORT_STRETCH, 1)
     assert not arrived.any()
-    assert own._settled[0, other].all() and fan._settled[0, other].all()
+    assert own._settled[0, other].all() and fan._settled[0, other].all() and geo._settled[0, other].all()
     assert np.array_equal(fan.frame_sets[0, other], own.frame_sets[0, other])
+    assert np.array_equal(geo.frame_sets[0, other], own.frame_sets[0, other])

@@ -450,8 +450,8 @@ def _parser() -> argparse.ArgumentParser:
         s.add_argument("--boundary", default="stop", choices=["stop", "slide"],
                        help="at an open boundary: stop on it (default) or slide along it")
         s.add_argument("--chart", default="geodesic", choices=["geodesic", "paper"], help="default: geodesic")
-        s.add_argument("--transport", default="fan", choices=["fan", "normal-curve", "upwind", "paper"],
-                       help="default: fan")
+        s.add_argument("--transport", default="geodesic", choices=["geodesic", "fan", "normal-curve", "upwind", "paper"],
+                       help="default: geodesic")
         s.add_argument("--sliding-map", metavar="OUT.npz", help="also write the sliding map (active, face, face_coords)")
         s.add_argument("--carry-uv", action="store_true",
                        help="re-sample the UVs where each vertex lands, so the texture stays on the surface "

@@ -279,9 +279,11 @@ class DeformationSpace:
     chart : {"geodesic", "paper"}
         How chart coordinates are computed from normal curves (see
         :mod:`meshslide.core.charts`).
-    transport : {"fan", "normal-curve", "upwind", "paper"}
-        How the region basis reaches each active vertex (see
-        :mod:`meshslide.core.transport`).
+    transport : {"geodesic", "fan", "normal-curve", "upwind", "paper"}
+        How the region basis reaches each active vertex: parallel transport along a fan
+        of geodesics from the handle (default, :mod:`meshslide.core.geodesic_fan`), or
+        along normal sections, a fast-marching front, the paper's breadth-first rings
+        (see :mod:`meshslide.core.transport`).
     region : {"ball", "surface"}
         The paper's ball in 3D (default), or distance over the surface.
     boundary : {"stop", "slide"}

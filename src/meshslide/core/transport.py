@@ -3,15 +3,22 @@ every active vertex.
 
 The region basis ``{a1, a2}`` is the handle's tangent basis.  Each active vertex needs
 its representation ``{a1', a2'}`` in its own tangent plane, so that one displacement
-``(s, t)`` means the same direction everywhere (equation 7).  Four ways, chosen by
-``transport=``:
+``(s, t)`` means the same direction everywhere (equation 7).  Five ways, chosen by
+``transport=``; what each converges to as the mesh is refined is in brackets:
+
+``"geodesic"`` (the default)
+    Parallel transport along a fan of geodesics from the handle, read off at every
+    vertex as ``"fan"`` reads its curves (:mod:`meshslide.core.geodesic_fan`).  [The
+    contract's parallel transport along the geodesic from the handle, at second order,
+    on every smooth surface.]
 
 ``"paper"``
     §3.2 as written: breadth-first from the handle over the mesh edges, each vertex
     takes the mean of its already-processed neighbours' ``a1``, ``a2`` projected into
     its tangent plane (the garbled equation 4), then Gram-Schmidt.  The frame follows
     the staircase of the breadth-first rings and drifts: on a quad sphere about 0.85°
-    mean / 3.7° max off parallel transport over a region of radius 0.7R.
+    mean / 3.7° max off parallel transport over a region of radius 0.7R.  [Nothing: the
+    staircase stays as the mesh is refined.]
 ``"normal-curve"``
     The frame is carried from the handle along the normal curve to each vertex (the
     same curve §3.1 uses for lengths), turned at every crossed edge by the minimal
@@ -24,7 +31,10 @@ its representation ``{a1', a2'}`` in its own tangent plane, so that one displace
     of distance from the handle, from the frames of its already-settled neighbours
     carried by the minimal rotation between the two vertex normals; a vertex that no
     path reaches (another component) takes the handle's frame projected into its plane.
-``"fan"`` (the default)
+    [Transport along the normal sections from the handle: parallel transport along the
+    geodesic only where the two curves coincide (planes, spheres, cylinders); on a torus
+    or an ellipsoid it stays about 0.1 % of ``|d_p|`` off, whatever the mesh.]
+``"fan"``
     The same curves, a fan of them: normal curves from the handle in directions at
     most an edge length apart at the region's rim, each walked once, and every vertex
     reads its frame off the two on either side of it at its distance from the handle.
@@ -33,12 +43,16 @@ its representation ``{a1', a2'}`` in its own tangent plane, so that one displace
     frames are within 0.001° of the normal-curve ones on the reference surfaces and
     0.05° mean on the koala.  Where the two curves either side of a vertex do not both
     pass close to it with its normal (round a fold, a fin, over an eyelid) the vertex
-    walks its own curve, and is settled as above where that fails too.
+    walks its own curve, and is settled as above where that fails too.  [The same as
+    ``"normal-curve"``.]
 ``"upwind"``
     A fast-marching front over the active vertices from the handle, each vertex given
     the frame of the update that set its marched distance (see ``_upwind_frames``).
     Smooth by construction, but marched distances are first order, so it strays from
     parallel transport by up to a few tenths of a degree (``docs/algorithm.md``).
+    [Parallel transport along the geodesics in the mean, at first order; not in the
+    max, which wanders with the mesh (on the cube-sphere ellipsoid 0.09, 0.12, 0.08
+    degrees at 24, 48, 96 quads a side).]
 """
 
 from __future__ import annotations

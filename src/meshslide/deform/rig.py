@@ -16,7 +16,7 @@ The format (``docs/deformer.md`` has it with examples)::
 
     [space]                           # optional: DeformationSpace options
     chart = "geodesic"                # "geodesic" | "paper"
-    transport = "fan"                 # "fan" | "normal-curve" | "upwind" | "paper"
+    transport = "geodesic"            # "geodesic" | "fan" | "normal-curve" | "upwind" | "paper"
     region = "ball"                   # "ball" | "surface"
     boundary = "stop"                 # "stop" | "slide"
 
