@@ -22,10 +22,10 @@ face is crossed along a normal section of its entry point, which parts from the
 geodesic there at third order in the face's size: over a region of ``R`` faces the
 curve and its frame are second-order accurate, as the rest of the slide is.
 
-Intrinsic alternatives measured (``docs/algorithm.md``): unfolding the crossed faces
-about their edges (straightest geodesics of the polyhedral surface) is the same walk
-with face normals in place of interpolated vertex normals, and a quad mesh's faces are
-not planar, so it needs a triangulation the mesh does not have.
+With face normals in place of the interpolated vertex normals the same walk would be
+the straightest geodesic of the polyhedral surface (the crossed faces unfolded about
+their edges, where transport is exact); that needs planar faces, and a quad mesh's are
+not.  With vertex normals it runs on non-planar quads as on triangles.
 
 The vertices read their frames off the fan as ``"fan"`` does (:mod:`.transport`), with
 one difference: a geodesic from the handle does not leave in the direction of the
@@ -47,11 +47,13 @@ from .transport import (FAN_FRAME_COS, FAN_NORMAL_COS, FAN_ROOM, FAN_SPACING, FA
                         _fan_at, _fan_plan, _handle_frame, _keep, _unit_in_plane, fan_buffer)
 
 # How many of the fan's curves a vertex's place may lie from the sector its chord's
-# direction names.  Where a geodesic from the handle and the normal section in the same
-# direction part, they part by a few tenths of a spacing over the regions measured
-# (the torus's inner equator at 384 x 192, a region of 23 edge lengths: 0.6 of one);
-# a vertex whose place is not found within this many is walked on its own.
+# direction names (a geodesic and the normal section in the same direction part).  With
+# 0, 1, 2, 4, 8, 16 the fan holds 1279, 2067, 2197, 2199, 2199, 2199 of the 2199 vertices
+# round the torus's inner equator at 384 x 192 (a region of 23 edge lengths), and 303,
+# 608, 779, 897, 947, 948 of the koala's 1000 (the fan of normal sections: 974); a
+# vertex whose place is not found walks its own normal curve.
 GEODESIC_SEARCH = 8
+GEODESIC_REACH = 8
 
 
 @kernel(parallel=True)
@@ -286,7 +288,7 @@ def geodesic_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, tol
     K = reach.size
     if K > 2:
         near = reach.copy()
-        for s in range(1, min(GEODESIC_SEARCH, (K - 1) // 2) + 1):
+        for s in range(1, min(GEODESIC_REACH, (K - 1) // 2) + 1):
             np.maximum(near, np.roll(reach, s), out=near)
             np.maximum(near, np.roll(reach, -s), out=near)
         reach = near
