@@ -272,7 +272,9 @@ def measure_peer(name, **kw):
 
 
 # Surfaces whose geodesics from the handle are not its normal sections, each at a coarse
-# and a fine mesh (the edge halved): (label, case name, options, coarse n, fine n).
+# and a fine mesh (the edge halved): (label, case name, options, coarse n, fine n).  The
+# torus's fine mesh, 384 x 192, has 73.7k vertices (tests/test_geodesic.py marks those
+# cases heavy).
 GEODESIC_CASES = [
     ("torus, inner equator (K < 0), quads", "torus", {"at": "inner"}, 192, 384),
     ("torus, inner equator (K < 0), triangles", "torus", {"at": "inner", "kind": "tri"}, 192, 384),

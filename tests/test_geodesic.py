@@ -105,7 +105,11 @@ def test_closest_point_projection():
 FLOOR = 1e-4  # figures below 0.01 % of |d_p| count as met
 
 
-@pytest.mark.parametrize("label, name, kw, coarse, fine", A.GEODESIC_CASES, ids=[c[0] for c in A.GEODESIC_CASES])
+def _marked(cases):
+    return [pytest.param(*c, id=c[0], marks=[pytest.mark.heavy] if c[1] == "torus" else []) for c in cases]
+
+
+@pytest.mark.parametrize("label, name, kw, coarse, fine", _marked(A.GEODESIC_CASES))
 def test_the_default_converges_at_second_order_and_matches_the_peer(label, name, kw, coarse, fine):
     pytest.importorskip("potpourri3d")
     ours = {n: A.measure(name, n=n, **kw) for n in (coarse, fine)}
@@ -124,7 +128,8 @@ def test_the_default_converges_at_second_order_and_matches_the_peer(label, name,
     assert b["max"] < FLOOR or a["max"] >= 2.0 * b["max"], (a, b)
 
 
-@pytest.mark.parametrize("name, kw, n", [("torus", {"at": "inner"}, 384), ("cube_ellipsoid", {}, 48)])
+@pytest.mark.parametrize("name, kw, n", [pytest.param("torus", {"at": "inner"}, 384, marks=pytest.mark.heavy),
+                                         ("cube_ellipsoid", {}, 48)])
 def test_normal_sections_are_not_geodesics(name, kw, n):
     """The fan of normal sections carries the basis along the wrong curves: at the fine
     mesh its error is several times the geodesic fan's and does not fall fourfold with

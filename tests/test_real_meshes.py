@@ -164,6 +164,30 @@ def test_the_fan_agrees_with_a_curve_a_vertex_and_walks_where_it_does_not_hold(m
     assert np.array_equal(fan.frame_sets, own.frame_sets)
 
 
+def test_the_geodesic_fan_walks_where_it_does_not_hold(mesh):
+    """The default transport on the real meshes: its frames are unit and tangent; where
+    the fan of geodesics does not describe a vertex (no two curves bracket it at its
+    distance, or they pass too far from it) the vertex walks its own normal curve and
+    gets that curve's frame bit for bit; on every region the fan holds somewhere."""
+    from meshslide.core import geodesic_fan as G
+
+    name, m = mesh
+    e = m.mean_edge_length
+    for h in _handles(m, 3, seed=0):
+        h = int(h)
+        geo = ms.DeformationSpace(m, h, 8 * e)
+        own = ms.DeformationSpace(m, h, 8 * e, transport="normal-curve")
+        assert geo.transport == "geodesic" and np.array_equal(geo.active, own.active)
+        _, held = G.geodesic_frames(m, geo._N, h, geo.region_bases[0, 0], geo.active)
+        assert held.sum() > 10, h
+        walked = ~held & ~own._settled[0]
+        assert np.array_equal(geo.frames[walked], own.frames[walked])
+        f = geo.frames[:, 0]
+        n = m.vertex_normals[geo.active]
+        assert np.abs(np.linalg.norm(f, axis=1) - 1.0).max() < 1e-12
+        assert np.abs(np.einsum("ij,ij->i", f, n)).max() < 1e-9
+
+
 def test_vertices_on_another_component_are_settled_without_a_walk():
     """The ball round the ICT brow takes in an eyeball and the inside of the head, which
     are other components: no normal curve from the handle reaches them (walked, every one
