@@ -33,7 +33,7 @@ its representation ``{a1', a2'}`` in its own tangent plane, so that one displace
     path reaches (another component) takes the handle's frame projected into its plane.
     [Transport along the normal sections from the handle: parallel transport along the
     geodesic only where the two curves coincide (planes, spheres, cylinders); on a torus
-    or an ellipsoid it stays about 0.1 % of ``|d_p|`` off, whatever the mesh.]
+    or an ellipsoid its max stays 0.16-0.3 % of ``|d_p|``, whatever the mesh.]
 ``"fan"``
     The same curves, a fan of them: normal curves from the handle in directions at
     most an edge length apart at the region's rim, each walked once, and every vertex
