@@ -10,7 +10,7 @@ for stroke, so that both see the same load on a shared machine.  A stroke is wha
 ``speed.py`` times: ``mesh.with_positions(P)``, ``DeformationSpace(mesh, handle, r)``,
 ``displace(d)``, with the positions alternating between two read-only copies.
 
-The workloads are the issue's: 4.4k active vertices on the 221k-vertex quad sphere and
+The workloads: 4.4k active vertices on the 221k-vertex quad sphere (speed.py's handle) and
 1k on the koala.  Prints the medians and their ratio this / base; and, for this
 checkout, each transport's stroke beside the default's.
 """

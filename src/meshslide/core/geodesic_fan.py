@@ -20,7 +20,11 @@ normal, so in the limit the curve's acceleration is normal to the surface (the g
 equation) and the frame's change is normal too (the parallel-transport equation).  Each
 face is crossed along a normal section of its entry point, which parts from the
 geodesic there at third order in the face's size: over a region of ``R`` faces the
-curve and its frame are second-order accurate, as the rest of the slide is.
+curve and its frame are second-order accurate, as the rest of the slide is.  A
+midpoint step (each face cut again with the plane of the mean of its entry and exit
+normals, the direction turned half way) changes no accuracy figure in its fourth digit
+(the ellipsoids, the torus, the sphere at 1.2R) for a second pass round every face:
+what is left of the transport's error is the vertex normals' own.
 
 With face normals in place of the interpolated vertex normals the same walk would be
 the straightest geodesic of the polyhedral surface (the crossed faces unfolded about
