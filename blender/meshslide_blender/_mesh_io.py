@@ -9,11 +9,16 @@ import numpy as np
 import meshslide as ms
 
 
-def positions(me) -> np.ndarray:
-    """(V, 3) float64 vertex positions of a Blender mesh (object space)."""
+def positions32(me) -> np.ndarray:
+    """(V, 3) float32 vertex positions of a Blender mesh (object space), as Blender stores them."""
     co = np.empty(len(me.vertices) * 3, dtype=np.float32)
     me.vertices.foreach_get("co", co)
-    return co.reshape(-1, 3).astype(np.float64)
+    return co.reshape(-1, 3)
+
+
+def positions(me) -> np.ndarray:
+    """(V, 3) float64 vertex positions of a Blender mesh (object space)."""
+    return positions32(me).astype(np.float64)
 
 
 def set_positions(me, P) -> None:
@@ -85,14 +90,41 @@ def group_weights(obj, name) -> np.ndarray:
     return w
 
 
-def warm_up() -> None:
-    """Compile (or load from numba's cache) the kernels on a tiny mesh."""
-    n = 4
+def warm_up(step=None) -> None:
+    """Compile (or load from numba's cache) every kernel a stroke and the deformer call,
+    on a tiny grid; ``step(fraction, what)`` is told how far it has got."""
+    step = step or (lambda fraction, what: None)
+    n = 5
     i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-    V = np.c_[i.ravel(), j.ravel(), np.zeros(n * n)].astype(np.float64)
+    V = np.c_[i.ravel(), j.ravel(), 0.1 * np.sin(i.ravel() + j.ravel())].astype(np.float64)
     q = (i[:-1, :-1] * n + j[:-1, :-1]).ravel()
-    faces = np.c_[q, q + n, q + n + 1, q + 1]
-    mesh = ms.Mesh(V, faces)
-    space = ms.DeformationSpace(mesh, 5, radius=1.5)
-    space.displace([0.2, 0.1, 0.0])
-    space.displace_radial(0.3)
+    mesh = ms.Mesh(V, np.c_[q, q + n, q + n + 1, q + 1])
+    h = 12
+    calls = [
+        ("the mesh", lambda: (mesh.vertex_normals, mesh.face_normals)),
+        ("the deformation space", lambda: ms.DeformationSpace(mesh, h, radius=1.5)),
+        ("the slide", lambda: ms.DeformationSpace(mesh, h, radius=1.5).displace([0.2, 0.1, 0.0])),
+        ("gather and spread", lambda: ms.DeformationSpace(mesh, h, radius=1.5).displace_radial(0.3)),
+        ("strokes", lambda: _warm_strokes(mesh, h)),
+        ("the deformer", lambda: _warm_deformer(mesh, h)),
+    ]
+    for k, (what, call) in enumerate(calls):
+        step(k / len(calls), what)
+        call()
+
+
+def _warm_strokes(mesh, h):
+    from . import operators
+    strokes = ms.Strokes(mesh)
+    space = ms.DeformationSpace(strokes.mesh, h, radius=1.5)
+    for fold_free in (True, False):
+        res = strokes.take_back(operators.displace(space, [0.3, 0.1, 0.0], fold_free))
+        res.quality()
+    strokes.commit(res)
+    strokes.undo()
+
+
+def _warm_deformer(mesh, h):
+    from meshslide.deform.deformer import handle_bases, rest_slide
+    space = ms.DeformationSpace.from_handles(mesh, [ms.Handle(h, 1.5, "cubic", None)])
+    rest_slide(space, handle_bases(mesh, space.handles), mesh, [[0.2, 0.1, 0.0]])

@@ -1,13 +1,23 @@
 """The sliding deformer for animation: handle, vertex-group weights, start / end Empties.
 
-On every frame change the object's evaluated (animated) mesh — without the deformer's
-own shape key — is slid by ``end - start`` (in object space).  The deformation space
-is built once on the rest mesh and cached; each frame is one ``space.displace`` and the
-sliding map applied to the posed mesh (``res.apply_to``), so the skin slides over the
-animation.  The result is written as the offset of a shape key named ``meshslide``
-(value 1): exact when the animation comes from shape keys or object transforms; with
-deforming modifiers the offset is added before them.
+At every frame the object's evaluated (animated) mesh — without the deformer's own
+effect — is slid by ``end - start`` (in object space), in one of the two modes of
+:mod:`meshslide.deform` and computed by the same functions:
+
+* **Per Frame** (the paper's deformer): a deformation space built on the frame's own
+  surface and displaced by ``d``;
+* **Rest**: one space built on the rest mesh (the reference shape key), ``d`` taken in
+  the handle's tangent basis on the frame and re-expressed in the rest pose's, the
+  sliding map evaluated on the frame's surface (:func:`meshslide.deform.deformer.rest_slide`).
+
+Live, the result is written as the offset of one shape key named ``meshslide`` (exact
+for shape-key and object-transform animation; with deforming modifiers it is added
+before them).  *Bake* writes every frame of the scene's range to a ``.pc2`` point
+cache and plays it with a Mesh Cache modifier at the end of the stack (exact with any
+modifiers that keep the vertex count).
 """
+
+import os
 
 import bpy
 import numpy as np
@@ -15,12 +25,19 @@ from bpy.app.handlers import persistent
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
 import meshslide as ms
+from meshslide.deform.deformer import handle_bases, rest_slide
 
 from . import _mesh_io as io
 from .operators import FALLOFF_ITEMS
+from .pointcache import write_pc2
 
 KEY_NAME = "meshslide"
-_cache = {}          # object name -> (signature, DeformationSpace)
+CACHE_MODIFIER = "meshslide cache"
+MODE_ITEMS = [
+    ("PER_FRAME", "Per Frame", "The paper's deformer: the region is built on every frame's own surface"),
+    ("REST", "Rest", "The region is built once on the rest mesh and its sliding map follows the animation"),
+]
+_cache = {}          # object name -> (signature, weights or None, rest space or None, rest bases)
 _busy = False
 
 
@@ -48,6 +65,7 @@ def _is_empty(self, obj):
 
 class MeshslideDeformerSettings(bpy.types.PropertyGroup):
     enabled: BoolProperty(name="Enabled", default=False, update=_toggle)
+    mode: EnumProperty(name="Mode", items=MODE_ITEMS, default="PER_FRAME", update=_invalidate)
     handle: IntProperty(name="Handle Vertex", default=0, min=0, update=_invalidate)
     vertex_group: StringProperty(name="Weights", description="Vertex group used as the weight map "
                                  "(empty: radius and falloff)", default="", update=_invalidate)
@@ -55,12 +73,14 @@ class MeshslideDeformerSettings(bpy.types.PropertyGroup):
     falloff: EnumProperty(name="Falloff", items=FALLOFF_ITEMS, default="cubic", update=_invalidate)
     start: PointerProperty(name="Start", type=bpy.types.Object, poll=_is_empty, update=_invalidate)
     end: PointerProperty(name="End", type=bpy.types.Object, poll=_is_empty, update=_invalidate)
+    cache_path: StringProperty(name="Point Cache", subtype="FILE_PATH", default="//meshslide_cache.pc2",
+                               description="The .pc2 file the bake writes (// is the .blend file's folder)")
 
 
 def _rest_positions(obj):
     me = obj.data
-    if me.shape_keys is not None:
-        return io.positions(me) if me.shape_keys.reference_key is None else _key_co(me.shape_keys.reference_key)
+    if me.shape_keys is not None and me.shape_keys.reference_key is not None:
+        return _key_co(me.shape_keys.reference_key)
     return io.positions(me)
 
 
@@ -70,24 +90,29 @@ def _key_co(kb):
     return co.reshape(-1, 3).astype(np.float64)
 
 
-def _space(obj):
+def _handle(obj):
+    """The rig's handle and, once per setting, its weights and rest-mode space."""
     s = obj.meshslide_deformer
     me = obj.data
-    sig = (s.handle, s.vertex_group, s.radius, s.falloff, len(me.vertices), len(me.polygons), len(me.loops))
+    sig = (s.mode, s.handle, s.vertex_group, s.radius, s.falloff, len(me.vertices), len(me.polygons), len(me.loops))
     hit = _cache.get(obj.name)
     if hit is not None and hit[0] == sig:
-        return hit[1]
-    mesh, _ = io.to_meshslide(me, _rest_positions(obj))
-    if s.vertex_group:
-        space = ms.DeformationSpace(mesh, s.handle, weights=io.group_weights(obj, s.vertex_group))
-    else:
-        space = ms.DeformationSpace(mesh, s.handle, radius=s.radius, falloff=s.falloff)
-    _cache[obj.name] = (sig, space)
-    return space
+        return hit[1:]
+    weights = io.group_weights(obj, s.vertex_group) if s.vertex_group else None
+    handle = ms.Handle(s.handle, None if weights is not None else s.radius, s.falloff, weights)
+    rest_mesh, _ = io.to_meshslide(me, _rest_positions(obj))
+    space = bases = None
+    if s.mode == "REST":
+        space = ms.DeformationSpace.from_handles(rest_mesh, [handle])
+        bases = handle_bases(rest_mesh, space.handles)
+    _cache[obj.name] = (sig, handle, rest_mesh, space, bases)
+    return handle, rest_mesh, space, bases
 
 
-def _displacement(obj, depsgraph):
+def displacement(obj, depsgraph=None):
+    """(3,): ``end - start`` in world space, brought into the object's frame."""
     s = obj.meshslide_deformer
+    depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
     a = s.start.evaluated_get(depsgraph).matrix_world.translation
     b = s.end.evaluated_get(depsgraph).matrix_world.translation
     M = np.array(obj.evaluated_get(depsgraph).matrix_world.to_3x3())
@@ -105,31 +130,60 @@ def _live_key(obj):
     return kb
 
 
-def evaluate(obj, depsgraph=None):
-    """The slid positions of ``obj`` at the current frame: (V, 3) object space, and the posed ones."""
+def posed_positions(obj, n_vertices):
+    """(V, 3) float32: the object's evaluated mesh at the current frame without the
+    deformer's own effect (its shape key muted, its cache modifier off)."""
+    kb = obj.data.shape_keys.key_blocks.get(KEY_NAME) if obj.data.shape_keys else None
+    mod = obj.modifiers.get(CACHE_MODIFIER)
+    saved = (kb.mute if kb is not None else None, mod.show_viewport if mod is not None else None)
+    changed = False
+    if kb is not None and not kb.mute:
+        kb.mute, changed = True, True
+    if mod is not None and mod.show_viewport:
+        mod.show_viewport, changed = False, True
+    try:
+        if changed:
+            bpy.context.view_layer.update()
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        ev = obj.evaluated_get(depsgraph)
+        tmp = ev.to_mesh()
+        try:
+            if len(tmp.vertices) != n_vertices:
+                raise ms.MeshslideError(f"the evaluated mesh of {obj.name!r} has {len(tmp.vertices)} vertices, the rest "
+                                        f"mesh {n_vertices}: a modifier changes the vertex count")
+            return io.positions32(tmp)
+        finally:
+            ev.to_mesh_clear()
+    finally:
+        if kb is not None:
+            kb.mute = saved[0]
+        if mod is not None:
+            mod.show_viewport = saved[1]
+        if changed:
+            bpy.context.view_layer.update()
+
+
+def evaluate(obj):
+    """The slid positions of ``obj`` at the current frame: (V, 3) object space, and the posed ones.
+
+    Raises
+    ------
+    meshslide.MeshslideError
+        No start or end Empty, a modifier that changes the vertex count, a handle or
+        weights the library refuses (the message says which).
+    """
     s = obj.meshslide_deformer
     if s.start is None or s.end is None:
         raise ms.MeshslideError(f"the meshslide deformer on {obj.name!r} needs a start and an end Empty")
-    space = _space(obj)
-    kb = obj.data.shape_keys.key_blocks.get(KEY_NAME) if obj.data.shape_keys else None
-    was_muted = kb.mute if kb is not None else None
-    if kb is not None and not kb.mute:
-        kb.mute = True                                 # the pose without our own offset
-        bpy.context.view_layer.update()
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    ev = obj.evaluated_get(depsgraph)
-    tmp = ev.to_mesh()
-    try:
-        if len(tmp.vertices) != space.mesh.n_vertices:
-            raise ms.MeshslideError(f"the evaluated mesh of {obj.name!r} has {len(tmp.vertices)} vertices, "
-                                    f"the rest mesh {space.mesh.n_vertices}: a modifier changes the topology")
-        posed = io.positions(tmp)
-    finally:
-        ev.to_mesh_clear()
-        if kb is not None:
-            kb.mute = was_muted
-    res = space.displace(_displacement(obj, depsgraph))
-    return res.apply_to(posed), posed
+    handle, rest_mesh, space, bases = _handle(obj)
+    posed32 = posed_positions(obj, rest_mesh.n_vertices)
+    posed = rest_mesh.with_positions(posed32.astype(np.float64))
+    D = displacement(obj)[None]
+    if s.mode == "REST":
+        _, slid = rest_slide(space, bases, posed, D)
+    else:
+        slid = ms.DeformationSpace.from_handles(posed, [handle]).displace(D).positions
+    return slid, posed.vertices
 
 
 def apply(obj):
@@ -160,11 +214,26 @@ def on_frame_change(scene, depsgraph=None):
         _busy = False
 
 
+def cache_file(obj) -> str:
+    """The bake's absolute ``.pc2`` path.
+
+    Raises
+    ------
+    meshslide.MeshslideError
+        A path relative to the .blend file (``//``) while the file is unsaved.
+    """
+    path = obj.meshslide_deformer.cache_path
+    if path.startswith("//") and not bpy.data.filepath:
+        raise ms.MeshslideError(f"the point cache path {path!r} is relative to the .blend file, which is not saved: "
+                                "save it first or give an absolute path")
+    return os.path.abspath(bpy.path.abspath(path))
+
+
 class OBJECT_OT_meshslide_bake(bpy.types.Operator):
-    """Bake the sliding deformer to one keyframed shape key per frame of the scene range"""
+    """Bake the sliding deformer over the scene's frame range to a .pc2 point cache, played by a Mesh Cache modifier"""
 
     bl_idname = "object.meshslide_bake"
-    bl_label = "Bake to Shape Keys"
+    bl_label = "Bake to Point Cache"
     bl_options = {"REGISTER", "UNDO"}
 
     @classmethod
@@ -177,36 +246,41 @@ class OBJECT_OT_meshslide_bake(bpy.types.Operator):
         frames = range(scene.frame_start, scene.frame_end + 1)
         keep = scene.frame_current
         s = obj.meshslide_deformer
-        s.enabled = False                              # the live key must not feed back
-        if obj.data.shape_keys:                        # the live key and any earlier bake
-            for kb in [k for k in obj.data.shape_keys.key_blocks if k.name == KEY_NAME or k.name.startswith(KEY_NAME + "_")]:
-                obj.shape_key_remove(kb)
-        offsets = {}
         try:
-            for f in frames:                           # every frame first, then the keys
+            path = cache_file(obj)
+            baked = []
+            for f in frames:                           # every frame first, then the file and the modifier
                 scene.frame_set(f)
-                slid, posed = evaluate(obj)
-                offsets[f] = slid - posed
-        except ValueError as e:
-            self.report({"ERROR"}, str(e))
+                slid, _ = evaluate(obj)
+                baked.append(slid.astype(np.float32))
+            write_pc2(path, np.stack(baked), start=float(frames[0]), rate=1.0)
+        except (ValueError, OSError) as e:
             scene.frame_set(keep)
+            self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
-        if obj.data.shape_keys is None:
-            obj.shape_key_add(name="Basis", from_mix=False)
-        base = _key_co(obj.data.shape_keys.reference_key)
-        for f in frames:
-            kb = obj.shape_key_add(name=f"{KEY_NAME}_{f:04d}", from_mix=False)
-            kb.data.foreach_set("co", (base + offsets[f]).astype(np.float32).ravel())
-            for g, v in ((f - 1, 0.0), (f, 1.0), (f + 1, 0.0)):
-                kb.value = v
-                kb.keyframe_insert("value", frame=g)
+        s.enabled = False                              # the cache plays the slide now
+        if obj.data.shape_keys and KEY_NAME in obj.data.shape_keys.key_blocks:
+            obj.shape_key_remove(obj.data.shape_keys.key_blocks[KEY_NAME])
+        mod = obj.modifiers.get(CACHE_MODIFIER) or obj.modifiers.new(CACHE_MODIFIER, "MESH_CACHE")
+        mod.cache_format = "PC2"
+        mod.filepath = bpy.path.relpath(path) if bpy.data.filepath else path
+        mod.time_mode = "FRAME"
+        mod.play_mode = "SCENE"
+        mod.deform_mode = "OVERWRITE"
+        mod.interpolation = "LINEAR"
+        mod.frame_start = float(frames[0])             # the cache's sample 0 plays at the first frame
+        mod.frame_scale = 1.0
+        mod.show_viewport = mod.show_render = True
+        i = list(obj.modifiers).index(mod)
+        if i != len(obj.modifiers) - 1:                # last: it overwrites the whole stack's result
+            obj.modifiers.move(i, len(obj.modifiers) - 1)
         scene.frame_set(keep)
-        self.report({"INFO"}, f"baked {len(frames)} frames to shape keys")
+        self.report({"INFO"}, f"baked {len(frames)} frames to {path}")
         return {"FINISHED"}
 
 
 class OBJECT_OT_meshslide_refresh(bpy.types.Operator):
-    """Rebuild the deformation space (after painting the weights or editing the rest mesh)"""
+    """Rebuild the deformer's region (after painting the weights or editing the rest mesh)"""
 
     bl_idname = "object.meshslide_refresh"
     bl_label = "Refresh Deformer"

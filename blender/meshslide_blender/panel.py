@@ -1,7 +1,8 @@
-"""The UI: the Slide tool in the Edit-Mode Vertex menu, and the deformer's panel."""
+"""The UI: the Slide tool in the Edit-Mode Vertex menu, and the sidebar's panel."""
 
 import bpy
 
+from . import warmup
 from .operators import MESH_OT_meshslide_slide
 
 
@@ -18,6 +19,13 @@ class VIEW3D_PT_meshslide(bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         obj = context.active_object
+        if not warmup.ready():
+            job = warmup.job()
+            row = layout.row()
+            row.alert = job.error is not None
+            row.label(text=warmup.status(), icon="ERROR" if job.error is not None else "TIME")
+            if job.error is None:
+                _redraw_while_compiling(context)
         if obj.mode == "EDIT":
             col = layout.column(align=True)
             col.label(text="Slide (active vertex = handle)")
@@ -31,6 +39,7 @@ class VIEW3D_PT_meshslide(bpy.types.Panel):
         box.prop(s, "enabled", text="Sliding Deformer")
         col = box.column()
         col.active = s.enabled
+        col.prop(s, "mode")
         col.prop(s, "handle")
         col.prop_search(s, "vertex_group", obj, "vertex_groups")
         sub = col.column()
@@ -39,9 +48,25 @@ class VIEW3D_PT_meshslide(bpy.types.Panel):
         sub.prop(s, "falloff")
         col.prop(s, "start")
         col.prop(s, "end")
+        box.prop(s, "cache_path")
         row = box.row(align=True)
         row.operator("object.meshslide_refresh", icon="FILE_REFRESH")
-        row.operator("object.meshslide_bake", icon="SHAPEKEY_DATA")
+        row.operator("object.meshslide_bake", icon="MOD_MESHDEFORM")
+
+
+def _redraw_while_compiling(context):
+    """Redraw the 3D views every half second until the compile ends, so that its progress shows."""
+    if not bpy.app.timers.is_registered(_tick):
+        bpy.app.timers.register(_tick, first_interval=0.5)
+
+
+def _tick():
+    wm = bpy.context.window_manager
+    for window in (wm.windows if wm is not None else ()):
+        for area in window.screen.areas:
+            if area.type == "VIEW_3D":
+                area.tag_redraw()
+    return None if warmup.ready() or warmup.job().error is not None else 0.5
 
 
 def menu_func(self, context):

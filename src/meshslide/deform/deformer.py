@@ -37,7 +37,7 @@ from ..mesh.normals import vertex_normal_at
 from .rig import Rig, RigError
 from .stage import Animation
 
-__all__ = ["Deformer", "FrameResult", "read_weights_file"]
+__all__ = ["Deformer", "FrameResult", "read_weights_file", "handle_bases", "rest_slide"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,6 +114,43 @@ def _handle_basis(P, mesh, v) -> np.ndarray:
     h0 = t.vertex_corners[t.vertex_offsets[v]]
     a1, a2 = tangent_basis(_handle_normal(P, mesh, v), P[t.face_vertices[t.next_corner[h0]]] - P[v])
     return np.array([a1, a2])
+
+
+def handle_bases(mesh, handles) -> np.ndarray:
+    """(H, 2, 3): each handle vertex's tangent basis on ``mesh`` (a :class:`Mesh`), as a
+    :class:`DeformationSpace` builds its region basis."""
+    P = mesh.vertices
+    return np.array([_handle_basis(P, mesh, int(v)) for v in handles]).reshape(-1, 2, 3)
+
+
+def rest_slide(space: DeformationSpace, rest_bases, posed, D):
+    """Rest mode's slide of one frame (the module's docstring): each ``D[k]`` taken in its
+    handle's tangent basis on ``posed``, re-expressed in the rest pose's basis
+    ``rest_bases[k]`` (:func:`handle_bases` of the space's mesh), the rest space displaced
+    by that and its sliding map evaluated on ``posed``.
+
+    Parameters
+    ----------
+    space : DeformationSpace
+        Built on the rest pose.
+    rest_bases : (H, 2, 3) float64
+    posed : Mesh
+        The frame's surface (the space's topology).
+    D : (H, 3) float64
+        Each handle's displacement on the frame, in the mesh's space.
+
+    Returns
+    -------
+    (SlideResult, (V, 3) float64)
+        The rest space's slide and every vertex's position on the frame.
+    """
+    D = np.asarray(D, dtype=np.float64).reshape(-1, 3)
+    D_rest = np.zeros_like(D)
+    for k, v in enumerate(space.handles):
+        B = _handle_basis(posed.vertices, posed, v)  # the handle's basis on this frame
+        D_rest[k] = (B @ D[k]) @ rest_bases[k]
+    res = space.displace(D_rest)
+    return res, res.apply_to(posed)
 
 
 class Deformer:
@@ -208,7 +245,7 @@ class Deformer:
                 P = a.points(float(rest))
             mesh = self.mesh.with_positions(P)
             self._rest_space = self._space(mesh)
-            self._rest_basis = np.array([_handle_basis(P, mesh, v) for v in self._rest_space.handles])
+            self._rest_basis = handle_bases(mesh, self._rest_space.handles)
         return self._rest_space
 
     # ------------------------------------------------------------------ one frame
@@ -234,13 +271,7 @@ class Deformer:
                 res = self._space(posed).displace(D)
                 positions = res.positions
             else:
-                space = self.rest_space()
-                D_rest = np.zeros_like(D)
-                for k, v in enumerate(space.handles):
-                    B = _handle_basis(posed.vertices, posed, v)  # the handle's basis on this frame
-                    D_rest[k] = (B @ D[k]) @ self._rest_basis[k]
-                res = space.displace(D_rest)
-                positions = res.apply_to(posed)
+                res, positions = rest_slide(self.rest_space(), self._rest_basis, posed, D)
         except RigError:
             raise
         except MeshslideError as exc:
