@@ -1,8 +1,8 @@
 """The one place that sets numba's compilation flags.
 
-Every kernel in meshslide is decorated with :func:`kernel`: ``cache=True`` (the
-compiled code is stored beside the sources, so a fresh process pays the compile
-once per install), ``nogil=True`` (a viewer or a bake can run kernels on threads),
+Every kernel in meshslide is decorated with :func:`kernel`: cached (the compiled
+code is kept in the kernel cache, :func:`kernel_cache_dir`, so a fresh process pays the
+compile once per install and edit), ``nogil=True`` (a viewer or a bake can run kernels on threads),
 and no ``fastmath`` (results must be reproducible bit for bit, and must not depend
 on the thread count).  Kernels never set their own flags.
 """
@@ -24,13 +24,20 @@ import os
 if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
     os.environ["GOMP_SPINCOUNT"] = os.environ.get("MESHSLIDE_SPINCOUNT", "30000")
 
+import hashlib  # noqa: E402
+import shutil  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 from contextlib import contextmanager  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
+from numba.core import caching as _caching  # noqa: E402
+from numba.core import config as _numba_config  # noqa: E402
+from numba.core.registry import CPUDispatcher as _Dispatcher  # noqa: E402
 
-__all__ = ["kernel", "prange", "get_num_threads", "threads_for", "launch_seconds", "PARALLEL_MIN_WORK",
+__all__ = ["kernel", "kernel_cache_dir", "kernel_sources_digest", "prange", "get_num_threads", "threads_for", "launch_seconds", "PARALLEL_MIN_WORK",
            "worker_slices", "slice_bounds"]
 
 prange = numba.prange
@@ -94,6 +101,98 @@ def threads_for(work: int, item_seconds: float = 4e-6, launches: int = 10):
         numba.set_num_threads(n)
 
 
+# --------------------------------------------------------------------------- the kernel cache
+#
+# numba's own cache=True keys a function's compiled code on its own file only: a kernel
+# that calls a kernel of another file (locate_targets -> chart_point -> normal_curve ->
+# vertex_normal_at cross four) keeps returning what the old callee computed after the
+# callee is edited.  Here every kernel's cache lives in one folder named by a digest of
+# all the package's kernel sources (and of numba's, numpy's and Python's versions), so
+# an edit anywhere in them starts a new folder and no compiled code can be stale.  The
+# folder is under NUMBA_CACHE_DIR when the user sets it (numba's own setting), else
+# beside the sources (as numba's cache=True is), else in the user's cache folder when
+# the package's folder cannot be written (a system-wide install).
+_PACKAGE = Path(__file__).resolve().parent
+_digest: str | None = None
+
+
+def kernel_sources_digest() -> str:
+    """The digest naming the kernel cache's folder: the package's modules that define or
+    call kernels (those importing this module), and the versions that compiled them."""
+    global _digest
+    if _digest is None:
+        h = hashlib.sha256(f"{numba.__version__} {np.__version__} {sys.version}".encode())
+        for p in sorted(_PACKAGE.rglob("*.py")):
+            text = p.read_bytes()
+            if p.name == "_jit.py" or b"_jit import" in text:
+                h.update(p.relative_to(_PACKAGE).as_posix().encode() + b"\0" + text + b"\0")
+        _digest = h.hexdigest()[:16]
+    return _digest
+
+
+def _roots() -> list[Path]:
+    """Where the kernel cache may live, first choice first."""
+    if _numba_config.CACHE_DIR:
+        return [Path(_numba_config.CACHE_DIR) / f"meshslide-{kernel_sources_digest()}"]
+    from numba.misc.appdirs import AppDirs
+
+    return [_PACKAGE / "__pycache__" / f"kernels-{kernel_sources_digest()}",
+            Path(AppDirs(appname="meshslide", appauthor=False).user_cache_dir) / f"kernels-{kernel_sources_digest()}"]
+
+
+def kernel_cache_dir() -> Path:
+    """The folder the compiled kernels are kept in (created on first use)."""
+    for root in _roots():
+        try:
+            root.mkdir(parents=True, exist_ok=True)
+            if os.access(root, os.W_OK):
+                return root
+        except OSError:
+            continue
+    return _roots()[0]
+
+
+def _prune_in_tree(current: Path) -> None:
+    """Remove the in-tree folders of earlier sources: no process of this install can use
+    them again (a user's NUMBA_CACHE_DIR is left to the user)."""
+    for old in current.parent.glob("kernels-*"):
+        if old != current and old.is_dir():
+            shutil.rmtree(old, ignore_errors=True)
+
+
+class _KernelLocator(_caching._SourceFileBackedLocatorMixin, _caching._CacheLocator):
+    """numba's cache locator for meshslide's kernels: the folder of :func:`kernel_cache_dir`,
+    one subfolder a subpackage (file names repeat across them)."""
+
+    _root: Path | None = None
+
+    def __init__(self, py_func, py_file):
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+        if _KernelLocator._root is None:
+            root = kernel_cache_dir()
+            fresh = not any(root.iterdir()) if root.is_dir() else True
+            if fresh and root.parent == _PACKAGE / "__pycache__":
+                _prune_in_tree(root)
+            _KernelLocator._root = root
+        try:
+            sub = Path(py_file).resolve().parent.relative_to(_PACKAGE).as_posix().replace("/", "_") or "meshslide"
+        except ValueError:
+            sub = self.get_suitable_cache_subpath(py_file)
+        self._cache_path = str(_KernelLocator._root / sub)
+
+    def get_cache_path(self):
+        return self._cache_path
+
+
+class _KernelCacheImpl(_caching.CompileResultCacheImpl):
+    _locator_classes = [_KernelLocator]
+
+
+class _KernelCache(_caching.FunctionCache):
+    _impl_class = _KernelCacheImpl
+
+
 def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
     """Compile ``fn`` with meshslide's flags; ``parallel=True`` enables ``prange``.
 
@@ -108,8 +207,10 @@ def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
     """
 
     def wrap(f):
-        return numba.njit(cache=True, nogil=True, parallel=parallel, fastmath=False, error_model="numpy",
-                          _nrt=nrt)(f)
+        d = numba.njit(nogil=True, parallel=parallel, fastmath=False, error_model="numpy", _nrt=nrt)(f)
+        if isinstance(d, _Dispatcher):  # not with NUMBA_DISABLE_JIT=1
+            d._cache = _KernelCache(f)  # what cache=True does (Dispatcher.enable_caching), with the locator above
+        return d
 
     return wrap if fn is None else wrap(fn)
 
