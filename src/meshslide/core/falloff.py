@@ -22,13 +22,14 @@ accepted too.
 
 from __future__ import annotations
 
+import math
 from typing import Callable, Union
 
 import numpy as np
 
 from ..errors import SlideError
 
-__all__ = ["FALLOFFS", "evaluate_falloff", "Falloff"]
+__all__ = ["FALLOFFS", "evaluate_falloff", "falloff_slope", "Falloff"]
 
 Falloff = Union[str, Callable[[np.ndarray], np.ndarray]]
 
@@ -74,3 +75,24 @@ def evaluate_falloff(falloff: Falloff, x: np.ndarray) -> np.ndarray:
     if bad.size:
         raise SlideError(f"the falloff callable returned non-finite values at x = {x[bad[0]]:.6g}")
     return np.array(f, dtype=np.float64)
+
+
+# The named falloffs' steepest slopes max |f'(x)| on [0, 1]: the paper's one-jump map
+# x -> x + f(|x - P0| / r) d is one-to-one on a plane while |d| · max|f'| / r < 1.
+SLOPES = {
+    "cubic": 1.5,  # f' = 6x(x - 1), steepest at x = 1/2
+    "linear": 1.0,
+    "smooth": 1.875,  # f' = -30 x²(1 - x)², at x = 1/2
+    "gaussian": 8.0 / math.sqrt(8.0) * math.exp(-0.5) / (1.0 - math.exp(-4.0)),  # at x = 1/sqrt(8)
+    "constant": 0.0,
+}
+
+
+def falloff_slope(falloff: Falloff, samples: int = 4097) -> float:
+    """The steepest slope ``max |f'(x)|`` of a falloff on ``[0, 1]``: exact for the named
+    ones, the largest difference quotient over ``samples`` points for a callable."""
+    if isinstance(falloff, str) and falloff in SLOPES:
+        return SLOPES[falloff]
+    x = np.linspace(0.0, 1.0, samples)
+    f = evaluate_falloff(falloff, x)
+    return float(np.max(np.abs(np.diff(f))) * (samples - 1))

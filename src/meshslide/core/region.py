@@ -202,6 +202,17 @@ def check_handle(mesh, handle) -> int:
     return h
 
 
+def check_weights(weights, n_vertices: int) -> np.ndarray:
+    """A painted weight map as (V,) float64, checked: one finite value in [0, 1] a vertex."""
+    w = np.asarray(weights, dtype=np.float64)
+    if w.shape != (n_vertices,):
+        raise SlideError(f"weights must have one value per vertex, shape ({n_vertices},); got {w.shape}")
+    bad = np.flatnonzero(~np.isfinite(w) | (w < 0) | (w > 1))
+    if bad.size:
+        raise SlideError(f"weights must be finite and in [0, 1]; vertices {first_ids(bad)} are not (first: {w[bad[0]]!r})")
+    return w
+
+
 def support_region(mesh, handle: int, radius, falloff: Falloff, weights, region: str = "ball"):
     """Active vertex ids (A,) sorted, and their falloff values (A,).
 
@@ -219,12 +230,7 @@ def support_region(mesh, handle: int, radius, falloff: Falloff, weights, region:
         raise SlideError(f"unknown region {region!r}; expected one of {list(REGIONS)}")
     referenced = t.referenced
     if weights is not None:
-        w = np.asarray(weights, dtype=np.float64)
-        if w.shape != (V,):
-            raise SlideError(f"weights must have one value per vertex, shape ({V},); got {w.shape}")
-        bad = np.flatnonzero(~np.isfinite(w) | (w < 0) | (w > 1))
-        if bad.size:
-            raise SlideError(f"weights must be finite and in [0, 1]; vertices {first_ids(bad)} are not (first: {w[bad[0]]!r})")
+        w = check_weights(weights, V)
         active = np.flatnonzero((w > 0) & referenced)
         return active.astype(np.int64), w[active]
     if radius is None:

@@ -97,6 +97,9 @@ class SlideResult:
         Where the vertices stood before the slide, when that is not ``mesh.vertices``
         (a stroke of :class:`~meshslide.core.strokes.Strokes`: the surface is the
         reference, the vertices were where the earlier strokes left them).
+    held : (k,) int64, optional
+        A fold-free slide's vertices that its guard held back (a step of theirs would
+        have turned a face over, :mod:`~meshslide.core.flow`); ``None`` for the paper's slide.
     """
 
     moved: np.ndarray
@@ -109,6 +112,7 @@ class SlideResult:
     walked: np.ndarray
     mesh: Mesh
     base: np.ndarray | None = None
+    held: np.ndarray | None = None
 
     @cached_property
     def positions(self) -> np.ndarray:
@@ -128,7 +132,8 @@ class SlideResult:
             evaluated on an input face); ``flipped_faces``: (k,) ids of faces whose
             orientation turned over (a fold: the slid face's normal points against the
             surface where its corners now lie); ``stalled`` / ``on_boundary``: counts of
-            those statuses.
+            those statuses; ``held_back``: (h,) ids of the vertices a fold-free slide's
+            guard held back (empty for the paper's slide).
         """
         m = self.mesh
         on_face = m.evaluate(self.face, self.face_coords)
@@ -149,6 +154,7 @@ class SlideResult:
             "flipped_faces": flipped,
             "stalled": int(np.sum(self.status == STATUS_STALLED)),
             "on_boundary": int(np.sum(self.status == STATUS_BOUNDARY)),
+            "held_back": np.zeros(0, np.int64) if self.held is None else self.held,
         }
 
     def carry(self, values, *, tol: float = 0.0):
@@ -352,6 +358,10 @@ class DeformationSpace:
             active, f = support_region(mesh, v, h.radius, h.falloff, h.weights, region)
             regions.append((v, active, f))
         self.handles = tuple(r[0] for r in regions)
+        # The handles as given (vertex made an index): a fold-free displace builds a
+        # space for every step of its flow from them.
+        self._handle_specs = tuple(Handle(r[0], h.radius, h.falloff, h.weights) for r, h in zip(regions, handles))
+        self._options = dict(chart=chart, transport=transport, region=region, boundary=boundary)
         # A region's ids come sorted and distinct; several are merged (np.unique was
         # 40 us of a 512-vertex stroke for nothing when there is one).
         self.active = (regions[0][1].astype(np.int64, copy=False) if len(regions) == 1
@@ -457,21 +467,41 @@ class DeformationSpace:
         return int(self.active.size)
 
     # ------------------------------------------------------------------ §3.3
-    def displace(self, displacement) -> SlideResult:
+    def displace(self, displacement, *, fold_free: bool = False, steps=None) -> SlideResult:
         """Slide the region by the handle displacement ``d`` (§3.3).
 
         Parameters
         ----------
         displacement : (3,) array_like, or (H, 3) with several handles
             Each handle's displacement; only its part in the handle's tangent plane counts.
+        fold_free : bool
+            False (default): the paper's slide, one jump through each vertex's chart.
+            True: the flow of the same construction (:mod:`~meshslide.core.flow`), which
+            turns no face over at any ``|d|``; this space is its first step, and each
+            further step builds a space on where the last one left the vertices.  The
+            result's ``active`` is every vertex a step moved (the region travels with
+            the handle), ``held`` the vertices the guard held back.
+        steps : int, optional
+            With ``fold_free``: the least number of sub-steps (the count is automatic).
 
         Returns
         -------
         SlideResult
         """
         d = _check_displacements(displacement, len(self.handles))
-        targets, dp = vertex_displacements(d, self.region_bases, self.falloffs, self._frames2d, self.frame_sets)
-        return self._locate(targets, dp)
+        if fold_free:
+            from .flow import flow, home_state
+            from .strokes import _check_steps
+
+            k = None if steps is None else _check_steps(steps)
+            return flow(self.mesh, home_state(self.mesh), self._handle_specs, d, self._options, k, first=self)[0]
+        if steps not in (None, 1):
+            raise SlideError("DeformationSpace.displace is one part; steps is for fold_free=True (or use meshslide.slide)")
+        return self._locate(*self._targets(d))
+
+    def _targets(self, d):
+        """Equations 5-7: (A, 2) targets in the charts and (A, 3) displacements ``d_p``."""
+        return vertex_displacements(d, self.region_bases, self.falloffs, self._frames2d, self.frame_sets)
 
     def displace_radial(self, amount) -> SlideResult:
         """Gather (``amount`` > 0) or spread (``amount`` < 0) the vertices round the handle.
@@ -531,7 +561,7 @@ class DeformationSpace:
 
 
 def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, *, steps="auto",
-          **options) -> SlideResult:
+          fold_free: bool = False, **options) -> SlideResult:
     """Slide the vertices around ``handle`` over the surface by ``displacement``.
 
     ``DeformationSpace(mesh, handle, radius, falloff, weights, **options).displace(displacement)``
@@ -540,7 +570,15 @@ def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cub
     (:mod:`~meshslide.core.trace`), converging as ``k`` grows.  ``"auto"`` (the default)
     takes one part while the longest vertex displacement is within four edge lengths
     (:func:`~meshslide.core.strokes.auto_steps`), and one more for every four beyond.
-    """
-    from .strokes import displace_in_parts
 
-    return displace_in_parts(DeformationSpace(mesh, handle, radius, falloff, weights, **options), displacement, steps)
+    ``fold_free=True`` slides by the flow of the same construction instead
+    (:mod:`~meshslide.core.flow`): no face turns over at any ``|d|``; ``steps=k`` is then the
+    least number of its sub-steps.
+    """
+    from .strokes import _check_steps, displace_in_parts
+
+    space = DeformationSpace(mesh, handle, radius, falloff, weights, **options)
+    if fold_free:
+        k = _check_steps(steps)
+        return space.displace(displacement, fold_free=True, steps=k)
+    return displace_in_parts(space, displacement, steps)

@@ -30,7 +30,7 @@ from ..errors import SlideError
 from ..mesh import Mesh
 from .displace import corner_coords
 from .charts import CHARTS
-from .space import MAX_WALK_FACES, STATUS_OK, DeformationSpace, SlideResult, _check_displacements
+from .space import MAX_WALK_FACES, STATUS_OK, DeformationSpace, Handle, SlideResult, _check_displacements
 from .closest import closest_on_face
 from .trace import trace_steps
 
@@ -210,16 +210,31 @@ class Strokes:
         return self.reference.with_positions(self.positions)
 
     def stroke(self, handle, displacement, radius=None, falloff="cubic", weights=None, *,
-               steps="auto") -> SlideResult:
+               steps="auto", fold_free: bool = False) -> SlideResult:
         """Slide the current positions round ``handle`` by ``displacement``, onto the reference.
 
-        Parameters are those of :func:`meshslide.slide`, ``steps`` included.  The result's
-        sliding map refers to the reference mesh; its ``positions`` are every vertex's new
-        position.
+        Parameters are those of :func:`meshslide.slide`, ``steps`` and ``fold_free``
+        included.  The result's sliding map refers to the reference mesh; its
+        ``positions`` are every vertex's new position.  With ``fold_free=True`` painted
+        ``weights`` are a field on the reference: each step reads them where the
+        vertices then lie.
         """
         k = _check_steps(steps)
-        space = DeformationSpace(self.mesh, handle, radius, falloff, weights, **self.options)
-        res, state = _stepped(self.reference, self._state, space, _check_displacements(displacement, 1)[0], k)
+        d = _check_displacements(displacement, 1)
+        if fold_free:
+            from .flow import flow, weights_field
+            from .region import check_weights
+
+            field = None
+            if weights is not None:
+                weights = check_weights(weights, self.reference.n_vertices)
+                field = weights_field(self.reference, weights, self.face, self.face_coords)
+            space = DeformationSpace(self.mesh, handle, radius, falloff, field, **self.options)
+            specs = [Handle(space.handle, radius, falloff, weights)]
+            res, state = flow(self.reference, self._state, specs, d, self.options, k, first=space)
+        else:
+            space = DeformationSpace(self.mesh, handle, radius, falloff, weights, **self.options)
+            res, state = _stepped(self.reference, self._state, space, d[0], k)
         self._push(state)
         return res
 

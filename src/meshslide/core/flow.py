@@ -1,0 +1,327 @@
+"""The fold-free slide: the paper's construction as a flow over the surface.
+
+The paper's map sends each active vertex ``x`` to ``exp_x(f(|x - P0| / r) · T(d))`` in one
+jump.  It is one-to-one only while ``|d| · max|f'| / r < 1`` (``|d| < r / 1.5`` for the
+cubic falloff): beyond that the vertices near the handle overtake those ahead of them
+and the faces between turn over.  The *flow* of the same construction moves the handle
+along the paper's slide of the handle (the geodesic from ``P0`` with velocity ``d``) and,
+at every moment ``s``, every point with the velocity ``f(dist(x, H(s)) / r) · T(H'(s))``:
+the falloff round the handle's *current* place, the handle's velocity carried to ``x``
+as the region basis is carried.  The flow of a smooth tangent field is one-to-one at
+every time, so it does not fold at any ``|d|``; as ``|d| → 0`` it agrees with the paper's
+slide to first order, and the handle lands where the paper's slide puts it.
+
+Numerically (:func:`flow`): the flow is taken in sub-steps, each a paper's slide
+(:class:`~meshslide.core.space.DeformationSpace`) of the handle's step on the current
+positions, small enough to be one-to-one (``|step| · slope <= STEP_SLOPE``, the slope the
+falloff's steepest over the radius, or the painted map's steepest over an edge), and
+each step's landing points taken back onto the input surface through the sliding map
+as :class:`~meshslide.core.strokes.Strokes` does, so no step drifts off it.  The handle's
+step is carried from one step to the next by the minimal rotation between the handle's
+normals: the discrete parallel transport of its velocity, so its path is the surface's
+straightest.  With painted weights, the weight at a vertex is the painted map
+interpolated where the vertex lies on the input surface (the map is a field on the
+surface, not a label on the vertex), so the field, and its flow, stay smooth.
+
+A mesh cannot always follow the smooth flow: at the region's rim a face with one corner
+inside and moving and the others outside and still is compressed along the motion, and
+on a face of height ratio 0.1 the moving corner crosses the opposite edge whatever the
+step.  Where the carried basis turns fast (the region wraps round a tight feature:
+shortest geodesics to neighbouring vertices pass either side of it and carry the frame
+up to 180° apart), neighbouring vertices move apart.  So every step is guarded
+(:func:`turned_corners`): a step that would turn a corner of a face over (its corner
+triangle's orientation against the surface where that corner lies, or the face's as
+``SlideResult.quality`` measures it) is taken back by halves for the vertices of that face
+(a line search on each vertex's step, as injectivity-preserving parameterizations do),
+down to no step at all; those vertices are *held back* and reported
+(``SlideResult.held``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from ..mesh import Mesh
+from ..mesh.evaluate import corner_weights
+from .falloff import falloff_slope
+from .space import DeformationSpace, Handle, SlideResult
+from .strokes import AUTO_STEP_EDGES, _state_after, _take_back, home_locations
+
+__all__ = ["flow", "weights_field", "flow_steps", "turned_corners", "STEP_SLOPE", "MAX_FLOW_STEPS", "GUARD_HALVINGS",
+           "KEEP_CORNER_AREA"]
+
+# A sub-step moves the handle by at most STEP_SLOPE / slope: half of what would make the
+# step's own map fold on a plane (slope · |step| < 1), so every step is well inside the
+# one-to-one range and the landing points' chart walks stay short.
+STEP_SLOPE = 0.5
+# A slide of up to 64 sub-steps: a constant falloff (a rigid slide of the ball) has no
+# finite slope, and the guard, not the step count, keeps its rim from folding.
+MAX_FLOW_STEPS = 64
+# The line search on a guarded vertex's step: halved this many times, then no step.
+GUARD_HALVINGS = 4
+# A corner triangle may shrink to this fraction of its area on the input mesh before a
+# step counts as turning it over: a corner at zero area would turn over at the next step.
+KEEP_CORNER_AREA = 0.001
+
+
+def weights_field(reference: Mesh, weights: np.ndarray, face: np.ndarray, coords: np.ndarray) -> np.ndarray:
+    """The painted map (a per-vertex field on the reference) at each vertex's place on it."""
+    t = reference.topology
+    live = face >= 0
+    out = np.asarray(weights, dtype=np.float64).copy()
+    w, ids = corner_weights(t.face_offsets, face[live], coords[live], int(t.max_face_size))
+    vals = np.where(ids >= 0, out[t.face_vertices[np.maximum(ids, 0)]], 0.0)
+    out[live] = np.clip(np.einsum("nj,nj->n", w, vals), 0.0, 1.0)
+    return out
+
+
+def _slope(reference: Mesh, h: Handle) -> float:
+    """The steepest change of a handle's field per unit length: the falloff's over its
+    radius, or the painted map's over the edges of the region."""
+    if h.weights is None:
+        return falloff_slope(h.falloff) / float(h.radius)
+    w = np.asarray(h.weights, dtype=np.float64)
+    t = reference.topology
+    a = t.face_vertices
+    b = t.face_vertices[t.next_corner]
+    dw = np.abs(w[a] - w[b])
+    live = dw > 0
+    if not live.any():
+        return 0.0
+    P = reference.vertices
+    length = np.linalg.norm(P[a[live]] - P[b[live]], axis=1)
+    return float(np.max(dw[live] / np.maximum(length, 1e-300)))
+
+
+def flow_steps(space: DeformationSpace, d: np.ndarray, handles: Sequence[Handle], minimum: int = 1) -> int:
+    """The number of sub-steps for the flow of ``space`` by ``d`` ((H, 3)): each one-to-one
+    with room to spare (``|step| · slope <= STEP_SLOPE``) and at most ``AUTO_STEP_EDGES`` of
+    the region's edges long, and at least ``minimum``."""
+    N = space._N
+    need = float(minimum)
+    ring = np.hypot(space.chart_uv[:, 0], space.chart_uv[:, 1])
+    edge = float(ring[ring > 0].mean()) if np.any(ring > 0) else 0.0
+    for k, h in enumerate(handles):
+        n = N[space.handles[k]]
+        length = float(np.linalg.norm(d[k] - (d[k] @ n) * n))
+        slope = _slope(space.mesh, h)
+        if math.isfinite(slope) and slope > 0:
+            need = max(need, length * slope / STEP_SLOPE)
+        if edge > 0:
+            need = max(need, length / (AUTO_STEP_EDGES * edge))
+    return int(min(max(minimum, math.ceil(need - 1e-9)), max(MAX_FLOW_STEPS, minimum)))
+
+
+def _landing_normals(reference: Mesh, face: np.ndarray, moved: np.ndarray) -> np.ndarray:
+    """The surface's normal where each vertex lies, as ``SlideResult.quality`` takes it: the
+    landing face's for a vertex the slide moved, the vertex normal for the others."""
+    n = reference.vertex_normals.copy()
+    n[moved] = reference.face_normals[face[moved]]
+    return n
+
+
+def turned_corners(reference: Mesh, P: np.ndarray, normals: np.ndarray, faces: np.ndarray):
+    """The orientation of every corner triangle and of each of ``faces`` at positions ``P``.
+
+    Returns ``(corner, face)``: (c,) the corners' ``(next - v) × (prev - v) · n_v`` in the
+    faces' corner order, and (F,) each face's vector area against the sum of its corners'
+    normals (``SlideResult.quality``'s test: ``<= 0`` is a fold).  ``normals`` is the
+    surface's normal where each vertex lies.
+    """
+    t = reference.topology
+    lo, hi = t.face_offsets[faces], t.face_offsets[faces + 1]
+    sizes = hi - lo
+    owner = np.repeat(np.arange(faces.size), sizes)
+    corners = np.repeat(lo, sizes) + (np.arange(int(sizes.sum())) - np.repeat(np.cumsum(sizes) - sizes, sizes))
+    v = t.face_vertices[corners]
+    nxt = t.face_vertices[t.next_corner[corners]]
+    prv = t.face_vertices[t.prev_corner[corners]]
+    X = P[v]
+    cross = np.cross(P[nxt] - X, P[prv] - X)
+    corner = np.einsum("ij,ij->i", cross, normals[v])
+    # Newell's vector area of each face (the mesh's own face area), and its corners' normals.
+    area = np.zeros((faces.size, 3))
+    np.add.at(area, owner, 0.5 * np.cross(X, P[nxt]))
+    nsum = np.zeros((faces.size, 3))
+    np.add.at(nsum, owner, normals[v])
+    return corner, np.einsum("ij,ij->i", area, nsum), owner, v
+
+
+def _touched_faces(reference: Mesh, vertices: np.ndarray) -> np.ndarray:
+    t = reference.topology
+    mark = np.zeros(reference.n_vertices, bool)
+    mark[vertices] = True
+    return np.unique(t.corner_face[mark[t.face_vertices]])
+
+
+def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, steps: int | None = None,
+         first: DeformationSpace | None = None, guard: bool = True):
+    """The fold-free slide of ``handles`` by ``d`` ((H, 3)) from ``state``, on ``reference``.
+
+    Parameters
+    ----------
+    reference : Mesh
+        The input surface: every position stays on it.
+    state : (P, face, face_coords)
+        Where the vertices are ((V, 3)) and their places on ``reference`` ((V,), (V, 2)).
+    handles : sequence of Handle
+        The handles with their radius, falloff or painted weights (a field on the reference).
+    d : (H, 3) float64
+        Each handle's displacement (its part in the handle's tangent plane counts).
+    options : dict
+        ``chart``, ``transport``, ``region``, ``boundary`` for each step's space.
+    steps : int, optional
+        The least number of sub-steps (the count is automatic, :func:`flow_steps`).
+    first : DeformationSpace, optional
+        The space of the first step, already built on ``P`` (a brush's mouse-down).
+    guard : bool
+        Hold back the vertices whose step would turn a face over (default).
+
+    Returns
+    -------
+    result : SlideResult
+        Relative to ``reference``: ``active`` every vertex any step moved, ``falloff`` the
+        largest it had, ``displacement`` the sum of its steps, ``held`` the vertices the
+        guard held back at some step.
+    state : the new ``(P, face, face_coords)``.
+    """
+    handles = list(handles)
+    P0 = state[0]
+    mesh = reference.with_positions(P0) if first is None else first.mesh
+    space = first if first is not None else DeformationSpace.from_handles(mesh, _step_handles(reference, state, handles),
+                                                                         **options)
+    hv = np.asarray(space.handles, dtype=np.int64)
+    n_prev = space._N[hv].copy()
+    step = np.asarray(d, dtype=np.float64) - np.einsum("hj,hj->h", d, n_prev)[:, None] * n_prev
+    k = flow_steps(space, step, handles, 1 if steps is None else int(steps))
+    step = step / k
+    V = reference.n_vertices
+    ever = np.zeros(V, bool)
+    held = np.zeros(V, bool)
+    fall = np.zeros(V)
+    dsum = np.zeros((V, 3))
+    status = np.zeros(V, np.int8)
+    walked = np.zeros(V, np.int32)
+    for j in range(k):
+        if j:
+            space = DeformationSpace.from_handles(reference.with_positions(state[0]),
+                                                  _step_handles(reference, state, handles), **options)
+            n_now = space._N[hv]
+            step = np.stack([_min_rotate(step[i], n_prev[i], n_now[i]) for i in range(hv.size)])
+            n_prev = n_now.copy()
+        act = space.active
+        targets, dp = space._targets(step)
+        res = space._locate(targets, dp)
+        back, new_state = _take_back(reference, state, res)
+        if guard:
+            back, new_state, t = _guarded(reference, state, space, targets, dp, back, new_state, ever)
+            held[act[t < 1.0]] = True
+            dp = dp * t[:, None]
+        ever[act] = True
+        fall[act] = np.maximum(fall[act], res.falloff)
+        dsum[act] += dp
+        status[act] = np.maximum(status[act], back.status)
+        walked[act] += back.walked
+        state = new_state
+    active = np.flatnonzero(ever)
+    P, face, coords = state
+    base = None if P0 is reference.vertices else P0
+    out = SlideResult(P[active], active, face[active], coords[active], fall[active], dsum[active], status[active],
+                      walked[active], reference, base=base, held=np.flatnonzero(held))
+    return out, state
+
+
+def _step_handles(reference: Mesh, state, handles: Sequence[Handle]):
+    """The handles of one step: painted weights read where the vertices now lie."""
+    out = []
+    for h in handles:
+        if h.weights is None:
+            out.append(h)
+        else:
+            out.append(Handle(h.vertex, h.radius, h.falloff, weights_field(reference, h.weights, state[1], state[2])))
+    return out
+
+
+def _min_rotate(a, n1, n2):
+    """``a`` turned by the minimal rotation taking unit ``n1`` to ``n2``."""
+    c = float(n1 @ n2)
+    if c <= -1.0 + 1e-12:
+        return a
+    v = np.cross(n1, n2)
+    return a + np.cross(v, a) + np.cross(v, np.cross(v, a)) / (1.0 + c)
+
+
+def _bad_faces(reference, before, after, moved, faces, rest):
+    """Faces among ``faces`` whose corner (or whole face) the step from ``before`` to
+    ``after`` positions turned over; ``rest`` their corners' orientations on the input."""
+    cb, fb, owner, _ = turned_corners(reference, before[0], _landing_normals(reference, before[1], moved), faces)
+    ca, fa, _, _ = turned_corners(reference, after[0], _landing_normals(reference, after[1], moved), faces)
+    floor = KEEP_CORNER_AREA * np.maximum(rest, 0.0)
+    # A corner convex on the input may not go below its floor, nor further once there;
+    # a face may not turn over, nor further once turned (it came so from a paper's slide).
+    bad_c = (rest > 0) & (ca <= floor) & (ca < cb)
+    bad = np.zeros(faces.size, bool)
+    bad[owner[bad_c]] = True
+    bad |= (fa <= 0) & (fa < fb)
+    return faces[bad]
+
+
+def _guarded(reference, state, space, targets, dp, back, new_state, ever):
+    """The line search: the step taken back by halves for the vertices of every face it
+    turns over, down to no step (those vertices keep their place exactly).  The handles
+    give way last: a face is first mended by its other corners, so that the region's
+    path stays the handle's."""
+    act = space.active
+    moved_after = ever.copy()
+    moved_after[act] = True
+    faces = _touched_faces(reference, act)
+    rest = turned_corners(reference, reference.vertices, reference.vertex_normals, faces)[0]
+    bad = _bad_faces(reference, state, new_state, moved_after, faces, rest)
+    t = np.ones(act.size)
+    if bad.size == 0:
+        return back, new_state, t
+    tp = reference.topology
+    local = np.full(reference.n_vertices, -1)
+    local[act] = np.arange(act.size)
+    is_handle = np.zeros(act.size, bool)
+    is_handle[local[np.asarray(space.handles)]] = True
+    smallest = 0.5 ** GUARD_HALVINGS
+    # Each round takes back at least one vertex's step, and a face whose moving corners
+    # all keep their place is as it was, so the rounds end; the bound is a backstop.
+    for _ in range((GUARD_HALVINGS + 1) * act.size):
+        corners = np.concatenate([np.arange(tp.face_offsets[f], tp.face_offsets[f + 1]) for f in bad])
+        owner = np.repeat(np.arange(bad.size), tp.face_offsets[bad + 1] - tp.face_offsets[bad])
+        i = local[tp.face_vertices[corners]]
+        live = (i >= 0) & (t[np.maximum(i, 0)] > 0)
+        # Per bad face, its moving corners other than a handle; the handle if none is left.
+        others = live & ~is_handle[np.maximum(i, 0)]
+        has_other = np.zeros(bad.size, bool)
+        has_other[owner[others]] = True
+        pick = np.where(has_other[owner], others, live)
+        i = np.unique(i[pick])
+        if i.size == 0:
+            break
+        t[i] = np.where(t[i] > smallest, t[i] * 0.5, 0.0)
+        res = space._locate(np.ascontiguousarray(targets * t[:, None]), dp * t[:, None])
+        back, new_state = _take_back(reference, state, res)
+        still = t == 0.0
+        if still.any():
+            # No step: the vertex keeps its place on the reference exactly.
+            P, f, c = state
+            keep = act[still]
+            new_state = _state_after(new_state, keep, P[keep], f[keep], c[keep])
+            back = SlideResult(new_state[0][act], act, new_state[1][act], new_state[2][act], back.falloff,
+                               back.displacement, back.status, back.walked, reference, base=back.base)
+        bad = _bad_faces(reference, state, new_state, moved_after, faces, rest)
+        if bad.size == 0:
+            break
+    return back, new_state, t
+
+
+def home_state(mesh: Mesh):
+    """The state of a mesh whose vertices are where they are: positions and home places."""
+    face, coords = home_locations(mesh)
+    return mesh.vertices, face, coords
