@@ -487,6 +487,99 @@ def test_footprint_is_the_sphere_cut_on_the_faces():
 
 
 @needs_bpy
+def test_a_stroke_before_the_compile_waits_with_a_status(tmp_path):
+    """Until the kernels are ready a stroke waits, its status saying so, the mouse's moves
+    kept; the panel shows the progress; when they are ready the stroke starts where the
+    mouse is."""
+    out = run("""
+        import types
+        from meshslide_blender import warmup, panel
+        from meshslide_blender.operators import MESH_OT_meshslide_slide as Op
+        real = warmup._job
+        warmup._job = job = types.SimpleNamespace(ready=False, error=None, progress=0.25,
+                                                  message="compiling kernels 4/15: slide", wait=lambda t=None: False)
+        o = suzanne(1)
+        edit_with_active(o, 100)
+        P0 = current(o)
+        ctx, status, timers = fake_view(o)
+        a = fake_op(Op, fold_free=False)
+        out["invoke"] = sorted(Op.invoke(a, ctx, event("LEFTMOUSE", 100, 100, "PRESS")))
+        out["timer"] = list(timers)
+        out["status"] = status[-1]
+        labels = []
+        row = types.SimpleNamespace(label=lambda text="", icon="": labels.append((text, icon)), alert=False)
+        sub = types.SimpleNamespace(label=lambda **k: None, operator=lambda *a, **k: types.SimpleNamespace(),
+                                    row=lambda align=False: types.SimpleNamespace(operator=lambda *a, **k: types.SimpleNamespace()))
+        panel.VIEW3D_PT_meshslide.draw(types.SimpleNamespace(layout=types.SimpleNamespace(row=lambda: row,
+                                       column=lambda align=False: sub)), ctx)
+        out["panel"] = labels
+        Op.modal(a, ctx, event("MOUSEMOVE", 140, 120))
+        out["still"] = [sorted(Op.modal(a, ctx, event("TIMER"))), a._session is None,
+                        bool(np.array_equal(current(o), P0))]
+        job.ready = True
+        out["go"] = sorted(Op.modal(a, ctx, event("TIMER")))
+        out["timer_removed"] = timers == []
+        out["moved"] = float(np.abs(current(o) - P0).max())
+        out["drawing"] = a._footprint.registered
+        out["done"] = sorted(Op.modal(a, ctx, event("LEFTMOUSE", 140, 120, "RELEASE")))
+        warmup._job = real
+    """, tmp_path)
+    assert out["invoke"] == ["RUNNING_MODAL"] and out["timer"] == [0.1]
+    assert "compiling... 25 %" in out["status"] and "Esc cancel" in out["status"]
+    assert out["panel"][0][0].startswith("compiling... 25 %") and out["panel"][0][1] == "TIME"
+    assert out["still"] == [["RUNNING_MODAL"], True, True]
+    assert out["go"] == ["RUNNING_MODAL"] and out["timer_removed"] and out["drawing"]
+    assert out["moved"] > 0.01                         # the move made while it waited
+    assert out["done"] == ["FINISHED"]
+
+
+@needs_bpy
+def test_fold_free_strokes_leave_no_flipped_face_where_the_papers_slide_does(tmp_path):
+    """A long drag: the paper's slide turns faces over (and the status bar says how many);
+    the fold-free default turns none, and its vertices stay on the surface."""
+    out = run("""
+        from meshslide_blender.operators import MESH_OT_meshslide_slide as Op
+        def normals(P, totals, loops):
+            starts = np.r_[0, np.cumsum(totals)[:-1]]
+            n = np.zeros((len(totals), 3))
+            for k in range(4):                          # Newell's normal of the quads
+                a = P[loops[starts + k % totals]]
+                b = P[loops[starts + (k + 1) % totals]]
+                n += np.cross(a, b)
+            return n
+        h = 100
+        for fold_free in (False, True):                  # each on a Suzanne of its own
+            if bpy.context.object is not None and bpy.context.object.mode == "EDIT":
+                bpy.ops.object.mode_set(mode="OBJECT")
+            o = suzanne(1)
+            edit_with_active(o, h)
+            P0, totals, loops = mesh_arrays(o.data)
+            tree = surface_tree(P0, totals, loops)
+            n0 = normals(P0, totals, loops)
+            ctx, status, timers = fake_view(o, scale=0.5)
+            a = fake_op(Op, radius=0.3, fold_free=fold_free)
+            Op.invoke(a, ctx, event("LEFTMOUSE", 400, 300, "PRESS"))
+            for x in range(400, 461, 10):                # 0.3 to the side: the radius
+                Op.modal(a, ctx, event("MOUSEMOVE", x, 300))
+            key = "fold_free" if fold_free else "paper"
+            out[key + "_status"] = status[-1]
+            out[key + "_folds"] = a._session.folds
+            Op.modal(a, ctx, event("LEFTMOUSE", 460, 300, "RELEASE"))
+            P = current(o)
+            flipped = np.einsum("ij,ij->i", normals(P, totals, loops), n0) <= 0
+            out[key + "_flipped"] = int(flipped.sum())
+            out[key + "_moved"] = float(np.abs(P - P0).max())
+            out[key + "_off_surface"] = surface_distance(tree, P[np.any(P != P0, axis=1)])
+    """, tmp_path)
+    assert out["paper_flipped"] > 0 and out["paper_folds"] > 0, out
+    assert "folded over: switch Fold-free on" in out["paper_status"], out["paper_status"]
+    assert out["fold_free_flipped"] == 0 and out["fold_free_folds"] == 0, json.dumps(out)
+    assert "folded" not in out["fold_free_status"]
+    assert out["fold_free_moved"] > 0.1
+    assert out["fold_free_off_surface"] <= 1e-4 and out["paper_off_surface"] <= 1e-4
+
+
+@needs_bpy
 def test_slide_suzanne_matches_library_and_undo_restores(tmp_path):
     out = run("""
         o = suzanne(1)

@@ -39,9 +39,6 @@ _histories = {}                                        # mesh name -> Strokes
 
 def displace(space, d, fold_free):
     """``space.displace(d)``: the fold-free flow, or the paper's slide."""
-    import inspect  # TEMP until the fold_free API is merged
-    if "fold_free" not in inspect.signature(space.displace).parameters:
-        return space.displace(np.asarray(d, dtype=np.float64))
     return space.displace(np.asarray(d, dtype=np.float64), fold_free=bool(fold_free))
 
 
@@ -216,10 +213,7 @@ class MESH_OT_meshslide_slide(bpy.types.Operator):
 
     # ------------------------------------------------------------------ scripts, redo panel
     def execute(self, context):
-        job = warmup.job()
-        if not job.wait():                             # a script waits for the compile
-            self.report({"ERROR"}, warmup.status())
-            return {"CANCELLED"}
+        warmup.job().wait()                            # a script waits for the compile
         session = self._begin(context)
         if session is None:
             return {"CANCELLED"}
@@ -249,7 +243,7 @@ class MESH_OT_meshslide_slide(bpy.types.Operator):
         self._mouse = (event.mouse_region_x, event.mouse_region_y)
         self._origin, self._d_base = self._mouse, np.zeros(3)
         context.window_manager.modal_handler_add(self)
-        if not warmup.ready():                         # the stroke waits for the compile
+        if not warmup.done():                          # the stroke waits for the compile
             self._timer = context.window_manager.event_timer_add(0.1, window=context.window)
             self._status(context)
             return {"RUNNING_MODAL"}
@@ -333,11 +327,7 @@ class MESH_OT_meshslide_slide(bpy.types.Operator):
             self._mouse = (event.mouse_region_x, event.mouse_region_y)
         if self._session is None:                      # waiting for the compile
             if kind == "TIMER":
-                job = warmup.job()
-                if job.error is not None:
-                    self.report({"ERROR"}, warmup.status())
-                    return self._end(context, {"CANCELLED"})
-                if job.ready:
+                if warmup.done():
                     context.window_manager.event_timer_remove(self._timer)
                     self._timer = None
                     return self._start(context)

@@ -24,7 +24,7 @@ class VIEW3D_PT_meshslide(bpy.types.Panel):
             row = layout.row()
             row.alert = job.error is not None
             row.label(text=warmup.status(), icon="ERROR" if job.error is not None else "TIME")
-            if job.error is None:
+            if not warmup.done():
                 _redraw_while_compiling(context)
         if obj.mode == "EDIT":
             col = layout.column(align=True)
@@ -66,7 +66,7 @@ def _tick():
         for area in window.screen.areas:
             if area.type == "VIEW_3D":
                 area.tag_redraw()
-    return None if warmup.ready() or warmup.job().error is not None else 0.5
+    return None if warmup.done() else 0.5
 
 
 def menu_func(self, context):

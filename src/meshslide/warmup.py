@@ -109,7 +109,7 @@ def _steps():
     ``benchmarks/coldstart.py``), so that the progress moves at an even pace.
     """
     from . import DeformationSpace, Handle, slide
-    from .core.strokes import Strokes  # noqa: F401 - compiled by the brush step
+    from .core.strokes import Strokes
     from .viewer.session import BrushSession
 
     def mesh_facts(m, h):
@@ -153,6 +153,18 @@ def _steps():
     def parts(m, h):
         slide(m, h, [1.2, 0.5, 0.0], 0.9, steps=3)
 
+    def fold_free(m, h):
+        s = DeformationSpace(m, h, 0.9)
+        s.displace([0.9, 0.3, 0.0], fold_free=True).quality()
+        strokes = Strokes(m)
+        strokes.commit(strokes.take_back(DeformationSpace(strokes.mesh, h, 0.9).displace([0.2, 0.1, 0.0], fold_free=True)))
+
+    def rest_deformer(m, h):
+        from .deform.deformer import handle_bases, rest_slide
+
+        s = DeformationSpace.from_handles(m, [Handle(h, 0.9)])
+        rest_slide(s, handle_bases(m, s.handles), m.with_positions(m.vertices * 1.1), [[0.1, 0.05, 0.0]])
+
     def brush(m, h):
         b = BrushSession(m, radius=0.9)
         b.press(np.array([0.05, 0.05, 3.0]), np.array([0.0, 0.0, -1.0]))
@@ -163,10 +175,11 @@ def _steps():
         b.redo()
 
     def picture(m, h):
-        try:
-            from .render import render_before_after
-        except ImportError:  # the picture needs pillow (the render and cli extras)
+        import importlib.util
+
+        if importlib.util.find_spec("PIL") is None:  # the picture needs pillow (the render and cli extras)
             return
+        from .render import render_before_after
         moved = m.with_positions(slide(m, h, [0.2, 0.1, 0.0], 0.9).positions)
         with tempfile.TemporaryDirectory(prefix="meshslide-warmup-") as tmp:
             try:
@@ -185,6 +198,8 @@ def _steps():
         ("gather and spread", 3.0, radial),
         ("several handles", 2.0, handles),
         ("slide in parts", 8.0, parts),
+        ("fold-free slide", 8.0, fold_free),
+        ("rest-mode deformer", 1.0, rest_deformer),
         ("brush drag", 3.0, brush),
         ("files", 4.0, files),
         ("picture", 3.0, picture),
