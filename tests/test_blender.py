@@ -208,7 +208,8 @@ out = {{}}
 def run(script, tmp_path, prelude=PRELUDE, check=True, **env_extra):
     path = tmp_path / "script.py"
     path.write_text(prelude + textwrap.dedent(script) + "\nprint('RESULT ' + json.dumps(out))\n")
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(VENV / "numba-cache"), **env_extra)
+    env = dict(os.environ, NUMBA_CACHE_DIR=os.environ.get("MESHSLIDE_BLENDER_NUMBA_CACHE", str(VENV / "numba-cache")),
+               **env_extra)
     env.pop("PYTHONPATH", None)
     r = subprocess.run([str(PY), str(path)], capture_output=True, text=True, timeout=1500, env=env, cwd=tmp_path)
     lines = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
@@ -755,7 +756,7 @@ def test_modal_drag_resize_cancel_and_confirm(tmp_path):
     assert out["redo_handle"] == 100 and out["status_cleared"]
     assert abs(out["gather_amount"] - 0.5) < 1e-9 and out["gather_moved"] > 1e-3
     assert out["reports"] == []
-    assert out["after_f_d"] < 1e-9
+    assert out["after_f_d"] < 1e-6                     # mathutils' view points are float32
 
 
 @needs_bpy
@@ -925,7 +926,7 @@ def test_deformer_live_and_baked_to_a_point_cache_on_every_frame(tmp_path):
     the file read back and the modifier's result equal the slide on every frame, in
     both modes (rest: the rest space's ``displace`` with the frame's displacement, its
     map applied to the posed mesh)."""
-    out = run(DEFORMER_SETUP + f"""
+    out = run(DEFORMER_SETUP + textwrap.dedent(f"""
         from meshslide.deform.deformer import handle_bases, rest_slide
         rest_space = ms.DeformationSpace.from_handles(mesh, [ms.Handle(h, None, "cubic", W)])
         bases = handle_bases(mesh, rest_space.handles)
@@ -964,21 +965,21 @@ def test_deformer_live_and_baked_to_a_point_cache_on_every_frame(tmp_path):
             out[mode + "_keys"] = [k.name for k in me.shape_keys.key_blocks]
             out[mode + "_mods"] = [(m.name, m.type, m.cache_format) for m in o.modifiers]
             out[mode + "_enabled_after"] = s.enabled
-        out["modes_differ"] = float(np.abs(read_pc2(str(tmp_path / "cache/spot_REST.pc2"))[0] -
-                                           read_pc2(str(tmp_path / "cache/spot_PER_FRAME.pc2"))[0]).max())
+        out["modes_differ"] = float(np.abs(read_pc2({str(tmp_path / "cache" / "spot_REST.pc2")!r})[0] -
+                                           read_pc2({str(tmp_path / "cache" / "spot_PER_FRAME.pc2")!r})[0]).max())
         s.cache_path = "//relative.pc2"                # the .blend file is unsaved
         try:
             bpy.ops.object.meshslide_bake()
             out["unsaved"] = "no error"
         except RuntimeError as e:
             out["unsaved"] = str(e)
-    """, tmp_path)
+    """), tmp_path)
     for mode in ("PER_FRAME", "REST"):
         assert out[mode + "_live"] < 1e-6, out
         assert out[mode + "_off"] < 1e-6
         assert out[mode + "_bake"] == ["FINISHED"]
         assert out[mode + "_header"][:2] == [10, 2930] and out[mode + "_header"][2:] == [1.0, 1.0]
-        assert out[mode + "_file"] < 1e-6 and out[mode + "_modifier"] < 1e-6, out
+        assert out[mode + "_file"] < 1e-6 and out[mode + "_modifier"] < 1e-6, json.dumps(out)
         assert out[mode + "_moved"] > 0.05 and out[mode + "_moved1"] == 0.0
         assert out[mode + "_keys"] == ["Basis", "pose"]            # one cache, not a shape key a frame
         assert out[mode + "_mods"] == [["meshslide cache", "MESH_CACHE", "PC2"]]
@@ -994,7 +995,7 @@ def test_deformer_modes_equal_meshslide_deform_on_the_same_rig(tmp_path):
     and per-frame mode."""
     pxr = pytest.importorskip("pxr")
     from pxr import Usd, UsdGeom, Vt
-    out = run(DEFORMER_SETUP + f"""
+    out = run(DEFORMER_SETUP + textwrap.dedent(f"""
         np.save({str(tmp_path / "weights.npy")!r}, W)
         frames = {{"posed": [], "d": []}}
         for f in range(1, 11):
@@ -1009,7 +1010,7 @@ def test_deformer_modes_equal_meshslide_deform_on_the_same_rig(tmp_path):
             s.cache_path = {str(tmp_path)!r} + f"/spot_{{mode}}.pc2"
             bpy.ops.object.meshslide_bake()
             o.modifiers.remove(o.modifiers["meshslide cache"])
-    """, tmp_path)
+    """), tmp_path)
     stage = Usd.Stage.CreateNew(str(tmp_path / "anim.usda"))
     m = UsdGeom.Mesh.Define(stage, "/spot")
     m.GetFaceVertexCountsAttr().Set(Vt.IntArray(out["mesh"]["totals"]))

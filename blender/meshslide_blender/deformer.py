@@ -46,10 +46,14 @@ def _invalidate(self, context):
 
 
 def _toggle(self, context):
-    """Switching the deformer on slides the mesh now; off mutes its shape key."""
+    """Switching the deformer on slides the mesh now (and mutes an earlier bake's cache
+    modifier, which would overwrite it; the next bake unmutes it); off mutes its shape key."""
     _cache.clear()
     obj = self.id_data
     if self.enabled:
+        mod = obj.modifiers.get(CACHE_MODIFIER)
+        if mod is not None:
+            mod.show_viewport = mod.show_render = False
         try:
             apply(obj)
         except ValueError as e:
