@@ -381,7 +381,8 @@ def test_install_from_disk_compiles_in_the_background_and_slides_suzanne_on_its_
     assert out["moved"] > 0.1 and out["n_moved"] > 50
     assert out["off_surface"] <= 1e-4, out["off_surface"]
     assert out["off"]
-    print(json.dumps({k: out[k] for k in ("install_s", "compile_s", "stroke_s", "off_surface")}))
+    print(json.dumps({k: out[k] for k in ("install_s", "compiling_at_enable", "ticks", "slowest_tick_s", "compile_s",
+                                          "stroke_s", "off_surface")}))
 
 
 @needs_bpy
@@ -395,6 +396,7 @@ def test_without_its_wheels_enabling_reports_one_message_and_registers_nothing(z
                                                      enable_on_install=True)
         except RuntimeError as e:
             reports.append(str(e))
+        print("--- Preferences: enable ---", flush=True)
         try:
             bpy.ops.preferences.addon_enable(module="bl_ext.user_default.meshslide")
         except RuntimeError as e:
@@ -411,16 +413,16 @@ def test_without_its_wheels_enabling_reports_one_message_and_registers_nothing(z
     assert out["before"]
     assert not out["enabled"] and out["registered"] == [] and not out["prop"] and out["handlers"] == []
     assert out["menu"] == []
+    print(json.dumps(out["reports"]))
     assert len(out["reports"]) == 2, out["reports"]
     for msg in out["reports"]:
         lines = [ln for ln in msg.strip().splitlines() if ln.strip()]
         assert len(lines) == 1 and "meshslide cannot start" in lines[0] and "Install from Disk" in lines[0], msg
-    # Installing and enabling print no traceback (Blender's Preferences operator prints
-    # one to the console for any failed enable; the install's own enable prints none).
-    first = log.split("addon_enable")[0] if "addon_enable" in log else log
-    assert "TypeError" not in log
-    assert log.count("meshslide cannot start") >= 1
-    assert "Traceback" not in first.split("Installed")[0] if "Installed" in first else True
+    # Installing and enabling print no traceback; Blender's Preferences operator prints
+    # one to the console for any add-on that fails to enable (its report is the one line).
+    install_log = log.split("--- Preferences: enable ---")[0]
+    assert "Traceback" not in install_log and "TypeError" not in log, install_log
+    assert "meshslide cannot start" in install_log
 
 
 # ---------------------------------------------------------------------------- the Slide tool

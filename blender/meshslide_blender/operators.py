@@ -32,7 +32,7 @@ MODE_ITEMS = [
     ("SPREAD", "Spread", "Push the vertices away from the handle (less resolution there)"),
 ]
 RESIZE_STEP = 1.1                                      # one wheel notch
-HISTORY_STROKES = 64                                   # strokes a mesh's history keeps for undo
+HISTORY_STROKES = 32                                   # strokes kept for undo: Blender's default undo steps
 
 _histories = {}                                        # mesh name -> Strokes
 
