@@ -151,7 +151,7 @@ def fake_view(o, scale=0.5):
     import types
     from mathutils import Matrix
     rv3d = types.SimpleNamespace(is_perspective=False, view_perspective="ORTHO", view_matrix=Matrix.Identity(4),
-                                 perspective_matrix=Matrix.Diagonal((scale, scale, scale, 1.0)))
+                                 perspective_matrix=Matrix.Diagonal((scale, scale, -scale, 1.0)))   # as Blender: depth flipped
     region = types.SimpleNamespace(width=800, height=600)
     status, timers = [], []
     wm = types.SimpleNamespace(modal_handler_add=lambda op: None,
@@ -166,7 +166,7 @@ def fake_op(Op, **props):
     # The operator's own methods on a plain object that holds its properties.
     import types
     defaults = dict(radius=0.4, falloff="cubic", mode="SLIDE", fold_free=True, carry_uv=False,
-                    displacement=(0.0, 0.0, 0.0), amount=0.0, handle=-1)
+                    displacement=(0.0, 0.0, 0.0), amount=0.0, handle=-1, pick=False)
     defaults.update(props)
     self = types.SimpleNamespace(reports=[], **defaults)
     self.report = lambda kind, msg: self.reports.append(msg)
@@ -436,6 +436,12 @@ def test_register_and_unregister_with_the_draw_handler(tmp_path):
         out["bake"] = hasattr(bpy.types, "OBJECT_OT_meshslide_bake")
         out["prop"] = hasattr(bpy.types.Object, "meshslide_deformer")
         out["handler"] = any(getattr(h, "__name__", "") == "on_frame_change" for h in bpy.app.handlers.frame_change_post)
+        from bl_ui.space_toolsystem_common import ToolSelectPanelHelper
+        def tool_ids():
+            cls = ToolSelectPanelHelper._tool_class_from_space_type("VIEW_3D")
+            return [t.idname for t in ToolSelectPanelHelper._tools_flatten(cls.tools_from_context(bpy.context,
+                    mode="EDIT_MESH")) if t is not None]
+        out["tool"] = "meshslide.slide_tool" in tool_ids()
         o = suzanne(1)
         edit_with_active(o, 100)
         ctx, status, timers = fake_view(o)
@@ -454,6 +460,7 @@ def test_register_and_unregister_with_the_draw_handler(tmp_path):
         Op.invoke(c, ctx, event("LEFTMOUSE", 100, 100, "PRESS"))  # a stroke still running at unregister
         bpy.ops.object.mode_set(mode="OBJECT")
         addon.unregister()
+        out["tool_gone"] = "meshslide.slide_tool" not in tool_ids()
         out["gone"] = (not hasattr(bpy.types.Object, "meshslide_deformer") and not footprint._live
                        and not c._footprint.registered and not hasattr(bpy.types, "MESH_OT_meshslide_slide")
                        and not any(getattr(h, "__name__", "") == "on_frame_change"
@@ -461,7 +468,8 @@ def test_register_and_unregister_with_the_draw_handler(tmp_path):
         addon.register()
         out["again"] = hasattr(bpy.types, "MESH_OT_meshslide_slide")
     """, tmp_path)
-    assert out == {"op": True, "bake": True, "prop": True, "handler": True, "drawing": True,
+    assert out == {"op": True, "bake": True, "prop": True, "handler": True, "tool": True, "tool_gone": True,
+                   "drawing": True,
                    "segments": out["segments"], "removed_on_cancel": True, "removed_on_confirm": True,
                    "gone": True, "again": True}
     assert out["segments"] > 20
@@ -747,8 +755,29 @@ def test_modal_drag_resize_cancel_and_confirm(tmp_path):
         out["gather_amount"] = c.amount
         out["gather_moved"] = float(np.abs(P_now - current(o)).max())
         out["reports"] = a.reports + b.reports + c.reports
+        # The toolbar's tool: the handle is the vertex under the press (the view looks down -z).
+        bpy.ops.object.mode_set(mode="OBJECT")
+        o.rotation_euler = (0.0, 0.0, 0.0)
+        bpy.context.view_layer.update()
+        bpy.ops.object.mode_set(mode="EDIT")
+        P = current(o)
+        t = fake_op(Op, pick=True)
+        x, y = 400 + 0.1 * 200, 300 + 0.2 * 150         # the point (0.1, 0.2) of the view plane
+        out["pick_invoke"] = sorted(Op.invoke(t, ctx, event("LEFTMOUSE", x, y, "PRESS")))
+        out["picked"] = t.handle
+        near = np.linalg.norm(P[:, :2] - (0.1, 0.2), axis=1) < 0.2     # about two edges round the point
+        out["picked_top"] = [float(np.linalg.norm(P[t.handle, :2] - (0.1, 0.2))), float(P[t.handle, 2]),
+                             float(P[near, 2].max(initial=-np.inf)), P[t.handle].tolist(), int(len(P))]
+        out["picked_active"] = bmesh.from_edit_mesh(o.data).select_history.active.index
+        Op.modal(t, ctx, event("ESC", x, y, "PRESS"))
+        miss = fake_op(Op, pick=True)
+        out["miss"] = sorted(Op.invoke(miss, ctx, event("LEFTMOUSE", 5, 5, "PRESS")))   # beside the mesh
     """, tmp_path)
     assert out["invoke"] == ["RUNNING_MODAL"]
+    assert out["pick_invoke"] == ["RUNNING_MODAL"] and out["picked_active"] == out["picked"]
+    dist, z, top = out["picked_top"][:3]
+    assert dist < 0.2 and z > top - 0.1, out["picked_top"]        # a vertex under the press, on top
+    assert out["miss"] == ["PASS_THROUGH"]
     assert out["drag_err"] < 1e-6 and out["moved"] > 0.01
     assert "radius 0.4 (wheel, F)" in out["status"] and "RMB / Esc cancel" in out["status"]
     assert abs(out["wheel_radius"] - 0.44) < 1e-9 and out["wheel_err"] < 1e-6

@@ -3,8 +3,8 @@
 A thin layer over the ``meshslide`` library, which the extension carries as wheels
 (``blender/build.py``).  Registers:
 
-* ``mesh.meshslide_slide`` — the modal Slide tool in Edit Mode (Vertex menu, and the
-  sidebar's *meshslide* tab): slide, gather, spread; fold-free or the paper's slide;
+* ``mesh.meshslide_slide`` — the modal Slide tool in Edit Mode (the toolbar, the Vertex
+  menu and the sidebar's *meshslide* tab): slide, gather, spread; fold-free or the paper's slide;
   its footprint drawn on the surface; wheel and F resize it.
 * the sliding deformer on every mesh object (``Object.meshslide_deformer``), evaluated
   on every frame change, and ``object.meshslide_bake`` (bake to a ``.pc2`` point cache
@@ -35,20 +35,29 @@ _classes = operators.classes + panel.classes
 
 
 def register():
-    for c in _classes:
-        bpy.utils.register_class(c)
+    undo = []                                          # what to take back if a step fails
     try:
+        for c in _classes:
+            bpy.utils.register_class(c)
+            undo.append(lambda c=c: bpy.utils.unregister_class(c))
         deformer.register()
+        undo.append(deformer.unregister)
         bpy.types.VIEW3D_MT_edit_mesh_vertices.append(panel.menu_func)
+        undo.append(lambda: bpy.types.VIEW3D_MT_edit_mesh_vertices.remove(panel.menu_func))
+        for t in operators.tools:
+            bpy.utils.register_tool(t, after={"builtin.vertex_slide"})
+            undo.append(lambda t=t: bpy.utils.unregister_tool(t))
     except BaseException:
-        for c in reversed(_classes):                   # nothing left half-registered
-            bpy.utils.unregister_class(c)
+        for step in reversed(undo):                    # nothing left half-registered
+            step()
         raise
     warmup.start()
 
 
 def unregister():
     footprint.remove_all()
+    for t in operators.tools:
+        bpy.utils.unregister_tool(t)
     bpy.types.VIEW3D_MT_edit_mesh_vertices.remove(panel.menu_func)
     deformer.unregister()
     for c in reversed(_classes):

@@ -170,6 +170,31 @@ def active_vertex(obj):
     return elem.index if isinstance(elem, bmesh.types.BMVert) else None
 
 
+def vertex_under_mouse(context, obj, xy):
+    """The vertex nearest to where the ray under the region pixel ``xy`` first meets the
+    Edit-Mode mesh ``obj`` (made the active vertex), or None where it meets nothing."""
+    from bpy_extras import view3d_utils
+    from mathutils import Vector
+    from mathutils.bvhtree import BVHTree
+    region, rv3d = context.region, context.region_data
+    origin = view3d_utils.region_2d_to_origin_3d(region, rv3d, xy)
+    direction = view3d_utils.region_2d_to_vector_3d(region, rv3d, xy)
+    inv = obj.matrix_world.inverted()
+    o = inv @ origin
+    d = (inv.to_3x3() @ direction).normalized()
+    bm = bmesh.from_edit_mesh(obj.data)
+    bm.faces.ensure_lookup_table()
+    hit, _, face, _ = BVHTree.FromBMesh(bm).ray_cast(o, d)
+    if hit is None:
+        return None
+    v = min(bm.faces[face].verts, key=lambda v: (v.co - Vector(hit)).length)
+    bm.select_history.clear()
+    bm.select_history.add(v)
+    v.select = True
+    bmesh.update_edit_mesh(obj.data, loop_triangles=False, destructive=False)
+    return v.index
+
+
 class MESH_OT_meshslide_slide(bpy.types.Operator):
     """Slide the region round the active vertex over the surface, keeping the shape"""
 
@@ -193,6 +218,8 @@ class MESH_OT_meshslide_slide(bpy.types.Operator):
                           min=0.0, max=0.95, options={"SKIP_SAVE"})
     handle: IntProperty(name="Handle", description="Handle vertex (-1: the active vertex)",
                         default=-1, min=-1, options={"SKIP_SAVE"})
+    pick: BoolProperty(name="Pick Under Mouse", description="The handle is the vertex under the mouse at the press "
+                       "(the toolbar's Slide tool); off: the active vertex", default=False, options={"SKIP_SAVE"})
 
     @classmethod
     def poll(cls, context):
@@ -233,6 +260,11 @@ class MESH_OT_meshslide_slide(bpy.types.Operator):
         if context.area is None or context.area.type != "VIEW_3D":
             return self.execute(context)
         obj = context.active_object
+        if self.pick and self.handle < 0:
+            picked = vertex_under_mouse(context, obj, (event.mouse_region_x, event.mouse_region_y))
+            if picked is None:
+                return {"PASS_THROUGH"}                # nothing under the mouse: the click is not a stroke
+            self.handle = picked
         if (self.handle if self.handle >= 0 else active_vertex(obj)) is None:
             self.report({"ERROR"}, "Select a vertex: the active vertex is the handle")
             return {"CANCELLED"}
@@ -370,4 +402,24 @@ def _folds_text(n, fold_free):
     return f"{n} face{'s' if n != 1 else ''} folded over{hint}"
 
 
+class MeshslideSlideTool(bpy.types.WorkSpaceTool):
+    """The toolbar's Slide tool: press on the surface, drag, release."""
+
+    bl_space_type = "VIEW_3D"
+    bl_context_mode = "EDIT_MESH"
+    bl_idname = "meshslide.slide_tool"
+    bl_label = "Slide (meshslide)"
+    bl_description = ("Slide the surface under the brush over itself, keeping the shape: press on the mesh, drag; "
+                      "wheel or F resize, Esc cancels")
+    bl_icon = "ops.transform.vert_slide"
+    bl_keymap = ((MESH_OT_meshslide_slide.bl_idname, {"type": "LEFTMOUSE", "value": "PRESS"},
+                  {"properties": [("pick", True)]}),)
+
+    def draw_settings(context, layout, tool):
+        props = tool.operator_properties(MESH_OT_meshslide_slide.bl_idname)
+        for name in ("radius", "falloff", "mode", "fold_free", "carry_uv"):
+            layout.prop(props, name)
+
+
 classes = (MESH_OT_meshslide_slide,)
+tools = (MeshslideSlideTool,)
