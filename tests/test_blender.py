@@ -663,6 +663,7 @@ def test_strokes_stay_on_the_original_surface_and_follow_blenders_undo(tmp_path)
     assert out["drift_off_surface"] > 10 * max(out["off_surface"], 1e-6), out
     assert out["after_undo_off_surface"] <= 1e-4 and out["after_undo_from_undone"]
     assert out["history_undo_len"] == 9                # 9 strokes, one undone, one more
+    print(json.dumps({k: out[k] for k in ("off_surface", "drift_off_surface", "after_undo_off_surface")}))
 
 
 @needs_bpy
