@@ -590,6 +590,48 @@ def test_fold_free_strokes_leave_no_flipped_face_where_the_papers_slide_does(tmp
     assert out["fold_free_off_surface"] <= 1e-4 and out["paper_off_surface"] <= 1e-4
 
 
+def test_footprint_draw_calls_blenders_gpu_module(monkeypatch):
+    """The draw callback, against a stand-in ``gpu`` that records what it is asked
+    (headless bpy has no GPU to draw with: "GPU functions for drawing are not available
+    in background mode")."""
+    import types
+    fp = _module("meshslide_blender_footprint", ADDON_DIR / "meshslide_blender" / "footprint.py")
+    calls = []
+
+    class Shader:
+        def __init__(self, name):
+            self.name = name
+
+        def uniform_float(self, key, value):
+            calls.append((self.name, key, tuple(np.ravel(value))))
+
+    class Batch:
+        def __init__(self, shader, kind, content):
+            calls.append(("batch", kind, np.asarray(content["pos"], dtype=np.float32).shape))
+
+        def draw(self, shader):
+            calls.append(("draw", shader.name))
+
+    state = types.SimpleNamespace(blend_set=lambda m: calls.append(("blend", m)),
+                                  depth_test_set=lambda m: calls.append(("depth", m)),
+                                  viewport_get=lambda: (0, 0, 640, 480),
+                                  point_size_set=lambda s: calls.append(("point_size", s)))
+    gpu = types.SimpleNamespace(shader=types.SimpleNamespace(from_builtin=Shader), state=state)
+    monkeypatch.setitem(sys.modules, "gpu", gpu)
+    monkeypatch.setitem(sys.modules, "gpu_extras", types.SimpleNamespace())
+    monkeypatch.setitem(sys.modules, "gpu_extras.batch", types.SimpleNamespace(batch_for_shader=Batch))
+    f = fp.Footprint()
+    f._draw()                                          # nothing set: draws nothing
+    assert calls == []
+    f.set(np.zeros((7, 2, 3)), (1.0, 2.0, 3.0))
+    f._draw()
+    assert ("batch", "LINES", (14, 3)) in calls and ("batch", "POINTS", (1, 3)) in calls
+    assert ("POLYLINE_UNIFORM_COLOR", "viewportSize", (640.0, 480.0)) in calls
+    assert ("POLYLINE_UNIFORM_COLOR", "color", fp.COLOR) in calls
+    assert ("draw", "POLYLINE_UNIFORM_COLOR") in calls and ("draw", "POINT_UNIFORM_COLOR") in calls
+    assert calls[-2:] == [("depth", "NONE"), ("blend", "NONE")]    # the state is left as it was found
+
+
 @needs_bpy
 def test_slide_suzanne_matches_library_and_undo_restores(tmp_path):
     out = run("""
