@@ -533,6 +533,17 @@ def test_a_stroke_before_the_compile_waits_with_a_status(tmp_path):
         out["moved"] = float(np.abs(current(o) - P0).max())
         out["drawing"] = a._footprint.registered
         out["done"] = sorted(Op.modal(a, ctx, event("LEFTMOUSE", 140, 120, "RELEASE")))
+        # Pressed, dragged and released while it waits: the stroke is made when it can be.
+        job.ready = False
+        P1 = current(o)
+        b = fake_op(Op, fold_free=False)
+        Op.invoke(b, ctx, event("LEFTMOUSE", 100, 100, "PRESS"))
+        Op.modal(b, ctx, event("MOUSEMOVE", 90, 130))
+        out["released_waiting"] = sorted(Op.modal(b, ctx, event("LEFTMOUSE", 90, 130, "RELEASE")))
+        job.ready = True
+        out["released_done"] = sorted(Op.modal(b, ctx, event("TIMER")))
+        out["released_moved"] = float(np.abs(current(o) - P1).max())
+        out["released_drawing"] = b._footprint.registered or bool(timers)
         warmup._job = real
     """, tmp_path)
     assert out["invoke"] == ["RUNNING_MODAL"] and out["timer"] == [0.1]
@@ -542,6 +553,8 @@ def test_a_stroke_before_the_compile_waits_with_a_status(tmp_path):
     assert out["go"] == ["RUNNING_MODAL"] and out["timer_removed"] and out["drawing"]
     assert out["moved"] > 0.01                         # the move made while it waited
     assert out["done"] == ["FINISHED"]
+    assert out["released_waiting"] == ["RUNNING_MODAL"] and out["released_done"] == ["FINISHED"]
+    assert out["released_moved"] > 0.01 and not out["released_drawing"]
 
 
 @needs_bpy

@@ -270,7 +270,7 @@ class MESH_OT_meshslide_slide(bpy.types.Operator):
             return {"CANCELLED"}
         self._session = None
         self._timer = None
-        self._resizing = False
+        self._resizing = self._released = False
         self._footprint = footprint.Footprint()
         self._mouse = (event.mouse_region_x, event.mouse_region_y)
         self._origin, self._d_base = self._mouse, np.zeros(3)
@@ -362,10 +362,14 @@ class MESH_OT_meshslide_slide(bpy.types.Operator):
                 if warmup.done():
                     context.window_manager.event_timer_remove(self._timer)
                     self._timer = None
-                    return self._start(context)
+                    result = self._start(context)
+                    if result == {"RUNNING_MODAL"} and self._released:
+                        self._session.confirm()
+                        return self._end(context, {"FINISHED"})
+                    return result
                 self._status(context)
             elif kind in {"LEFTMOUSE", "RET", "NUMPAD_ENTER"} and value == "RELEASE":
-                pass                                   # the stroke goes on once it starts
+                self._released = True                  # the stroke is made, as dragged, once it starts
             return {"RUNNING_MODAL"}
         try:
             if kind == "MOUSEMOVE":
