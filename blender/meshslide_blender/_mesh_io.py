@@ -9,11 +9,16 @@ import numpy as np
 import meshslide as ms
 
 
-def positions(me) -> np.ndarray:
-    """(V, 3) float64 vertex positions of a Blender mesh (object space)."""
+def positions32(me) -> np.ndarray:
+    """(V, 3) float32 vertex positions of a Blender mesh (object space), as Blender stores them."""
     co = np.empty(len(me.vertices) * 3, dtype=np.float32)
     me.vertices.foreach_get("co", co)
-    return co.reshape(-1, 3).astype(np.float64)
+    return co.reshape(-1, 3)
+
+
+def positions(me) -> np.ndarray:
+    """(V, 3) float64 vertex positions of a Blender mesh (object space)."""
+    return positions32(me).astype(np.float64)
 
 
 def set_positions(me, P) -> None:
@@ -83,16 +88,3 @@ def group_weights(obj, name) -> np.ndarray:
                 w[v.index] = g.weight
                 break
     return w
-
-
-def warm_up() -> None:
-    """Compile (or load from numba's cache) the kernels on a tiny mesh."""
-    n = 4
-    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-    V = np.c_[i.ravel(), j.ravel(), np.zeros(n * n)].astype(np.float64)
-    q = (i[:-1, :-1] * n + j[:-1, :-1]).ravel()
-    faces = np.c_[q, q + n, q + n + 1, q + 1]
-    mesh = ms.Mesh(V, faces)
-    space = ms.DeformationSpace(mesh, 5, radius=1.5)
-    space.displace([0.2, 0.1, 0.0])
-    space.displace_radial(0.3)
