@@ -10,11 +10,17 @@ On the page:
 * drag on the mesh: mouse-down picks the handle under the pointer (the ray from the
   camera through the point viser reports, cast on the server's own geometry) and
   builds the deformation space; the drag displaces by pointer-now minus
-  pointer-at-mouse-down; mouse-up commits.  Drag on the background to orbit;
-* click on the mesh: picks the handle and puts a gizmo there, whose tangent-plane
-  arrows and plane handles drag the same way;
-* brush size (the region radius): the slider, or the keys B and Shift+B; mode
-  (slide, gather, spread); falloff; undo and redo (Ctrl+Z, Ctrl+Shift+Z); save.
+  pointer-at-mouse-down; mouse-up commits; Esc during the drag cancels it and
+  restores the positions exactly.  A drag that starts on the mesh always slides
+  (nothing is left on the surface to catch it); drag the background to orbit;
+* click on the mesh: picks the handle and draws the brush's footprint there, the
+  rim of its region on the surface (:mod:`~meshslide.viewer.footprint`);
+* brush size (the region radius): the slider, or the keys ``]`` / ``[`` (and B,
+  Shift+B); region (ball or over the surface); mode (slide, gather, spread);
+  falloff; undo and redo (Ctrl+Z, Ctrl+Shift+Z); save.
+
+An error shows in the status line with how often it repeated, and as one
+notification: the same message is not notified again until the next press.
 """
 
 from __future__ import annotations
@@ -26,6 +32,8 @@ import numpy as np
 
 from .. import FALLOFFS
 from ..errors import MeshslideError
+from ..core.region import REGIONS
+from .footprint import level_segments, region_distance
 from .pattern import face_classes
 from .scene import Layout, MeshView
 from .session import MODES, BrushSession, DragUpdate, mode_available
@@ -34,22 +42,9 @@ from .worker import Worker
 __all__ = ["BrushApp"]
 
 HANDLE_COLOUR = (226, 62, 44)
-RING_COLOUR = (255, 170, 40)
-
-
-def _tangent_frame(n: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation whose columns are a tangent basis and the normal ``n``."""
-    n = n / (np.linalg.norm(n) or 1.0)
-    ref = np.array([0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    a1 = ref - (ref @ n) * n
-    a1 /= np.linalg.norm(a1)
-    return np.stack([a1, np.cross(n, a1), n], axis=1)
-
-
-def _wxyz(R: np.ndarray) -> tuple[float, float, float, float]:
-    import viser.transforms as vtf
-
-    return tuple(float(x) for x in vtf.SO3.from_matrix(R).wxyz)
+RIM_COLOUR = (255, 170, 40)
+#: How long an error notification stays.
+NOTE_SECONDS = 8.0
 
 
 class BrushApp:
@@ -62,8 +57,8 @@ class BrushApp:
         Listen address; ``127.0.0.1`` (this machine only) unless told otherwise.
     port : int
         viser takes the next free port if this one is in use; see :attr:`port`.
-    radius, falloff :
-        The brush's first size and falloff (see :class:`BrushSession`).
+    radius, falloff, region :
+        The brush's first size, falloff and region (see :class:`BrushSession`).
     save_path : path, optional
         The save box's first value.
     smoothing, max_rate :
@@ -75,11 +70,12 @@ class BrushApp:
     """
 
     def __init__(self, mesh, *, host: str = "127.0.0.1", port: int = 8080, radius: float | None = None,
-                 falloff: str = "cubic", save_path=None, smoothing: float = 0.03, max_rate: float = 60.0,
-                 chunk_faces: int = 8192, verbose: bool = False, label: str = "meshslide brush", camera=None):
+                 falloff: str = "cubic", region: str = "ball", save_path=None, smoothing: float = 0.03,
+                 max_rate: float = 60.0, chunk_faces: int = 8192, verbose: bool = False,
+                 label: str = "meshslide brush", camera=None):
         import viser
 
-        self.session = BrushSession(mesh, radius=radius, falloff=falloff)
+        self.session = BrushSession(mesh, radius=radius, falloff=falloff, region=region)
         P = mesh.vertices
         lo, hi = (P.min(axis=0), P.max(axis=0)) if P.size else (np.zeros(3), np.ones(3))
         self.diagonal = float(np.linalg.norm(hi - lo)) or 1.0
@@ -87,10 +83,14 @@ class BrushApp:
         self.selected: int | None = None
         #: The last drag frame sent to the page (a :class:`DragUpdate`).
         self.last_update: DragUpdate | None = None
+        #: Bytes of vertex positions the last drag frame sent.
+        self.last_bytes = 0
         self.message = ""
-        self._last_note = ("", 0.0)
+        #: The errors notified since the last press, and how often each came: {message: count}.
+        self.errors: dict[str, int] = {}
         self._last_stats = 0.0
         self._stroke = (0, None)
+        self._drag: dict | None = None  # the drag in progress on the page: {"from": point, "cancelled": bool}
         self._normals = np.array(mesh.vertex_normals)
 
         self.server = server = viser.ViserServer(host=host, port=port, label=label, verbose=verbose)
@@ -133,15 +133,10 @@ class BrushApp:
         self.view = MeshView(scene, self.layout, mesh.vertices, self._normals, lift=0.04 * self.edge)
         for h in self.view.mesh_handles:
             h.on_drag("left")(self._on_mesh_drag)
-        r = 0.45 * self.edge
-        self.marker = scene.add_icosphere("/brush/handle", radius=r, color=HANDLE_COLOUR, visible=False,
-                                          cast_shadow=False, receive_shadow=False)
-        self.ring = scene.add_line_segments("/brush/ring", np.zeros((64, 2, 3), np.float32), RING_COLOUR,
-                                            thickness=2.5, thickness_units="screen", visible=False)
-        self.gizmo = scene.add_transform_controls("/brush/gizmo", scale=max(3 * self.edge, 0.08 * self.diagonal),
-                                                  disable_rotations=True, active_axes=(True, True, False),
-                                                  depth_test=False, visible=False)
-        self.gizmo.on_update(self._on_gizmo)
+        self.marker = scene.add_icosphere("/brush/handle", radius=0.45 * self.edge, color=HANDLE_COLOUR,
+                                          visible=False, cast_shadow=False, receive_shadow=False)
+        self.rim = scene.add_line_segments("/brush/rim", np.zeros((1, 2, 3), np.float32), RIM_COLOUR,
+                                           thickness=3.0, thickness_units="screen", visible=False)
         scene.on_click()(self._on_click)
 
     def _build_gui(self, save_path):
@@ -150,19 +145,24 @@ class BrushApp:
         main = getattr(gui, "main_panel", None)  # viser >= 1.1: dock the panel beside the canvas, not over it
         if main is not None and hasattr(main, "dock_right"):
             main.dock_right()
-        gui.add_markdown("**meshslide brush** — drag on the mesh to slide its vertices over the surface; "
-                         "click to pick a handle and drag its arrows; drag the background to orbit.")
+        gui.add_markdown("**meshslide brush** — drag on the mesh to slide its vertices over the surface "
+                         "(Esc cancels the drag); drag the background to orbit; `[` `]` resize the brush.")
         r = self.session.radius
         hi = max(0.5 * self.diagonal, 2 * r)
         lo = float(f"{0.5 * self.edge:.2g}")
         step = float(f"{self.edge / 20:.1g}") or 1e-6
         self.radius_slider = gui.add_slider("Brush radius", min=lo, max=float(f"{hi:.3g}"), step=step,
                                             initial_value=float(np.clip(round(r / step) * step, lo, hi)),
-                                            hint="the region radius in 3D (keys: B bigger, Shift+B smaller)")
+                                            hint="the region radius (keys: ] or B bigger, [ or Shift+B smaller)")
         self.radius_slider.on_update(self._on_radius)
+        self.region_dropdown = gui.add_dropdown("Region", list(REGIONS), initial_value=self.session.region,
+                                                hint="ball: within the radius in 3D (one lip pulls the other); "
+                                                     "surface: within the radius over the surface")
+        self.region_dropdown.on_update(self._on_region)
         self._mode_labels = {m if mode_available(m) else f"{m} (unavailable)": m for m in MODES}
         self.mode_dropdown = gui.add_dropdown("Mode", list(self._mode_labels), initial_value="slide",
-                                              hint="slide along the drag; gather toward / spread from the handle")
+                                              hint="slide along the drag; gather toward / spread from the handle "
+                                                   "(a drag of one brush radius is the strongest)")
         self.mode_dropdown.on_update(self._on_mode)
         self.falloff_dropdown = gui.add_dropdown("Falloff", sorted(FALLOFFS), initial_value=self.session.falloff)
         self.falloff_dropdown.on_update(self._on_falloff)
@@ -179,8 +179,13 @@ class BrushApp:
         self.save_button.on_click(self._on_save)
         self.stats_md = gui.add_markdown("No drag yet.")
         self.status_md = gui.add_markdown(" ")
-        for label, key, mod, cb in (("Brush bigger", "B", None, self._on_bigger),
-                                    ("Brush smaller", "B", "shift", self._on_smaller),
+        # viser's hotkeys are typed as letters, digits and named keys; its client matches
+        # any key name against the browser's KeyboardEvent.key, so "[" and "]" work too.
+        for label, key, mod, cb in (("Brush bigger", "]", None, self._on_bigger),
+                                    ("Brush smaller", "[", None, self._on_smaller),
+                                    ("Brush bigger (B)", "B", None, self._on_bigger),
+                                    ("Brush smaller (Shift+B)", "B", "shift", self._on_smaller),
+                                    ("Cancel the drag", "escape", None, self._on_escape),
                                     ("Undo", "Z", "cmd/ctrl", self._on_undo),
                                     ("Redo", "Z", "cmd/ctrl+shift", self._on_redo)):
             gui.add_command(label, hotkey=key, modifier=mod).on_trigger(cb)
@@ -201,26 +206,29 @@ class BrushApp:
     async def _on_mesh_drag(self, event) -> None:
         if event.phase == "start":
             point = np.array(event.start_position, dtype=np.float64)
-            self._drag_from = point
+            self._drag = {"from": point, "cancelled": False}
             cam = getattr(event.client, "camera", None)
             origin = np.array(cam.position, dtype=np.float64) if cam is not None else None
             self.worker.submit(self._do_press, origin, point)
-        elif event.phase == "update":
-            self.worker.drag(np.array(event.end_position) - self._drag_from)
+            return
+        drag, d = self._drag, None
+        if drag is None or drag["cancelled"]:
+            if event.phase == "end":
+                self._drag = None
+            return
+        d = np.array(event.end_position) - drag["from"]
+        if event.phase == "update":
+            self.worker.drag(d)
         else:
-            self.worker.release(np.array(event.end_position) - self._drag_from)
+            self._drag = None
+            self.worker.release(d)
             self.worker.submit(self._do_after_commit)
 
-    async def _on_gizmo(self, event) -> None:
-        pos = np.array(event.target.position, dtype=np.float64)
-        if event.phase == "start":
-            self._gizmo_from = pos
-            self.worker.submit(self._do_press_selected)
-        elif event.phase == "update":
-            self.worker.drag(pos - self._gizmo_from)
-        else:
-            self.worker.release(pos - self._gizmo_from)
-            self.worker.submit(self._do_after_commit)
+    async def _on_escape(self, event) -> None:
+        drag = self._drag
+        if drag is not None and not drag["cancelled"]:
+            drag["cancelled"] = True
+            self.worker.submit(self._do_cancel)
 
     async def _on_radius(self, event) -> None:
         self.worker.submit(self._do_radius, float(self.radius_slider.value))
@@ -230,6 +238,10 @@ class BrushApp:
 
     async def _on_smaller(self, event) -> None:
         self.radius_slider.value = max(self.radius_slider.min, self.session.radius / 1.25)
+
+    async def _on_region(self, event) -> None:
+        region = self.region_dropdown.value
+        self.worker.submit(self._do_region, region)
 
     async def _on_mode(self, event) -> None:
         label = self.mode_dropdown.value
@@ -258,20 +270,21 @@ class BrushApp:
 
     # ------------------------------------------------------------------ jobs (worker thread)
     def _show_brush(self, s: BrushSession, vertex: int | None) -> None:
+        """The handle's marker and the region's rim on the committed surface (none: hide them)."""
         if vertex is None:
-            for h in (self.marker, self.ring, self.gizmo):
-                h.visible = False
+            self.marker.visible = self.rim.visible = False
             return
-        p = s.positions[vertex]
-        R = _tangent_frame(s.mesh.vertex_normals[vertex])
-        t = np.linspace(0.0, 2 * np.pi, self.ring.points.shape[0] + 1)
-        circle = p + s.radius * (np.cos(t)[:, None] * R[:, 0] + np.sin(t)[:, None] * R[:, 1])
+        P = s.mesh.vertices
+        dist = region_distance(s.mesh, P, vertex, s.radius, s.region)
+        points, normals = level_segments(P, s.mesh.vertex_normals, self.session.triangles, dist - s.radius)
+        points = points + (0.08 * self.edge) * normals  # above the wireframe, not lost in the surface's depth
         with self.server.atomic():
-            self.marker.position = tuple(p)
-            self.ring.points = np.stack([circle[:-1], circle[1:]], axis=1).astype(np.float32)
-            self.gizmo.position = tuple(p)
-            self.gizmo.wxyz = _wxyz(R)
-            self.marker.visible = self.ring.visible = self.gizmo.visible = True
+            self.marker.position = tuple(P[vertex])
+            self.marker.visible = True
+            if points.shape[0]:
+                self.rim.points = points.astype(np.float32)
+                self.rim.colors = np.broadcast_to(np.array(RIM_COLOUR, np.uint8), points.shape).copy()
+            self.rim.visible = points.shape[0] > 0
 
     def _do_select(self, s: BrushSession, origin, direction):
         pick = s.cast(origin, direction)
@@ -282,8 +295,11 @@ class BrushApp:
 
     def _begin(self, s: BrushSession) -> None:
         self.selected = s.pick.vertex
-        self._normals[s.space.active] = s.mesh.vertex_normals[s.space.active]
-        self.view.focus(s.space.active)
+        self.errors = {}
+        active = s.space.active
+        self._normals[active] = s.mesh.vertex_normals[active]
+        with self.server.atomic():
+            self.view.begin(active, s.mesh.vertices, self._normals)
         self._stroke = (self.worker.stats.frames, None)
         self._show_brush(s, self.selected)
         self._set_status(f"handle {self.selected}: {s.space.n_active:,} active vertices; "
@@ -300,24 +316,44 @@ class BrushApp:
         self._begin(s)
         return pick
 
-    def _do_press_selected(self, s: BrushSession):
-        if self.selected is None:
-            return None
-        s.press_vertex(self.selected)
-        self._begin(s)
-        return self.selected
+    def _end(self, s: BrushSession) -> None:
+        """The patch back into the chunks at the committed positions, their normals fresh."""
+        patch = self.view.patch
+        if patch is None:
+            return
+        moved = np.unique(np.concatenate([v for _, v, _ in patch.colours] or [np.zeros(0, np.int64)]))
+        self._normals[moved] = s.mesh.vertex_normals[moved]
+        with self.server.atomic():
+            self.view.end(s.mesh.vertices, self._normals)
 
     def _do_after_commit(self, s: BrushSession) -> None:
         s.cancel()
+        self._end(s)
         self._show_brush(s, self.selected)
         self._sync_history()
+
+    def _do_cancel(self, s: BrushSession) -> None:
+        """Esc: drop the drag in progress; the page shows the committed positions again, exactly."""
+        pressed = s.pressed
+        s.cancel()
+        self._end(s)
+        self._show_brush(s, self.selected)
+        if pressed:
+            self._set_status("drag cancelled: the positions are restored")
 
     def _do_radius(self, s: BrushSession, r: float) -> None:
         s.set_radius(r)
         if self.selected is not None and not s.pressed:
             self._show_brush(s, self.selected)
 
+    def _do_region(self, s: BrushSession, region: str) -> None:
+        s.set_region(region)
+        if self.selected is not None and not s.pressed:
+            self._show_brush(s, self.selected)
+
     def _do_history(self, s: BrushSession, which: str) -> bool:
+        s.cancel()
+        self._end(s)
         before = s.mesh.vertices
         done = s.undo() if which == "undo" else s.redo()
         if done:
@@ -351,7 +387,7 @@ class BrushApp:
         self.last_update = upd
         self._normals[res.active] = res.mesh.face_normals[res.face]  # the landing faces, on the original surface
         with self.server.atomic():
-            self.view.show(upd.positions, self._normals)
+            self.last_bytes = self.view.show_patch(upd.positions, self._normals)
             if self.selected is not None:
                 self.marker.position = tuple(upd.positions[self.selected])
         now = time.perf_counter()
@@ -364,20 +400,24 @@ class BrushApp:
             eng, snd = st.mean_ms()
             n = st.frames - f0
             rate = f"{n / (now - t0):.3g}/s this stroke" if t0 is not None and now > t0 and n > 1 else "first frame"
+            folds = res.quality()["flipped_faces"].size
             self.stats_md.content = (
                 f"**Server per update:** {1e3 * upd.seconds:.1f} ms engine + {1e3 * st.send_seconds:.1f} ms send "
-                f"(mean {eng:.1f} + {snd:.1f})  \n"
+                f"(mean {eng:.1f} + {snd:.1f}), {self.last_bytes / 1e3:.1f} kB  \n"
                 f"**Updates sent:** {rate} · {res.active.size:,} active vertices · "
-                f"{int(np.count_nonzero(res.status))} stopped at a boundary")
+                f"{folds} folded faces · {int(np.count_nonzero(res.status))} stopped at a boundary")
 
     def _set_status(self, text: str) -> None:
         self.message = text
         self.status_md.content = text
 
     def _on_error(self, msg: str) -> None:
-        self._set_status(f"**Error:** {msg}")
-        now = time.perf_counter()
-        if msg != self._last_note[0] or now - self._last_note[1] > 2.0:
-            self._last_note = (msg, now)
+        """The status line shows every error with its count; a message is notified once
+        until the next press (a drag that fails fails on every frame: one notification,
+        not fifty a second)."""
+        count = self.errors.get(msg, 0) + 1
+        self.errors[msg] = count
+        self._set_status(f"**Error:** {msg}" + (f" (×{count})" if count > 1 else ""))
+        if count == 1:
             for client in self.server.get_clients().values():
-                client.add_notification("meshslide", msg, color="red", auto_close_seconds=6.0)
+                client.add_notification("meshslide", msg, color="red", auto_close_seconds=NOTE_SECONDS)

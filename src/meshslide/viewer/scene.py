@@ -6,10 +6,18 @@ one viser mesh per checker colour plus one wireframe mesh of its polygon edges â
 true edges, not the triangles the renderer needs: each edge ``(a, b)`` is the
 degenerate triangle ``(a, b, b)``, whose wireframe is just that edge, so the wireframe
 costs one position per vertex (a third of what line segments would send, and drawn as
-plain GL lines).  At mouse-down the chunks that
-hold an active vertex are noted, and every drag resends only their vertices: the cost
-of an update follows the brush, not the mesh.  The nodes are never replaced (a node
-removed under the pointer would end the drag), only their vertices change.
+plain GL lines).
+
+A drag sends only what moves.  At mouse-down (:meth:`MeshView.begin`) the triangles
+and edges with an active corner leave their chunks (each touched chunk is sent its
+smaller face list once) and become the *patch*: one small node per colour and one
+wireframe, holding those triangles' vertices alone.  Every drag frame sends the
+patch's vertices, so an update costs about twelve bytes per active vertex and its
+ring whatever the chunk size (on a 27k-vertex head, a 1k-vertex brush sends ~40 kB a
+frame, not the 150-300 kB of the chunks it touches).  The release
+(:meth:`MeshView.end`) gives the triangles back to their chunks at the committed
+positions and removes the patch.  The chunks' nodes are never replaced (a node
+removed under the pointer would end the drag), only their vertices and faces change.
 
 The wireframe is lifted off the surface by a small fraction of an edge along the
 normal of the face each vertex lies on, so it is not lost in the surface's depth.
@@ -35,6 +43,33 @@ class Part:
     colour: int
     vertices: np.ndarray  # (n,) int64 global vertex ids
     faces: np.ndarray  # (m, 3) uint32 into ``vertices`` (for the wireframe: (a, b, b) per edge)
+    items: np.ndarray  # (m,) int64: the global triangle (or, for the wireframe, edge) of each row of ``faces``
+
+
+@dataclass(frozen=True)
+class Patch:
+    """What a press takes out of the chunks: the triangles and edges with an active corner.
+
+    Attributes
+    ----------
+    kept : list of (part index, (m, 3) uint32)
+        Each touched part's faces that stay in it.
+    kept_wires : list of (wire index, (m, 3) uint32)
+    colours : list of (colour, (n,) int64 vertices, (m, 3) uint32 faces)
+        The patch's triangles, one piece per colour.
+    wire : ((n,) int64 vertices, (m, 3) uint32 faces) or None
+        The patch's edges as degenerate triangles.
+    """
+
+    kept: list
+    kept_wires: list
+    colours: list
+    wire: tuple | None
+
+    @property
+    def n_positions(self) -> int:
+        """How many positions a frame sends."""
+        return sum(v.size for _, v, _ in self.colours) + (0 if self.wire is None else self.wire[0].size)
 
 
 def _chunks(centroids: np.ndarray, limit: int) -> list[np.ndarray]:
@@ -52,6 +87,13 @@ def _chunks(centroids: np.ndarray, limit: int) -> list[np.ndarray]:
         order = np.argpartition(c[:, ax], mid)
         stack += [idx[order[mid:]], idx[order[:mid]]]
     return out
+
+
+def _local(edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Edges (k, 2) as their vertices and degenerate triangles (a, b, b) local to them."""
+    verts, local = np.unique(edges, return_inverse=True)
+    local = local.reshape(-1, 2)
+    return verts, np.stack([local[:, 0], local[:, 1], local[:, 1]], axis=1).astype(np.uint32)
 
 
 class Layout:
@@ -89,7 +131,7 @@ class Layout:
             t = tris[sel]
             verts, local = np.unique(t, return_inverse=True)
             self.parts.append(Part(int(tri_chunk[sel[0]]), int(tri_class[sel[0]]), verts,
-                                   local.reshape(-1, 3).astype(np.uint32)))
+                                   local.reshape(-1, 3).astype(np.uint32), sel))
         # Undirected polygon edges, each drawn once, with the chunk of the first face that has it.
         topo = mesh.topology
         a, b = fv, fv[topo.next_corner]
@@ -99,12 +141,28 @@ class Layout:
         edges = np.stack([a[first], b[first]], axis=1)
         self.wires: list[Part] = []
         for k in range(len(self.chunks)):
-            e = edges[edge_chunk == k]
-            verts, local = np.unique(e, return_inverse=True)
-            local = local.reshape(-1, 2)
-            self.wires.append(Part(k, -1, verts, np.stack([local[:, 0], local[:, 1], local[:, 1]], axis=1)
-                                   .astype(np.uint32)))
+            ids = np.flatnonzero(edge_chunk == k)
+            verts, local = _local(edges[ids])
+            self.wires.append(Part(k, -1, verts, local, ids))
+        self.triangles, self.triangle_colour, self.edges = tris, tri_class, edges
         self.n_vertices = V
+
+    def patch(self, active: np.ndarray) -> Patch:
+        """The triangles and edges with a corner in ``active``, out of their parts (see the module notes)."""
+        mask = np.zeros(self.n_vertices, bool)
+        mask[np.asarray(active, dtype=np.int64)] = True
+        hot_tri = mask[self.triangles].any(axis=1)
+        hot_edge = mask[self.edges].any(axis=1)
+        kept = [(i, p.faces[~hot_tri[p.items]]) for i, p in enumerate(self.parts) if hot_tri[p.items].any()]
+        kept_wires = [(k, w.faces[~hot_edge[w.items]]) for k, w in enumerate(self.wires)
+                      if w.items.size and hot_edge[w.items].any()]
+        colours = []
+        ids = np.flatnonzero(hot_tri)
+        for c in np.unique(self.triangle_colour[ids]):
+            verts, local = np.unique(self.triangles[ids[self.triangle_colour[ids] == c]], return_inverse=True)
+            colours.append((int(c), verts, local.reshape(-1, 3).astype(np.uint32)))
+        e = np.flatnonzero(hot_edge)
+        return Patch(kept, kept_wires, colours, _local(self.edges[e]) if e.size else None)
 
     def touched(self, active: np.ndarray) -> tuple[list[int], list[int]]:
         """The parts and the wire chunks that hold a vertex of ``active``."""
@@ -130,8 +188,13 @@ class MeshView:
     """
 
     def __init__(self, scene, layout: Layout, positions: np.ndarray, normals: np.ndarray, lift: float):
+        self.scene = scene
         self.layout = layout
         self.lift = float(lift)
+        self.wireframe = True
+        #: The press's patch and its nodes, between :meth:`begin` and :meth:`end`.
+        self.patch: Patch | None = None
+        self._patch_nodes: list = []
         self.mesh_handles = []
         for i, p in enumerate(layout.parts):
             h = scene.add_mesh_simple(f"/brush/mesh/c{p.chunk}_{p.colour}", positions[p.vertices].astype(np.float32),
@@ -173,7 +236,64 @@ class MeshView:
             sent += v.nbytes
         return sent
 
+    def begin(self, active: np.ndarray, positions: np.ndarray, normals: np.ndarray) -> None:
+        """Mouse-down: take the triangles and edges with an active corner out of their
+        chunks into the patch, drawn at ``positions`` (call inside ``server.atomic()``)."""
+        self.end(positions, normals)
+        lay = self.layout
+        patch = lay.patch(active)
+        for i, faces in patch.kept:
+            self.mesh_handles[i].faces = faces
+        for k, faces in patch.kept_wires:
+            self.wire_handles[k].faces = faces
+        nodes = []
+        for colour, verts, faces in patch.colours:
+            nodes.append((verts, False, self.scene.add_mesh_simple(
+                f"/brush/patch/c{colour}", positions[verts].astype(np.float32), faces,
+                color=PALETTE[colour % len(PALETTE)], side="double", cast_shadow=False, receive_shadow=False)))
+        if patch.wire is not None:
+            verts, faces = patch.wire
+            nodes.append((verts, True, self.scene.add_mesh_simple(
+                "/brush/patch/wire", (positions[verts] + self.lift * normals[verts]).astype(np.float32), faces,
+                color=WIRE_COLOUR, wireframe=True, cast_shadow=False, receive_shadow=False,
+                visible=self.wireframe)))
+        self.patch, self._patch_nodes = patch, nodes
+
+    def show_patch(self, positions: np.ndarray, normals: np.ndarray) -> int:
+        """A drag frame: send the patch's vertices; returns the number of bytes queued."""
+        sent = 0
+        for verts, lifted, h in self._patch_nodes:
+            v = positions[verts] + self.lift * normals[verts] if lifted else positions[verts]
+            v = v.astype(np.float32)
+            h.vertices = v
+            sent += v.nbytes
+        return sent
+
+    def end(self, positions: np.ndarray, normals: np.ndarray) -> None:
+        """Release or cancel: the patch's triangles back in their chunks at ``positions``,
+        and the patch removed (call inside ``server.atomic()``)."""
+        patch = self.patch
+        if patch is None:
+            return
+        for i, _ in patch.kept:
+            p = self.layout.parts[i]
+            h = self.mesh_handles[i]
+            h.vertices = positions[p.vertices].astype(np.float32)
+            h.faces = p.faces
+        for k, _ in patch.kept_wires:
+            w = self.layout.wires[k]
+            h = self.wire_handles[k]
+            h.vertices = (positions[w.vertices] + self.lift * normals[w.vertices]).astype(np.float32)
+            h.faces = w.faces
+        for _, _, h in self._patch_nodes:
+            h.remove()
+        self.patch, self._patch_nodes = None, []
+
     def show_wireframe(self, visible: bool) -> None:
+        self.wireframe = bool(visible)
         for h in self.wire_handles:
             if h is not None:
-                h.visible = bool(visible)
+                h.visible = self.wireframe
+        for _, lifted, h in self._patch_nodes:
+            if lifted:
+                h.visible = self.wireframe

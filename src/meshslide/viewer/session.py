@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core import FALLOFFS, DeformationSpace, SlideResult
+from ..core.region import REGIONS
 from ..errors import MeshslideError
 from ..mesh import Mesh
 from .picking import Pick, fan_triangles, pick_handle
@@ -34,6 +35,9 @@ __all__ = ["BrushSession", "DragUpdate", "MODES", "mode_available", "ModeUnavail
 
 #: The brush modes: slide along the drag, gather toward the handle, spread away from it.
 MODES = ("slide", "gather", "spread")
+#: The largest gather or spread amount a drag gives: a drag of one brush radius or
+#: more gathers the vertices next to the handle 95 % of the way (1 would collapse them).
+AMOUNT_CAP = 0.95
 
 
 class ModeUnavailable(MeshslideError):
@@ -49,7 +53,20 @@ def mode_available(mode: str) -> bool:
     return False
 
 
-def _apply(space: DeformationSpace, d, mode: str) -> SlideResult:
+def drag_amount(d, normal, radius: float) -> float:
+    """The gather/spread amount of a drag: its length in the tangent plane as a fraction
+    of the brush radius, capped at :data:`AMOUNT_CAP`, so that any drag is a valid amount
+    (below 1) and a drag of a radius is the strongest (as the Blender operator maps
+    pixels to a capped fraction)."""
+    d = np.asarray(d, dtype=np.float64).reshape(3)
+    n = np.asarray(normal, dtype=np.float64).reshape(3)
+    length = float(np.linalg.norm(d - (d @ n) * n))
+    if not np.isfinite(length):
+        raise MeshslideError(f"a drag must be finite; got {d.tolist()}")
+    return min(length / float(radius), AMOUNT_CAP)
+
+
+def _apply(space: DeformationSpace, d, mode: str, radius: float | None = None) -> SlideResult:
     """One drag of the brush in ``mode``: the only engine call a drag makes.
 
     Parameters
@@ -60,15 +77,17 @@ def _apply(space: DeformationSpace, d, mode: str) -> SlideResult:
         Pointer now minus pointer at mouse-down, in the mesh's coordinates.
     mode : {"slide", "gather", "spread"}
         ``slide``: ``space.displace(d)`` (§3.3).  ``gather`` / ``spread``: the vertices
-        slide toward / away from the handle by the length of ``d``'s part in the
-        handle's tangent plane, times their falloff (``space.displace_radial``).
+        slide toward / away from the handle by :func:`drag_amount` of their distance to
+        it, times their falloff (``space.displace_radial``).
+    radius : float
+        The brush radius the drag is measured against (gather and spread only).
 
     Raises
     ------
     ModeUnavailable
         ``gather`` or ``spread`` with an engine that has no ``displace_radial``.
     MeshslideError
-        An unknown mode, or what the engine raises.
+        An unknown mode, a non-finite drag, or what the engine raises.
     """
     if mode == "slide":
         return space.displace(d)
@@ -77,9 +96,9 @@ def _apply(space: DeformationSpace, d, mode: str) -> SlideResult:
     radial = getattr(space, "displace_radial", None)
     if radial is None:
         raise ModeUnavailable(f"brush mode {mode!r} needs DeformationSpace.displace_radial, which this meshslide lacks")
-    d = np.asarray(d, dtype=np.float64)
-    n = space.mesh.vertex_normals[space.handle]
-    amount = float(np.linalg.norm(d - (d @ n) * n))
+    if radius is None:
+        raise MeshslideError(f"brush mode {mode!r} measures the drag against the brush radius; give radius=")
+    amount = drag_amount(d, space.mesh.vertex_normals[space.handle], radius)
     return radial(amount if mode == "gather" else -amount)
 
 
@@ -122,6 +141,9 @@ class BrushSession:
     falloff : str
         A name from ``meshslide.FALLOFFS``; default ``"cubic"`` (the paper's).
     mode : {"slide", "gather", "spread"}
+    region : {"ball", "surface"}
+        How the brush measures its radius: in 3D (the paper's ball, which takes in the
+        other lip when they are closer than the radius) or over the surface.
     history : int
         How many commits undo can take back.
 
@@ -132,7 +154,7 @@ class BrushSession:
     """
 
     def __init__(self, mesh: Mesh, *, radius: float | None = None, falloff: str = "cubic", mode: str = "slide",
-                 history: int = 200):
+                 region: str = "ball", history: int = 200):
         if not isinstance(mesh, Mesh):
             raise MeshslideError(f"BrushSession needs a meshslide.Mesh; got {type(mesh).__name__}")
         from ..core.strokes import Strokes
@@ -147,8 +169,11 @@ class BrushSession:
         self.radius = default_radius(mesh) if radius is None else self._check_radius(radius)
         self.falloff = self._check_falloff(falloff)
         self.mode = self._check_mode(mode)
+        self.region = self._check_region(region)
         self.history = int(history)
         self.space: DeformationSpace | None = None
+        #: The brush radius the current press was built with (gather and spread measure drags against it).
+        self.space_radius = self.radius
         self.pick: Pick | None = None
         self.last: DragUpdate | None = None
         self.space_seconds = 0.0
@@ -175,6 +200,16 @@ class BrushSession:
         if mode not in MODES:
             raise MeshslideError(f"unknown brush mode {mode!r}; expected one of {list(MODES)}")
         return mode
+
+    @staticmethod
+    def _check_region(region) -> str:
+        if region not in REGIONS:
+            raise MeshslideError(f"unknown region {region!r}; expected one of {list(REGIONS)}")
+        return region
+
+    def set_region(self, region) -> None:
+        """Measure the brush in 3D (``"ball"``) or over the surface; takes effect at the next press."""
+        self.region = self._check_region(region)
 
     def set_radius(self, radius) -> None:
         """A new brush size; takes effect at the next press."""
@@ -242,7 +277,8 @@ class BrushSession:
         """Mouse-down on a known handle vertex."""
         self.cancel()
         t0 = time.perf_counter()
-        space = DeformationSpace(self.mesh, int(handle), self.radius, self.falloff)
+        space = DeformationSpace(self.mesh, int(handle), self.radius, self.falloff, region=self.region)
+        self.space_radius = self.radius
         self.space_seconds = time.perf_counter() - t0
         if pick is None:
             P = self.mesh.vertices[int(handle)]
@@ -261,7 +297,7 @@ class BrushSession:
         t0 = time.perf_counter()
         # Taken back onto the original surface at once, so that what the drag shows is
         # exactly what the release commits.
-        res = self.strokes.take_back(_apply(self.space, d, self.mode))
+        res = self.strokes.take_back(_apply(self.space, d, self.mode, self.space_radius))
         self.last = DragUpdate(res.positions, res, time.perf_counter() - t0)
         return self.last
 
