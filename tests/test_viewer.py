@@ -29,8 +29,10 @@ import pytest
 import meshslide as ms
 from meshes import plane_grid, quad_sphere
 from meshslide.viewer import BrushSession, ModeUnavailable, Worker, _apply, cast_ray, fan_triangles, mode_available
+from meshslide.viewer.footprint import level_segments, region_distance
 from meshslide.viewer.pattern import face_classes
 from meshslide.viewer.scene import Layout
+from meshslide.viewer.session import AMOUNT_CAP, drag_amount
 
 DATA = Path(__file__).parent / "data"
 
@@ -186,14 +188,50 @@ def test_gather_and_spread_go_through_the_engine_or_say_they_are_unavailable(mod
         with pytest.raises(ModeUnavailable, match="displace_radial"):
             s.drag([0.05, 0, 0])
         return
-    upd = s.drag([0.05, 0.0, 0.0])
-    res = upd.result
     P = m.vertices
-    before = np.linalg.norm(P[res.active] - P[h], axis=1)
-    after = np.linalg.norm(upd.positions[res.active] - P[h], axis=1)
-    moved = np.abs(after - before) > 1e-9
-    assert moved.any()
-    assert np.all(after[moved] < before[moved]) if mode == "gather" else np.all(after[moved] > before[moved])
+    strengths = []
+    for d in ([0.05, 0.0, 0.0], [0.3, 0.0, 0.0], [5.0, 0.0, 0.0], [50.0, 0.0, 0.0]):  # far beyond the radius too
+        upd = s.drag(d)
+        res = upd.result
+        before = np.linalg.norm(P[res.active] - P[h], axis=1)
+        after = np.linalg.norm(upd.positions[res.active] - P[h], axis=1)
+        moved = np.abs(after - before) > 1e-9
+        assert moved.any()
+        assert np.all(after[moved] < before[moved]) if mode == "gather" else np.all(after[moved] > before[moved])
+        strengths.append(np.abs(after - before).max())
+    # Stronger with the drag up to one brush radius, then capped: the same slide.
+    assert strengths[0] < strengths[1] < strengths[2] and strengths[2] == strengths[3]
+
+
+def test_a_drag_is_a_gather_amount_below_one_a_fraction_of_the_radius():
+    n = np.array([0.0, 0.0, 1.0])
+    assert drag_amount([0.2, 0.0, 7.0], n, 0.8) == pytest.approx(0.25)  # the normal part is dropped
+    assert drag_amount([0.0, -0.4, 0.0], n, 0.8) == pytest.approx(0.5)
+    assert drag_amount([80.0, 0.0, 0.0], n, 0.8) == AMOUNT_CAP < 1.0
+    with pytest.raises(ValueError, match="finite"):
+        drag_amount([np.nan, 0.0, 0.0], n, 0.8)
+
+
+def test_the_region_is_the_ball_or_over_the_surface():
+    """On a folded strip (two sheets 0.1 apart) the ball takes in the other sheet; the
+    surface region does not."""
+    V, F = plane_grid(30, 12, size=3.0)
+    V = np.array(V, dtype=np.float64)
+    x = V[:, 0]
+    V = np.where((x > 0)[:, None], np.stack([-x + 0.001, V[:, 1], np.full_like(x, 0.1)], axis=1),
+                 np.stack([x, V[:, 1], np.zeros_like(x)], axis=1))
+    m = ms.Mesh(V, F)
+    h = int(np.argmin(np.linalg.norm(m.vertices - [-0.75, 0.0, 0.0], axis=1)))
+    counts = {}
+    for region in ("ball", "surface"):
+        s = BrushSession(m, radius=0.4, region=region)
+        s.press_vertex(h)
+        assert s.space.region == region
+        counts[region] = (m.vertices[s.space.active, 2] > 0.05).sum()
+    assert counts["ball"] > 0 and counts["surface"] == 0
+    s = BrushSession(m)
+    with pytest.raises(ValueError, match="unknown region 'disc'"):
+        s.set_region("disc")
 
 
 def test_apply_refuses_an_unknown_mode_and_an_engine_without_radial():
@@ -203,7 +241,7 @@ def test_apply_refuses_an_unknown_mode_and_an_engine_without_radial():
 
     assert _apply(Space(), [0, 0, 0], "slide") == "slid"
     with pytest.raises(ModeUnavailable):
-        _apply(Space(), [1, 0, 0], "gather")
+        _apply(Space(), [1, 0, 0], "gather", 0.5)
     with pytest.raises(ValueError, match="unknown brush mode"):
         _apply(Space(), [1, 0, 0], "twist")
 
@@ -320,6 +358,55 @@ def test_layout_draws_every_triangle_and_edge_once_and_finds_the_touched_chunks(
     assert held[active].all() and len(parts) < len(lay.parts)
 
 
+def test_a_press_moves_the_triangles_with_an_active_corner_into_a_patch_sized_by_the_brush():
+    m = sphere(24)
+    lay = Layout(m, face_classes(m), chunk_faces=100_000)  # one chunk: it would be sent whole
+    tris = lay.triangles
+    sizes = []
+    for r in (0.2, 0.4):
+        active = np.flatnonzero(np.linalg.norm(m.vertices - [0, 0, 1], axis=1) < r)
+        patch = lay.patch(active)
+        hot = np.isin(tris, active).any(axis=1)
+        # The kept faces and the patch hold every triangle once; the patch exactly the hot ones.
+        kept = np.concatenate([lay.parts[i].vertices[f.astype(np.int64)] for i, f in patch.kept]
+                              + [p.vertices[p.faces.astype(np.int64)] for i, p in enumerate(lay.parts)
+                                 if i not in dict(patch.kept)])
+        moving = np.concatenate([v[f.astype(np.int64)] for _, v, f in patch.colours])
+        key = lambda t: np.sort(np.sort(t, 1), 0)  # noqa: E731
+        assert np.array_equal(key(moving), key(tris[hot]))
+        assert np.array_equal(key(np.concatenate([kept, moving])), key(tris))
+        wv, wf = patch.wire
+        edges = np.sort(wv[wf[:, :2].astype(np.int64)], 1)
+        assert np.isin(edges, active).any(axis=1).all()
+        sizes.append((active.size, patch.n_positions))
+    (a1, n1), (a2, n2) = sizes
+    assert a2 > 3 * a1 and 0.7 < (n2 / a2) / (n1 / a1) < 1.3  # the frame's size follows the brush
+    assert n2 < 0.5 * sum(p.vertices.size for p in lay.parts)
+
+
+def test_the_footprint_is_the_region_rim_on_the_surface():
+    m = sphere(24)
+    P = m.vertices
+    tris, _ = fan_triangles(m.face_offsets, m.face_vertices)
+    h = int(np.argmax(P[:, 2]))
+    r = 0.5
+    for region in ("ball", "surface"):
+        dist = region_distance(m, P, h, r, region)
+        pts, nrm = level_segments(P, m.vertex_normals, tris, dist - r)
+        assert pts.shape[0] > 30 and np.allclose(np.linalg.norm(nrm, axis=2), 1.0)
+        q = pts.reshape(-1, 3)
+        # On the mesh (a chord of the unit sphere: within the faces' sag of it) ...
+        assert np.all(np.linalg.norm(q, axis=1) < 1.0 + 1e-9)
+        assert np.all(np.linalg.norm(q, axis=1) > 0.99)
+        # ... and at the region's distance from the handle, in 3D or over the sphere.
+        d3 = np.linalg.norm(q - P[h], axis=1)
+        along = 2 * np.arcsin(np.clip(d3 / 2, 0, 1))
+        got = d3 if region == "ball" else along
+        assert np.abs(got - r).max() < 0.05 * r, region
+    # Beyond the mesh's reach, nothing is drawn.
+    assert level_segments(P, m.vertex_normals, tris, np.linalg.norm(P - P[h], axis=1) - 5.0)[0].shape == (0, 2, 3)
+
+
 # --------------------------------------------------------------------------- the page (viser)
 
 
@@ -391,7 +478,15 @@ class _Page:
             raise
 
     def canvas_box(self):
-        return self.page.locator("canvas").first.bounding_box()
+        """The 3D view's canvas: the largest on the page (viser may add small ones)."""
+        return self.page.evaluate("""() => {
+            let best = null;
+            for (const c of document.querySelectorAll('canvas')) {
+                const r = c.getBoundingClientRect();
+                if (!best || r.width * r.height > best.width * best.height)
+                    best = {x: r.x, y: r.y, width: r.width, height: r.height};
+            }
+            return best; }""")
 
     def pixels(self) -> np.ndarray:
         import io
@@ -416,6 +511,9 @@ def browser_page():
     pytest.importorskip("PIL", reason="the pixel check needs Pillow")
     mesh = ms.load(DATA / "spot_quadrangulated.obj")
     page = _Page(mesh, exe, smoothing=0.0, max_rate=5.0)  # software WebGL: few frames, or the page lags
+    # Every test starts on a page that is connected and has drawn the mesh.
+    _wait(lambda: len(page.app.server.get_clients()) == 1, 30)
+    _wait(lambda: _teal(page.pixels()).mean() > 0.01, 60, 0.5)
     yield page
     page.close()
 
@@ -486,6 +584,211 @@ def test_the_brush_key_and_a_failure_message_on_the_page(browser_page, tmp_path)
     page.keyboard.press("Enter")
     page.get_by_role("button", name="Save").click()
     assert _wait(lambda: (tmp_path / "ok.obj").exists(), 20), "the server stopped serving after a failure"
+
+
+def _centre(bp):
+    b = bp.canvas_box()
+    return b["x"] + b["width"] / 2, b["y"] + b["height"] / 2
+
+
+def _choose(page, label, option):
+    """Pick ``option`` in the page's dropdown ``label``, as a user does."""
+    page.get_by_role("combobox", name=label, exact=True).click(timeout=90000)
+    page.get_by_role("option", name=option, exact=True).click(timeout=90000)
+
+
+def _drag(page, x, y, dx, dy, moves=10, hold=None):
+    """Press at (x, y), move by (dx, dy) in ``moves`` moves, call ``hold`` while still pressed, release."""
+    page.mouse.move(x, y)
+    page.mouse.down()
+    for k in range(1, moves + 1):
+        page.mouse.move(x + dx * k / moves, y + dy * k / moves, steps=2)
+        time.sleep(0.05)
+    if hold is not None:
+        hold()
+    page.mouse.up()
+
+
+def _notes(page, text):
+    return page.evaluate("""(text) => [...document.querySelectorAll('.mantine-Notification-root')]
+        .filter(el => el.textContent.includes(text)).length""", text)
+
+
+@pytest.mark.parametrize("mode", ["gather", "spread"])
+def test_a_gather_and_a_spread_drag_of_200_px_move_vertices_without_an_error(browser_page, mode):
+    app, page = browser_page.app, browser_page.page
+    s = app.session
+    _choose(page, "Mode", mode)
+    assert _wait(lambda: s.mode == mode, 15)
+    try:
+        n_undo = len(s.strokes._undo)
+        P0 = s.mesh.vertices.copy()
+        cx, cy = _centre(browser_page)
+        _drag(page, cx, cy, 200, 0)
+        assert _wait(lambda: len(s.strokes._undo) == n_undo + 1, 40), f"the {mode} committed nothing ({app.message})"
+        app.wait_idle()
+        res = app.last_update.result
+        h = int(res.active[np.argmax(res.falloff)])
+        P = s.mesh.vertices
+        before = np.linalg.norm(P0[res.active] - P0[h], axis=1)
+        after = np.linalg.norm(P[res.active] - P[h], axis=1)
+        moved = np.abs(after - before) > 1e-9
+        assert moved.sum() > 10
+        # Toward the handle (away from it), over a curved surface and measured in 3D.
+        closer = (after[moved] < before[moved]).mean()
+        assert closer > 0.9 if mode == "gather" else closer < 0.1
+        assert app.errors == {} and "Error" not in page.inner_text("body")
+    finally:
+        _choose(page, "Mode", "slide")
+
+
+def test_a_repeated_error_shows_once(browser_page):
+    app, page = browser_page.app, browser_page.page
+    s = app.session
+
+    def broken(d):  # every frame of the drag fails the same way
+        raise ms.MeshslideError("the engine refused this drag")
+
+    s.drag = broken
+    seen = []
+    try:
+        cx, cy = _centre(browser_page)
+
+        def more():  # still pressed: more failing frames, and the page counts its notifications
+            for k in range(6):
+                assert _wait(lambda: app.errors.get("the engine refused this drag", 0) >= 2 + k, 30)
+                seen.append(_notes(page, "the engine refused this drag"))
+                page.mouse.move(cx + 5 * k, cy - 130 - 10 * k)
+
+        _drag(page, cx, cy, 0, -120, moves=12, hold=more)
+        app.wait_idle()
+        assert app.errors["the engine refused this drag"] >= 7
+        assert _wait(lambda: _notes(page, "the engine refused this drag (×") == 1, 10)  # its count went up
+        seen.append(_notes(page, "the engine refused this drag"))
+        assert max(seen) == 1 and seen[-1] == 1, seen
+        assert "the engine refused this drag (×" in page.inner_text("body")
+    finally:
+        del s.drag
+    assert not s.pressed
+
+
+def test_esc_cancels_the_drag_and_restores_exactly(browser_page):
+    app, page = browser_page.app, browser_page.page
+    s = app.session
+    P0 = s.mesh.vertices.copy()
+    n_undo = len(s.strokes._undo)
+    cx, cy = _centre(browser_page)
+
+    def esc():
+        assert _wait(lambda: app.last_update is not None and s.pressed
+                     and not np.array_equal(app.last_update.positions, P0), 30), "the drag moved nothing"
+        page.keyboard.press("Escape")
+        assert _wait(lambda: not s.pressed, 20), "Esc did not cancel the drag"
+        page.mouse.move(cx + 150, cy - 150, steps=3)  # moves after Esc change nothing
+
+    _drag(page, cx, cy, 40, -80, moves=6, hold=esc)
+    app.wait_idle()
+    time.sleep(0.5)
+    app.wait_idle()
+    assert np.array_equal(s.mesh.vertices, P0) and len(s.strokes._undo) == n_undo
+    # The page's nodes hold the committed positions again, every triangle in its chunk.
+    view = app.view
+    assert view.patch is None
+    for part, h in zip(view.layout.parts, view.mesh_handles):
+        assert np.array_equal(h.vertices, P0[part.vertices].astype(np.float32))
+        assert np.array_equal(h.faces, part.faces)
+    assert "cancelled" in app.message
+
+
+def test_the_region_selector_sets_how_the_brush_measures(browser_page):
+    from meshslide.core.region import support_region
+
+    app, page = browser_page.app, browser_page.page
+    s = app.session
+    try:
+        for region in ("surface", "ball"):
+            _choose(page, "Region", region)
+            assert _wait(lambda: s.region == region, 15)
+            n_undo = len(s.strokes._undo)
+            cx, cy = _centre(browser_page)
+            _drag(page, cx, cy, 20, -40, moves=4)
+            assert _wait(lambda: len(s.strokes._undo) == n_undo + 1, 40), app.message
+            app.wait_idle()
+            res = app.last_update.result
+            h = int(res.active[np.argmax(res.falloff)])
+            before = s.strokes._undo[-1][0]
+            want, _ = support_region(s.original.with_positions(before), h, s.space_radius, "cubic", None, region)
+            assert np.array_equal(res.active, want)
+    finally:
+        _choose(page, "Region", "ball")
+
+
+def test_bytes_per_update_follow_the_active_vertices(browser_page):
+    """The page's websocket carries about twelve bytes per vertex of the brush's patch
+    per update: twice the active vertices, twice the bytes (Spot is one chunk of 2.9k
+    vertices; sent whole, every update would cost the same ~70 kB)."""
+    app, page = browser_page.app, browser_page.page
+    s = app.session
+    received = []
+    listening = {"on": False}
+
+    def on_frame(payload):
+        if listening["on"]:
+            received.append(len(payload))
+
+    # The websocket opened before this test: reload so that the listener sees it.
+    page.on("websocket", lambda sock: sock.on("framereceived", on_frame))
+    page.reload()
+    page.wait_for_selector("canvas", timeout=30000)
+    assert _wait(lambda: len(app.server.get_clients()) == 1, 30)
+    time.sleep(3.0)
+    r0 = s.radius
+    rows = []
+    try:
+        for r in (0.5 * r0, 1.0 * r0):
+            app.worker.submit(lambda ss, r=r: ss.set_radius(r)).result(10)
+            cx, cy = _centre(browser_page)
+            n_undo = len(s.strokes._undo)
+            received.clear()
+            held = {}
+
+            def hold():
+                # Frames of the drag while the pointer is held and moves (the press's own
+                # messages, the faces sent once, are behind us).
+                time.sleep(1.0)
+                held["f0"] = app.worker.stats.frames
+                listening["on"] = True
+                for k in range(8):
+                    page.mouse.move(cx + 10 + 4 * k, cy - 30 - 4 * k)
+                    time.sleep(0.3)
+                listening["on"] = False
+                held["frames"] = app.worker.stats.frames - held["f0"]
+
+            _drag(page, cx, cy, 10, -30, moves=3, hold=hold)
+            assert _wait(lambda: len(s.strokes._undo) == n_undo + 1, 40), app.message
+            app.wait_idle()
+            active = app.last_update.result.active.size
+            rows.append((active, app.last_bytes, sum(received), held["frames"]))
+    finally:
+        app.worker.submit(lambda ss: ss.set_radius(r0)).result(10)
+    print("bytes per update (active, server bytes, websocket bytes held, frames held):", rows)
+    (a1, b1, w1, f1), (a2, b2, w2, f2) = rows
+    assert a2 > 2.5 * a1
+    # The server's count: positions of the patch only, about proportional to the active vertices.
+    assert 0.6 < (b2 / a2) / (b1 / a1) < 1.4 and b2 < 60 * a2
+    # What the browser received, per update (the frames sent while the pointer was held).
+    assert f1 >= 2 and f2 >= 2 and w1 > 0 and w2 > 0, rows
+    assert 0.5 < (w2 / f2 / a2) / (w1 / f1 / a1) < 2.0, rows
+
+
+def test_the_bracket_keys_resize_the_brush(browser_page):
+    app, page = browser_page.app, browser_page.page
+    r0 = app.session.radius
+    page.locator("canvas").first.focus()
+    page.keyboard.press("]")
+    assert _wait(lambda: app.session.radius > r0 * 1.1, 15), "] did not grow the brush"
+    page.keyboard.press("[")
+    assert _wait(lambda: abs(app.session.radius - r0) < 1e-3 * r0, 15), "[ did not shrink the brush"
 
 
 # --------------------------------------------------------------------------- the README's picture

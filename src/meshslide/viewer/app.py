@@ -19,8 +19,8 @@ On the page:
   Shift+B); region (ball or over the surface); mode (slide, gather, spread);
   falloff; undo and redo (Ctrl+Z, Ctrl+Shift+Z); save.
 
-An error shows in the status line with how often it repeated, and as one
-notification: the same message is not notified again until the next press.
+An error shows in the status line and as one notification, whose count goes up when
+it repeats (a drag that fails fails on every frame); the next press clears them.
 """
 
 from __future__ import annotations
@@ -43,8 +43,6 @@ __all__ = ["BrushApp"]
 
 HANDLE_COLOUR = (226, 62, 44)
 RIM_COLOUR = (255, 170, 40)
-#: How long an error notification stays.
-NOTE_SECONDS = 8.0
 
 
 class BrushApp:
@@ -88,6 +86,8 @@ class BrushApp:
         self.message = ""
         #: The errors notified since the last press, and how often each came: {message: count}.
         self.errors: dict[str, int] = {}
+        self._notes: dict[str, list] = {}  # each error's notifications (one a client) and when last updated
+        self._notes_shown: dict[str, float] = {}
         self._last_stats = 0.0
         self._stroke = (0, None)
         self._drag: dict | None = None  # the drag in progress on the page: {"from": point, "cancelled": bool}
@@ -283,7 +283,6 @@ class BrushApp:
             self.marker.visible = True
             if points.shape[0]:
                 self.rim.points = points.astype(np.float32)
-                self.rim.colors = np.broadcast_to(np.array(RIM_COLOUR, np.uint8), points.shape).copy()
             self.rim.visible = points.shape[0] > 0
 
     def _do_select(self, s: BrushSession, origin, direction):
@@ -295,7 +294,7 @@ class BrushApp:
 
     def _begin(self, s: BrushSession) -> None:
         self.selected = s.pick.vertex
-        self.errors = {}
+        self._clear_errors()
         active = s.space.active
         self._normals[active] = s.mesh.vertex_normals[active]
         with self.server.atomic():
@@ -411,13 +410,29 @@ class BrushApp:
         self.message = text
         self.status_md.content = text
 
+    def _clear_errors(self) -> None:
+        """A new press: the errors of the last one are stale; their notifications go."""
+        notes, self._notes, self._notes_shown, self.errors = self._notes, {}, {}, {}
+        for handles in notes.values():
+            for h in handles:
+                try:
+                    h.remove()
+                except Exception:  # noqa: BLE001 - a client that left took its notification with it
+                    pass
+
     def _on_error(self, msg: str) -> None:
-        """The status line shows every error with its count; a message is notified once
-        until the next press (a drag that fails fails on every frame: one notification,
-        not fifty a second)."""
+        """The status line shows every error with its count, and each message has one
+        notification, its count updated as it repeats (at most four times a second), kept
+        until the user closes it or presses again: never a pile of the same message."""
         count = self.errors.get(msg, 0) + 1
         self.errors[msg] = count
         self._set_status(f"**Error:** {msg}" + (f" (×{count})" if count > 1 else ""))
+        now = time.perf_counter()
         if count == 1:
-            for client in self.server.get_clients().values():
-                client.add_notification("meshslide", msg, color="red", auto_close_seconds=NOTE_SECONDS)
+            self._notes[msg] = [client.add_notification("meshslide", msg, color="red", auto_close_seconds=None)
+                                for client in self.server.get_clients().values()]
+            self._notes_shown[msg] = now
+        elif now - self._notes_shown.get(msg, 0.0) > 0.25:
+            self._notes_shown[msg] = now
+            for h in self._notes.get(msg, ()):
+                h.body = f"{msg} (×{count})"
