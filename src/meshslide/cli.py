@@ -155,12 +155,16 @@ def _slid_mesh(mesh, res, carry_uv, out):
 def _summary(res, mesh, seconds) -> list[tuple[str, str]]:
     moved = np.linalg.norm(res.positions[res.active] - mesh.vertices[res.active], axis=1)
     st = np.bincount(res.status, minlength=3)
-    return [
+    q = res.quality()
+    rows = [
         ("active vertices", f"{res.active.size:,} of {mesh.n_vertices:,}"),
         ("largest move", f"{moved.max(initial=0):.6g} ({moved.max(initial=0) / mesh.mean_edge_length:.2f} mean edges)"),
         ("landed / boundary / stopped", f"{st[0]:,} / {st[1]:,} / {st[2]:,}"),
-        ("time", f"{seconds * 1e3:.1f} ms"),
+        ("flipped faces", f"{q['flipped_faces'].size:,}"),
     ]
+    if res.held is not None:
+        rows.append(("held back (fold-free guard)", f"{q['held_back'].size:,}"))
+    return rows + [("time", f"{seconds * 1e3:.1f} ms")]
 
 
 # --------------------------------------------------------------------------- commands
@@ -283,7 +287,11 @@ def cmd_slide(args, out: _Out) -> int:
             if steps < 1:
                 raise MeshslideError(f"--steps must be 1 or more; got {steps}")
         space = _space(mesh, args, handles)
-        if handles is not None:
+        if not args.paper:
+            # The flow: no face turns over; --steps is the least number of its sub-steps.
+            d = np.array(ds, float) if handles is not None else args.displacement
+            res = space.displace(d, fold_free=True, steps=None if steps == "auto" else steps)
+        elif handles is not None:
             if steps not in ("auto", 1):
                 raise MeshslideError("--steps works with one handle (--handle or --near), not with --handles")
             res = space.displace(np.array(ds, float))
@@ -298,6 +306,9 @@ def cmd_slide(args, out: _Out) -> int:
         _save_sliding_map(args.sliding_map, res)
     out.table(f"slid {args.input} -> {args.output} (handles {', '.join(map(str, space.handles))})",
               _summary(res, mesh, seconds))
+    folded = res.quality()["flipped_faces"].size
+    if args.paper and folded:
+        out.print(f"{folded} faces folded; drop --paper to slide without folding")
     return 0
 
 
@@ -463,9 +474,13 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--displacement", "-d", type=float, nargs=3, metavar=("DX", "DY", "DZ"),
                    help="the handle's displacement (its part along the normal is dropped)")
     region_options(s)
+    s.add_argument("--paper", action="store_true",
+                   help="the paper's map, one jump per vertex (folds once |d| > r / 1.5 with the cubic falloff); "
+                        "default: the fold-free flow")
     s.add_argument("--steps", default="auto", metavar="K",
-                   help="make the slide in K parts, each traced on the surface from where the last landed "
-                        "(converges as K grows); default auto: one part while the longest move is within "
+                   help="fold-free (the default): at least K sub-steps of the flow (the count is automatic); "
+                        "with --paper: make the slide in K parts, each traced on the surface from where the last "
+                        "landed (converges as K grows); default auto: one part while the longest move is within "
                         "four edge lengths, one more for every four beyond")
     s.set_defaults(run=cmd_slide)
 

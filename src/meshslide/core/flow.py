@@ -46,9 +46,12 @@ import numpy as np
 
 from ..mesh import Mesh
 from ..mesh.evaluate import corner_weights
+from .._jit import threads_for
+from .charts import CHARTS
 from .falloff import falloff_slope
-from .space import DeformationSpace, Handle, SlideResult
+from .space import MAX_WALK_FACES, STATUS_OK, DeformationSpace, Handle, SlideResult
 from .strokes import AUTO_STEP_EDGES, _state_after, _take_back, home_locations
+from .trace import trace_steps
 
 __all__ = ["flow", "weights_field", "flow_steps", "turned_corners", "STEP_SLOPE", "MAX_FLOW_STEPS", "GUARD_HALVINGS",
            "KEEP_CORNER_AREA"]
@@ -60,6 +63,10 @@ STEP_SLOPE = 0.5
 # A slide of up to 64 sub-steps: a constant falloff (a rigid slide of the ball) has no
 # finite slope, and the guard, not the step count, keeps its rim from folding.
 MAX_FLOW_STEPS = 64
+# A step's landing points are taken back to the input surface searched one ring of faces
+# round where their landing face's corners lie: a step moves a vertex by a fraction of
+# its region, and two rings (what a whole stroke needs) were a third of a step's cost.
+TAKE_BACK_RINGS = 1
 # The line search on a guarded vertex's step: halved this many times, then no step.
 GUARD_HALVINGS = 4
 # A corner triangle may shrink to this fraction of its area on the input mesh before a
@@ -115,39 +122,63 @@ def flow_steps(space: DeformationSpace, d: np.ndarray, handles: Sequence[Handle]
     return int(min(max(minimum, math.ceil(need - 1e-9)), max(MAX_FLOW_STEPS, minimum)))
 
 
-def _landing_normals(reference: Mesh, face: np.ndarray, moved: np.ndarray) -> np.ndarray:
-    """The surface's normal where each vertex lies, as ``SlideResult.quality`` takes it: the
-    landing face's for a vertex the slide moved, the vertex normal for the others."""
-    n = reference.vertex_normals.copy()
-    n[moved] = reference.face_normals[face[moved]]
+def surface_normals(reference: Mesh, face: np.ndarray, coords: np.ndarray) -> np.ndarray:
+    """The surface's normal where each point ``(face, coords)`` lies: the reference's vertex
+    normals interpolated there (as a traced step takes its tangent plane), (n, 3) and
+    not unit.  It is continuous as a point crosses from face to face, and at a vertex's own
+    corner it is that vertex's normal."""
+    t = reference.topology
+    w, ids = corner_weights(t.face_offsets, face, coords, int(t.max_face_size))
+    Nc = reference.vertex_normals[t.face_vertices[np.maximum(ids, 0)]]
+    return np.einsum("nj,njk->nk", w, Nc)
+
+
+def _landing_normals(reference: Mesh, state, verts: np.ndarray) -> np.ndarray:
+    """(V, 3), filled at ``verts``: the surface's normal where each of them lies in ``state``."""
+    n = np.zeros((reference.n_vertices, 3))
+    n[verts] = surface_normals(reference, state[1][verts], state[2][verts])
     return n
 
 
-def turned_corners(reference: Mesh, P: np.ndarray, normals: np.ndarray, faces: np.ndarray):
-    """The orientation of every corner triangle and of each of ``faces`` at positions ``P``.
-
-    Returns ``(corner, face)``: (c,) the corners' ``(next - v) × (prev - v) · n_v`` in the
-    faces' corner order, and (F,) each face's vector area against the sum of its corners'
-    normals (``SlideResult.quality``'s test: ``<= 0`` is a fold).  ``normals`` is the
-    surface's normal where each vertex lies.
-    """
+def face_corners(reference: Mesh, faces: np.ndarray):
+    """The corners of ``faces`` in order, (c,), and the index into ``faces`` of each."""
     t = reference.topology
-    lo, hi = t.face_offsets[faces], t.face_offsets[faces + 1]
-    sizes = hi - lo
+    lo = t.face_offsets[faces]
+    sizes = t.face_offsets[faces + 1] - lo
     owner = np.repeat(np.arange(faces.size), sizes)
     corners = np.repeat(lo, sizes) + (np.arange(int(sizes.sum())) - np.repeat(np.cumsum(sizes) - sizes, sizes))
+    return corners, owner
+
+
+def turned_corners(reference: Mesh, P: np.ndarray, normals: np.ndarray, faces: np.ndarray, corners=None):
+    """The orientation of every corner triangle and of each of ``faces`` at positions ``P``.
+
+    Returns ``(corner, face)``: (c,) the corners' ``(next - v) × (prev - v)`` against their
+    face's normal, in the faces' corner order (``corners``, :func:`face_corners`), and (F,)
+    each face's vector area against that normal (``SlideResult.quality``'s test: ``<= 0`` is
+    a fold).  The face's normal is the sum of ``normals``, the surface's normal where each
+    of its corners lies.
+    """
+    t = reference.topology
+    corners, owner = face_corners(reference, faces) if corners is None else corners
     v = t.face_vertices[corners]
     nxt = t.face_vertices[t.next_corner[corners]]
     prv = t.face_vertices[t.prev_corner[corners]]
     X = P[v]
-    cross = np.cross(P[nxt] - X, P[prv] - X)
-    corner = np.einsum("ij,ij->i", cross, normals[v])
     # Newell's vector area of each face (the mesh's own face area), and its corners' normals.
     area = np.zeros((faces.size, 3))
-    np.add.at(area, owner, 0.5 * np.cross(X, P[nxt]))
     nsum = np.zeros((faces.size, 3))
-    np.add.at(nsum, owner, normals[v])
-    return corner, np.einsum("ij,ij->i", area, nsum), owner, v
+    for k in range(3):
+        area[:, k] = np.bincount(owner, 0.5 * (X[:, (k + 1) % 3] * P[nxt, (k + 2) % 3]
+                                              - X[:, (k + 2) % 3] * P[nxt, (k + 1) % 3]), faces.size)
+        nsum[:, k] = np.bincount(owner, normals[v, k], faces.size)
+    # Each corner against its face's normal (the sum of its corners'), not its own: where
+    # the surface turns sharply within a face (Spot's horns: 77° between the corners'
+    # normals), a corner's own normal lies nearly in its corner triangle's plane, and a
+    # sound step of a vertex to the next face would read as a turn.
+    cross = np.cross(P[nxt] - X, P[prv] - X)
+    corner = np.einsum("ij,ij->i", cross, nsum[owner])
+    return corner, np.einsum("ij,ij->i", area, nsum)
 
 
 def _touched_faces(reference: Mesh, vertices: np.ndarray) -> np.ndarray:
@@ -214,14 +245,14 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
             n_prev = n_now.copy()
         act = space.active
         targets, dp = space._targets(step)
-        res = space._locate(targets, dp)
-        back, new_state = _take_back(reference, state, res)
+        t = np.ones(act.size)
+        back, new_state = _step(reference, state, space, targets, dp, t)
         if guard:
-            back, new_state, t = _guarded(reference, state, space, targets, dp, back, new_state, ever)
+            back, new_state, t = _guarded(reference, state, space, targets, dp, back, new_state)
             held[act[t < 1.0]] = True
             dp = dp * t[:, None]
         ever[act] = True
-        fall[act] = np.maximum(fall[act], res.falloff)
+        fall[act] = np.maximum(fall[act], space.falloff)
         dsum[act] += dp
         status[act] = np.maximum(status[act], back.status)
         walked[act] += back.walked
@@ -232,6 +263,40 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
     out = SlideResult(P[active], active, face[active], coords[active], fall[active], dsum[active], status[active],
                       walked[active], reference, base=base, held=np.flatnonzero(held))
     return out, state
+
+
+def _step(reference, state, space, targets, dp, t):
+    """One sub-step of the vertices of ``space`` by ``t`` (A,) of their displacements, on
+    the reference: each traced from where it lies (:mod:`~meshslide.core.trace`, about a
+    microsecond a vertex), the boundary's vertices and any whose trace did not finish by
+    the space's own slide taken back onto the reference (which moves them along their
+    boundary, or stops or slides them as ``boundary=`` says).  Returns the step's result
+    relative to the reference and the new state; a vertex with ``t == 0`` keeps its place
+    exactly."""
+    act = space.active
+    P, home_f, home_c = state
+    tp = reference.topology
+    step = dp * t[:, None]
+    with threads_for(act.size, 1e-6, 1):
+        face, coords, status, crossed = trace_steps(
+            reference.vertices, reference.vertex_normals, tp.face_offsets, tp.face_vertices, tp.corner_face,
+            tp.next_corner, tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, tp.max_face_size,
+            np.ascontiguousarray(home_f[act]), np.ascontiguousarray(home_c[act]), np.ascontiguousarray(space._N[act]),
+            np.ascontiguousarray(step), 1, CHARTS[space.chart], MAX_WALK_FACES)
+    edge = tp.boundary_vertex[act] | (status != STATUS_OK)
+    if edge.any():
+        whole, _ = _take_back(reference, state, space._locate(np.ascontiguousarray(targets * t[:, None]), step),
+                              TAKE_BACK_RINGS)
+        face[edge] = whole.face[edge]
+        coords[edge] = whole.face_coords[edge]
+        status[edge] = whole.status[edge]
+    still = t == 0.0
+    face[still] = home_f[act[still]]
+    coords[still] = home_c[act[still]]
+    moved = reference.evaluate(face, coords)
+    moved[still] = P[act[still]]
+    res = SlideResult(moved, act, face, coords, space.falloff, step, status, crossed, reference, base=P)
+    return res, _state_after(state, act, moved, face, coords)
 
 
 def _step_handles(reference: Mesh, state, handles: Sequence[Handle]):
@@ -254,11 +319,12 @@ def _min_rotate(a, n1, n2):
     return a + np.cross(v, a) + np.cross(v, np.cross(v, a)) / (1.0 + c)
 
 
-def _bad_faces(reference, before, after, moved, faces, rest):
-    """Faces among ``faces`` whose corner (or whole face) the step from ``before`` to
-    ``after`` positions turned over; ``rest`` their corners' orientations on the input."""
-    cb, fb, owner, _ = turned_corners(reference, before[0], _landing_normals(reference, before[1], moved), faces)
-    ca, fa, _, _ = turned_corners(reference, after[0], _landing_normals(reference, after[1], moved), faces)
+def _bad_faces(reference, before, after, faces, corners, verts, rest):
+    """Faces among ``faces`` (corners ``corners``, vertices ``verts``) that the step from the
+    state ``before`` to ``after`` turned over; ``rest`` their corners' orientations on the input."""
+    cb, fb = turned_corners(reference, before[0], _landing_normals(reference, before, verts), faces, corners)
+    ca, fa = turned_corners(reference, after[0], _landing_normals(reference, after, verts), faces, corners)
+    owner = corners[1]
     floor = KEEP_CORNER_AREA * np.maximum(rest, 0.0)
     # A corner convex on the input may not go below its floor, nor further once there;
     # a face may not turn over, nor further once turned (it came so from a paper's slide).
@@ -269,21 +335,21 @@ def _bad_faces(reference, before, after, moved, faces, rest):
     return faces[bad]
 
 
-def _guarded(reference, state, space, targets, dp, back, new_state, ever):
+def _guarded(reference, state, space, targets, dp, back, new_state):
     """The line search: the step taken back by halves for the vertices of every face it
     turns over, down to no step (those vertices keep their place exactly).  The handles
     give way last: a face is first mended by its other corners, so that the region's
     path stays the handle's."""
     act = space.active
-    moved_after = ever.copy()
-    moved_after[act] = True
+    tp = reference.topology
     faces = _touched_faces(reference, act)
-    rest = turned_corners(reference, reference.vertices, reference.vertex_normals, faces)[0]
-    bad = _bad_faces(reference, state, new_state, moved_after, faces, rest)
+    corners = face_corners(reference, faces)
+    verts = np.unique(tp.face_vertices[corners[0]])
+    rest = turned_corners(reference, reference.vertices, reference.vertex_normals, faces, corners)[0]
+    bad = _bad_faces(reference, state, new_state, faces, corners, verts, rest)
     t = np.ones(act.size)
     if bad.size == 0:
         return back, new_state, t
-    tp = reference.topology
     local = np.full(reference.n_vertices, -1)
     local[act] = np.arange(act.size)
     is_handle = np.zeros(act.size, bool)
@@ -292,9 +358,8 @@ def _guarded(reference, state, space, targets, dp, back, new_state, ever):
     # Each round takes back at least one vertex's step, and a face whose moving corners
     # all keep their place is as it was, so the rounds end; the bound is a backstop.
     for _ in range((GUARD_HALVINGS + 1) * act.size):
-        corners = np.concatenate([np.arange(tp.face_offsets[f], tp.face_offsets[f + 1]) for f in bad])
-        owner = np.repeat(np.arange(bad.size), tp.face_offsets[bad + 1] - tp.face_offsets[bad])
-        i = local[tp.face_vertices[corners]]
+        bad_corners, owner = face_corners(reference, bad)
+        i = local[tp.face_vertices[bad_corners]]
         live = (i >= 0) & (t[np.maximum(i, 0)] > 0)
         # Per bad face, its moving corners other than a handle; the handle if none is left.
         others = live & ~is_handle[np.maximum(i, 0)]
@@ -305,17 +370,8 @@ def _guarded(reference, state, space, targets, dp, back, new_state, ever):
         if i.size == 0:
             break
         t[i] = np.where(t[i] > smallest, t[i] * 0.5, 0.0)
-        res = space._locate(np.ascontiguousarray(targets * t[:, None]), dp * t[:, None])
-        back, new_state = _take_back(reference, state, res)
-        still = t == 0.0
-        if still.any():
-            # No step: the vertex keeps its place on the reference exactly.
-            P, f, c = state
-            keep = act[still]
-            new_state = _state_after(new_state, keep, P[keep], f[keep], c[keep])
-            back = SlideResult(new_state[0][act], act, new_state[1][act], new_state[2][act], back.falloff,
-                               back.displacement, back.status, back.walked, reference, base=back.base)
-        bad = _bad_faces(reference, state, new_state, moved_after, faces, rest)
+        back, new_state = _step(reference, state, space, targets, dp, t)
+        bad = _bad_faces(reference, state, new_state, faces, corners, verts, rest)
         if bad.size == 0:
             break
     return back, new_state, t

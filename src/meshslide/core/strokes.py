@@ -315,9 +315,10 @@ def _one_step(reference, state, space, d):
     return _take_back(reference, state, space.displace(d))
 
 
-def _take_back(reference, state, res):
+def _take_back(reference, state, res, rings=SEARCH_RINGS):
     """A slide computed on the current positions, its landing points taken back to the
-    reference: the result relative to the reference, and the new state."""
+    reference (searched ``rings`` rings of faces round the seeds): the result relative to
+    the reference, and the new state."""
     P, home_f, home_c = state
     tp = reference.topology
     act = res.active
@@ -332,7 +333,7 @@ def _take_back(reference, state, res):
     last = within == sizes[owner]
     seed_vertex = np.where(last, act[owner], tp.face_vertices[np.minimum(corner, tp.n_corners - 1)])
     seeds = home_f[seed_vertex]
-    face, coords, _ = reproject(reference, res.moved, seed_offsets, seeds)
+    face, coords, _ = reproject(reference, res.moved, seed_offsets, seeds, rings)
     # A vertex that did not move keeps its place exactly.
     still = np.all(res.moved == P[act], axis=1)
     face[still] = home_f[act[still]]
