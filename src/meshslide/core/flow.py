@@ -60,17 +60,25 @@ __all__ = ["flow", "weights_field", "flow_steps", "turned_corners", "STEP_SLOPE"
 # step's own map fold on a plane (slope · |step| < 1), so every step is well inside the
 # one-to-one range and the landing points' chart walks stay short.
 STEP_SLOPE = 0.5
-# A slide of up to 64 sub-steps: a constant falloff (a rigid slide of the ball) has no
+# Beyond a travel of TRAVEL_SLOPE / slope (2 r for the cubic) the steps get shorter as the
+# travel grows: the flow is a snowplow, the points ahead of the handle approach it (as
+# r² / 3s on a plane), and steps of r / 3 that follow it to 3 r leave a face of a plane
+# grid at zero area by 4 r (with steps shorter in proportion to the travel: 1.3 % of its
+# area at 5 r, where 120 steps give 1.5 %).
+TRAVEL_SLOPE = 3.0
+# A slide of up to 96 sub-steps: a constant falloff (a rigid slide of the ball) has no
 # finite slope, and the guard, not the step count, keeps its rim from folding.
-MAX_FLOW_STEPS = 64
+MAX_FLOW_STEPS = 96
 # A step's landing points are taken back to the input surface searched one ring of faces
 # round where their landing face's corners lie: a step moves a vertex by a fraction of
 # its region, and two rings (what a whole stroke needs) were a third of a step's cost.
 TAKE_BACK_RINGS = 1
+# The guard's rounds of smoothing the step field where a face would turn over.
+GUARD_SMOOTHINGS = 8
 # The line search on a guarded vertex's step: halved this many times, then no step.
 GUARD_HALVINGS = 4
-# A corner triangle may shrink to this fraction of its area on the input mesh before a
-# step counts as turning it over: a corner at zero area would turn over at the next step.
+# A corner triangle counts as reflex below this fraction of its area on the input mesh: a
+# corner at zero area would turn over at the next step.
 KEEP_CORNER_AREA = 0.001
 
 
@@ -105,8 +113,9 @@ def _slope(reference: Mesh, h: Handle) -> float:
 
 def flow_steps(space: DeformationSpace, d: np.ndarray, handles: Sequence[Handle], minimum: int = 1) -> int:
     """The number of sub-steps for the flow of ``space`` by ``d`` ((H, 3)): each one-to-one
-    with room to spare (``|step| · slope <= STEP_SLOPE``) and at most ``AUTO_STEP_EDGES`` of
-    the region's edges long, and at least ``minimum``."""
+    with room to spare (``|step| · slope <= STEP_SLOPE``, shorter in proportion to the travel
+    beyond ``TRAVEL_SLOPE / slope``) and at most ``AUTO_STEP_EDGES`` of the region's edges
+    long, and at least ``minimum``."""
     N = space._N
     need = float(minimum)
     ring = np.hypot(space.chart_uv[:, 0], space.chart_uv[:, 1])
@@ -116,7 +125,7 @@ def flow_steps(space: DeformationSpace, d: np.ndarray, handles: Sequence[Handle]
         length = float(np.linalg.norm(d[k] - (d[k] @ n) * n))
         slope = _slope(space.mesh, h)
         if math.isfinite(slope) and slope > 0:
-            need = max(need, length * slope / STEP_SLOPE)
+            need = max(need, length * slope / STEP_SLOPE * max(1.0, length * slope / TRAVEL_SLOPE))
         if edge > 0:
             need = max(need, length / (AUTO_STEP_EDGES * edge))
     return int(min(max(minimum, math.ceil(need - 1e-9)), max(MAX_FLOW_STEPS, minimum)))
@@ -248,9 +257,8 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
         t = np.ones(act.size)
         back, new_state = _step(reference, state, space, targets, dp, t)
         if guard:
-            back, new_state, t = _guarded(reference, state, space, targets, dp, back, new_state)
-            held[act[t < 1.0]] = True
-            dp = dp * t[:, None]
+            back, new_state, dp, changed = _guarded(reference, state, space, targets, dp, back, new_state)
+            held[act[changed]] = True
         ever[act] = True
         fall[act] = np.maximum(fall[act], space.falloff)
         dsum[act] += dp
@@ -325,21 +333,38 @@ def _bad_faces(reference, before, after, faces, corners, verts, rest):
     cb, fb = turned_corners(reference, before[0], _landing_normals(reference, before, verts), faces, corners)
     ca, fa = turned_corners(reference, after[0], _landing_normals(reference, after, verts), faces, corners)
     owner = corners[1]
-    floor = KEEP_CORNER_AREA * np.maximum(rest, 0.0)
-    # A corner convex on the input may not go below its floor, nor further once there;
-    # a face may not turn over, nor further once turned (it came so from a paper's slide).
-    bad_c = (rest > 0) & (ca <= floor) & (ca < cb)
-    bad = np.zeros(faces.size, bool)
-    bad[owner[bad_c]] = True
-    bad |= (fa <= 0) & (fa < fb)
+    floor = KEEP_CORNER_AREA * np.abs(rest)
+    # A face stays a simple polygon the right way up: of an n-gon's corners at most n - 3
+    # may be reflex (at or below their floor): none of a triangle's, one of a quad's (a
+    # dart; two make a bow tie, one corner past the opposite side).  The flow's own
+    # compression round the handle makes quads of a real mesh reflex at one corner (Spot,
+    # |d| = 2 r: 19 to 29 corners, the same with 24 or 48 steps), so a reflex corner is
+    # no fold; a face already worse (from a paper's slide) may not get worse.
+    n = np.bincount(owner, minlength=faces.size)
+    low_b = np.bincount(owner, cb <= floor, faces.size)
+    low_a = np.bincount(owner, ca <= floor, faces.size)
+    bad = (low_a > np.maximum(n - 3, low_b)) | ((fa <= 0) & (fa < fb))
     return faces[bad]
 
 
 def _guarded(reference, state, space, targets, dp, back, new_state):
-    """The line search: the step taken back by halves for the vertices of every face it
-    turns over, down to no step (those vertices keep their place exactly).  The handles
-    give way last: a face is first mended by its other corners, so that the region's
-    path stays the handle's."""
+    """The guard of one step: where it would turn a face over, first the step field is
+    smoothed there, then the steps are taken back by halves, down to none.
+
+    Smoothing: each moving corner of a face the step turns over (not a handle, not on a
+    boundary) takes the mean of the steps of the faces round it, in its tangent plane, up
+    to ``GUARD_SMOOTHINGS`` times.  A patch whose vertices all take the same step moves
+    as a whole, so this mends a fold where the field varies too fast at the faces' scale
+    (a face already thin from the flow's compression, a carried basis that turns fast)
+    without stopping the vertices, and the handle's neighbours keep moving with it.  Then
+    the line search: the steps of the vertices of every face still turned over are
+    halved, ``GUARD_HALVINGS`` times, then set to none (those vertices keep their place
+    exactly).  The handles give way last: a face is first mended by its other corners, so
+    that the region's path stays the handle's.
+
+    Returns the step's result and state, the (A, 3) steps taken and which vertices the
+    guard changed.
+    """
     act = space.active
     tp = reference.topology
     faces = _touched_faces(reference, act)
@@ -348,33 +373,60 @@ def _guarded(reference, state, space, targets, dp, back, new_state):
     rest = turned_corners(reference, reference.vertices, reference.vertex_normals, faces, corners)[0]
     bad = _bad_faces(reference, state, new_state, faces, corners, verts, rest)
     t = np.ones(act.size)
+    changed = np.zeros(act.size, bool)
     if bad.size == 0:
-        return back, new_state, t
+        return back, new_state, dp, changed
     local = np.full(reference.n_vertices, -1)
     local[act] = np.arange(act.size)
     is_handle = np.zeros(act.size, bool)
     is_handle[local[np.asarray(space.handles)]] = True
+    fixed = is_handle | tp.boundary_vertex[act]
+    dp = dp.copy()
+    cv = tp.face_vertices[corners[0]]
+    owner = corners[1]
+    sizes = np.bincount(owner, minlength=faces.size).astype(np.float64)
+    valence = np.bincount(cv, minlength=reference.n_vertices).astype(np.float64)
+    normals = space._N[act]
+    for _ in range(GUARD_SMOOTHINGS):
+        i = local[tp.face_vertices[face_corners(reference, bad)[0]]]
+        i = np.unique(i[i >= 0])
+        i = i[~fixed[i]]
+        if i.size == 0:
+            break
+        full = np.zeros((reference.n_vertices, 3))
+        full[act] = dp
+        face_mean = np.stack([np.bincount(owner, full[cv, k], faces.size) for k in range(3)], axis=1) / sizes[:, None]
+        ring = np.stack([np.bincount(cv, face_mean[owner, k], reference.n_vertices) for k in range(3)], axis=1)
+        new = ring[act[i]] / valence[act[i], None]
+        n = normals[i]
+        dp[i] = new - np.einsum("ij,ij->i", new, n)[:, None] * n
+        changed[i] = True
+        back, new_state = _step(reference, state, space, targets, dp, t)
+        bad = _bad_faces(reference, state, new_state, faces, corners, verts, rest)
+        if bad.size == 0:
+            return back, new_state, dp, changed
     smallest = 0.5 ** GUARD_HALVINGS
     # Each round takes back at least one vertex's step, and a face whose moving corners
     # all keep their place is as it was, so the rounds end; the bound is a backstop.
     for _ in range((GUARD_HALVINGS + 1) * act.size):
-        bad_corners, owner = face_corners(reference, bad)
+        bad_corners, bad_owner = face_corners(reference, bad)
         i = local[tp.face_vertices[bad_corners]]
         live = (i >= 0) & (t[np.maximum(i, 0)] > 0)
         # Per bad face, its moving corners other than a handle; the handle if none is left.
         others = live & ~is_handle[np.maximum(i, 0)]
         has_other = np.zeros(bad.size, bool)
-        has_other[owner[others]] = True
-        pick = np.where(has_other[owner], others, live)
+        has_other[bad_owner[others]] = True
+        pick = np.where(has_other[bad_owner], others, live)
         i = np.unique(i[pick])
         if i.size == 0:
             break
         t[i] = np.where(t[i] > smallest, t[i] * 0.5, 0.0)
+        changed[i] = True
         back, new_state = _step(reference, state, space, targets, dp, t)
         bad = _bad_faces(reference, state, new_state, faces, corners, verts, rest)
         if bad.size == 0:
             break
-    return back, new_state, t
+    return back, new_state, dp * t[:, None], changed
 
 
 def home_state(mesh: Mesh):

@@ -121,7 +121,7 @@ def compute_frames(spec: dict, items: Sequence[tuple[int, float]], delay: float 
     ``spec`` is ``{"key", "deformer" (a hash of the rig and the input files), "rig"
     (canonical JSON form), "input" (the stage's path)}``: the worker opens the stage
     itself and keeps the deformer for later chunks.  Returns ``(index, time, ids (A,) int32, points (A, 3) float32,
-    read_seconds, slide_seconds)`` per frame.  ``delay`` sleeps after each frame (for
+    read_seconds, slide_seconds, flipped_faces)`` per frame.  ``delay`` sleeps after each frame (for
     tests that interrupt a bake).
     """
     d = _deformer_for(spec)
@@ -132,7 +132,7 @@ def compute_frames(spec: dict, items: Sequence[tuple[int, float]], delay: float 
         t1 = _time.perf_counter()
         ids = r.moved
         out.append((int(index), float(t), ids.astype(np.int32), r.positions[ids].astype(np.float32), r.read_seconds,
-                    t1 - t0 - r.read_seconds))
+                    t1 - t0 - r.read_seconds, int(r.slide.quality()["flipped_faces"].size)))
         if delay:
             _time.sleep(delay)
     return out
@@ -175,6 +175,11 @@ class BakeReport:
         storing the last result (with several shots, the same for each).
     runner : str
         Where the frames ran ("in this process", "on a local Dask cluster of 2 workers", ...).
+    worst_frame : float or None
+        Of the frames computed by this run, the one with the most faces turned over
+        (``SlideResult.quality``), and ``worst_flipped`` how many; None and 0: no fold.
+    fold_free : bool
+        Whether the rig slides fold-free.
     """
 
     output: str
@@ -187,6 +192,9 @@ class BakeReport:
     write_seconds: float = 0.0
     compute_seconds: float = 0.0
     runner: str = ""
+    worst_frame: float | None = None
+    worst_flipped: int = 0
+    fold_free: bool = False
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
@@ -443,8 +451,10 @@ def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler
     def take(k, results):
         nonlocal done
         p = plans[k]
-        for index, t, ids, pts, rs, ss in results:
+        for index, t, ids, pts, rs, ss, flipped in results:
             p.store(index, t, ids, pts)
+            if flipped > p.report.worst_flipped:
+                p.report.worst_flipped, p.report.worst_frame = flipped, t
             p.report.computed += 1
             p.report.read_seconds += rs
             p.report.slide_seconds += ss
@@ -510,6 +520,7 @@ def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler
         p.report.compute_seconds = t_compute if work else 0.0
         p.report.write_seconds = _assemble(p)
         p.report.runner = runner
+        p.report.fold_free = p.deformer.rig.fold_free
         p.report.seconds = _time.perf_counter() - t_start
     return [p.report for p in plans]
 

@@ -109,6 +109,9 @@ def cmd_bake(args, out) -> int:
         if r.computed:
             out.print(f"  per frame: read {1e3 * r.read_seconds / n:.2f} ms, slide {1e3 * r.slide_seconds / n:.2f} ms; "
                       f"writing the layer {1e3 * r.write_seconds:.0f} ms in all")
+            out.print(f"  folds: the worst frame, {r.worst_frame:g}, has {r.worst_flipped} faces turned over"
+                      + ("" if r.fold_free else "; set fold_free = true in the rig to slide without folding")
+                      if r.worst_flipped else "  folds: no face turned over on any frame baked now")
     return 0
 
 

@@ -231,7 +231,7 @@ class Deformer:
         posed = self.mesh.with_positions(P)
         try:
             if self.rig.mode == "per-frame":
-                res = self._space(posed).displace(D)
+                res = self._space(posed).displace(D, fold_free=self.rig.fold_free)
                 positions = res.positions
             else:
                 space = self.rest_space()
@@ -239,7 +239,7 @@ class Deformer:
                 for k, v in enumerate(space.handles):
                     B = _handle_basis(posed.vertices, posed, v)  # the handle's basis on this frame
                     D_rest[k] = (B @ D[k]) @ self._rest_basis[k]
-                res = space.displace(D_rest)
+                res = space.displace(D_rest, fold_free=self.rig.fold_free)
                 positions = res.apply_to(posed)
         except RigError:
             raise

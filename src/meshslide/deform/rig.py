@@ -13,6 +13,7 @@ The format (``docs/deformer.md`` has it with examples)::
     mesh = "/World/face"              # optional: the Mesh prim (default: the stage's first Mesh)
     mode = "per-frame"                # or "rest"
     rest = "default"                  # rest mode: "default" (the points' default value) or a time code
+    fold_free = true                  # optional: slide by the fold-free flow (default false: the paper's map)
 
     [space]                           # optional: DeformationSpace options
     chart = "geodesic"                # "geodesic" | "paper"
@@ -49,7 +50,7 @@ from ..errors import FormatError
 __all__ = ["Rig", "Slider", "Locator", "RigError", "load_rig", "parse_rig", "MODES"]
 
 MODES = ("per-frame", "rest")
-_TOP = ("version", "stage", "mesh", "mode", "rest", "space", "slider")
+_TOP = ("version", "stage", "mesh", "mode", "rest", "space", "fold_free", "slider")
 _SPACE = {"chart": CHARTS, "transport": TRANSPORTS, "region": REGIONS, "boundary": BOUNDARY_MODES}
 _SLIDER = ("name", "handle", "weights", "radius", "falloff", "start", "end")
 
@@ -164,6 +165,9 @@ class Rig:
         Rest mode's rest pose: the points' default value, or the points at a time code.
     space : dict
         ``chart``, ``transport``, ``region``, ``boundary`` for the deformation space.
+    fold_free : bool
+        Slide each frame by the fold-free flow (``DeformationSpace.displace(..., fold_free=True)``)
+        instead of the paper's one-jump map (the default).
     sliders : tuple of Slider
     """
 
@@ -174,11 +178,15 @@ class Rig:
     stage: str | None = None
     space: dict = field(default_factory=dict)
     path: str | None = None
+    fold_free: bool = False
 
     def to_json(self) -> dict:
         """A canonical, JSON-able form: what a bake hashes and sends to its workers."""
-        return {"version": 1, "stage": self.stage, "mesh": self.mesh, "mode": self.mode, "rest": self.rest,
-                "space": dict(sorted(self.space.items())), "slider": [s.to_json() for s in self.sliders]}
+        out = {"version": 1, "stage": self.stage, "mesh": self.mesh, "mode": self.mode, "rest": self.rest,
+               "space": dict(sorted(self.space.items())), "slider": [s.to_json() for s in self.sliders]}
+        if self.fold_free:  # only when set: the rigs without it keep their hashes (and their resumable bakes)
+            out["fold_free"] = True
+        return out
 
     @classmethod
     def from_json(cls, data: dict) -> "Rig":
@@ -314,6 +322,9 @@ def parse_rig(data: dict, path: str | os.PathLike | None = None) -> Rig:
         for key, value in space.items():
             if value not in _SPACE[key]:
                 raise RigError(f"space.{key}", f"expected one of {', '.join(map(repr, _SPACE[key]))}; got {_kind(value)}")
+        fold_free = data.get("fold_free", False)
+        if not isinstance(fold_free, bool):
+            raise RigError("fold_free", f"expected true or false; got {_kind(fold_free)}")
         if "slider" not in data:
             raise RigError("slider", "missing: a rig needs at least one [[slider]]")
         sliders = data["slider"]
@@ -330,7 +341,7 @@ def parse_rig(data: dict, path: str | os.PathLike | None = None) -> Rig:
         if src is not None and exc.path is None:
             raise RigError(exc.field, exc.message, src) from None
         raise
-    return Rig(parsed, mode, rest, mesh, stage, dict(space), src)
+    return Rig(parsed, mode, rest, mesh, stage, dict(space), src, fold_free)
 
 
 def load_rig(path) -> Rig:
