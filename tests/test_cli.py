@@ -47,14 +47,14 @@ def test_slide_with_near_and_sliding_map(grid, tmp_path, capsys):
     m = np.load(smap)
     assert np.allclose(src.evaluate(m["face"], m["face_coords"]), res.vertices[m["active"]])
     h = int(np.argmin(np.linalg.norm(src.vertices - [0.01, 0, 0], axis=1)))
-    want = ms.slide(src, h, [0.05, 0.02, 0.3], radius=0.3, falloff="smooth")
+    want = ms.slide(src, h, [0.05, 0.02, 0.3], radius=0.3, falloff="smooth", fold_free=True)  # the default
     assert np.array_equal(res.vertices, want.positions)
 
 
 def test_slide_in_steps(grid, tmp_path, capsys):
     out_mesh = tmp_path / "out.obj"
     code, out, err = run(["slide", grid, out_mesh, "--handle", 220, "-d", 0.1, 0.05, 0, "--radius", 0.4,
-                          "--steps", 4], capsys)
+                          "--steps", 4, "--paper"], capsys)
     assert code == 0, err
     src = ms.load(grid)
     want = ms.slide(src, 220, [0.1, 0.05, 0], radius=0.4, steps=4)
@@ -150,8 +150,42 @@ def test_several_handles_from_a_json_file(grid, tmp_path, capsys):
     src = ms.load(grid)
     h2 = int(np.argmin(np.linalg.norm(src.vertices - [0.2, 0.2, 0], axis=1)))
     space = ms.DeformationSpace.from_handles(src, [ms.Handle(150, 0.25), ms.Handle(h2, 0.2, "smooth")], boundary="slide")
-    want = space.displace([[0.03, 0, 0], [0, -0.02, 0]]).positions
+    want = space.displace([[0.03, 0, 0], [0, -0.02, 0]], fold_free=True).positions
     assert np.array_equal(ms.load(tmp_path / "o.obj").vertices, want)
+    code, _, err = run(["slide", grid, tmp_path / "p.obj", "--handles", tmp_path / "h.json", "--boundary", "slide",
+                        "--paper"], capsys)
+    assert code == 0, err
+    assert np.array_equal(ms.load(tmp_path / "p.obj").vertices, space.displace([[0.03, 0, 0], [0, -0.02, 0]]).positions)
+
+
+def test_slide_is_fold_free_and_the_papers_slide_says_when_it_folds(tmp_path, capsys):
+    """|d| = 2 r on a grid: the paper's map folds (1.5 |d| / r > 1); the command line's
+    default, the flow, does not, and its summary says so; --paper gives the paper's map
+    and a one-line warning naming the folded faces."""
+    V, F = Z.plane_grid(40, 40)
+    src = ms.Mesh(V, F)
+    p = tmp_path / "g.obj"
+    ms.save(p, src)
+    h = int(np.argmin(np.linalg.norm(V - [-0.15, 0, 0], axis=1)))
+    args = ["slide", p, tmp_path / "o.obj", "--handle", h, "-d", 0.3, 0, 0, "--radius", 0.15]
+    code, out, err = run(args, capsys)
+    assert code == 0, err
+    assert "flipped faces" in out and "held back" in out and "folded" not in out
+    row = next(line for line in out.splitlines() if "flipped faces" in line)
+    assert row.split()[-2] == "0", row
+    want = ms.slide(src, h, [0.3, 0, 0], radius=0.15, fold_free=True)
+    assert np.allclose(ms.load(tmp_path / "o.obj").vertices, want.positions, atol=1e-9)
+    code, out, err = run(args + ["--paper"], capsys)
+    assert code == 0, err
+    paper = ms.slide(src, h, [0.3, 0, 0], radius=0.15)
+    n = paper.quality()["flipped_faces"].size
+    assert n > 0
+    assert f"{n} faces folded; drop --paper to slide without folding" in out
+    assert np.allclose(ms.load(tmp_path / "o.obj").vertices, paper.positions, atol=1e-9)
+    # A slide of the paper's that does not fold says nothing.
+    code, out, err = run(["slide", p, tmp_path / "o.obj", "--handle", h, "-d", 0.02, 0, 0, "--radius", 0.15, "--paper"],
+                         capsys)
+    assert code == 0 and "folded" not in out
 
 
 @pytest.mark.parametrize("spec, words", [

@@ -107,6 +107,8 @@ def _set(d, dotted, value):
     ("mesh", "World/face", "mesh"),
     ("space", {"chart": "flat"}, "space.chart"),
     ("space", {"colour": 1}, "space.colour"),
+    ("fold_free", "yes", "fold_free"),
+    ("fold_free", 1, "fold_free"),
     ("slider", [], "slider"),
     ("slider", KeyError, "slider"),
     ("slider[0].handle", KeyError, "slider[0].handle"),
@@ -259,6 +261,39 @@ def test_per_frame_mode_is_the_slide_on_that_frame(shot, deformer):
         P32 = fr.points32()
         keep = np.setdiff1d(np.arange(mesh.n_vertices), fr.moved)
         assert np.array_equal(P32[keep], np.asarray(points.Get(t), dtype=np.float32)[keep])
+
+
+def test_a_fold_free_rig_slides_each_frame_by_the_flow_and_the_log_names_the_worst_frame(shot, tmp_path, capsys):
+    text = shot[1].read_text().replace('mode = "per-frame"', 'mode = "per-frame"\nfold_free = true')
+    assert "fold_free = true" in text
+    rig_path = shot[1].parent / "fold_free.toml"  # beside the sample rig: its paths are relative to it
+    rig_path.write_text(text)
+    rig = load_rig(rig_path)
+    assert rig.fold_free and rig.to_json()["fold_free"] is True
+    assert "fold_free" not in load_rig(shot[1]).to_json()  # the rigs without it hash as before
+    deformer = Deformer(rig)
+    stage = Usd.Stage.Open(str(shot[0]))
+    points = UsdGeom.Mesh(stage.GetPrimAtPath("/World/face")).GetPointsAttr()
+    t = 6.0
+    fr = deformer.frame(t)
+    posed = deformer.mesh.with_positions(np.asarray(points.Get(t), dtype=np.float64))
+    space = ms.DeformationSpace.from_handles(posed, list(deformer.handles))
+    want = space.displace(fr.displacements, fold_free=True)
+    assert np.array_equal(fr.positions, want.positions)
+    assert fr.slide.held is not None and fr.slide.quality()["flipped_faces"].size == 0
+    out = tmp_path / "ff.usda"
+    assert bake_main(["bake", str(rig_path), "--out", str(out), "--frames", "5:6", "--serial"]) == 0
+    log = capsys.readouterr().out
+    assert "folds: no face turned over on any frame baked now" in log
+    # The paper's rig on the same frames: the log names its worst frame, or says there was none.
+    report = bake(shot[1], shot[0], tmp_path / "paper.usda", frames=[5.0, 6.0], serial=True)
+    worst = max((Deformer(load_rig(shot[1])).frame(x).slide.quality()["flipped_faces"].size, x) for x in (5.0, 6.0))
+    assert report.worst_flipped == worst[0] and (report.worst_frame == worst[1] if worst[0] else report.worst_frame is None)
+    assert bake_main(["bake", str(shot[1]), "--out", str(tmp_path / "paper2.usda"), "--frames", "5:6", "--serial"]) == 0
+    log = capsys.readouterr().out
+    line = (f"folds: the worst frame, {worst[1]:g}, has {worst[0]} faces turned over; set fold_free = true in the rig"
+            if worst[0] else "folds: no face turned over on any frame baked now")
+    assert line in log, log
 
 
 def test_rest_mode_applies_the_rest_slide_to_each_frame(shot):
