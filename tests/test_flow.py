@@ -9,6 +9,7 @@ import meshslide as ms
 from conftest import DATA
 from meshslide.core.flow import flow, flow_steps, home_state, turned_corners
 from meshslide.core.falloff import FALLOFFS, falloff_slope
+from meshslide.core.strokes import home_locations
 from meshslide.errors import SlideError
 
 
@@ -22,10 +23,8 @@ def _nearest(m, p):
 
 
 def _corner_orientations(m, P):
-    """Every corner triangle's orientation against +z (the plane's normal), (C,)."""
-    faces = np.arange(m.n_faces)
-    up = np.tile([0.0, 0.0, 1.0], (m.n_vertices, 1))
-    return turned_corners(m, P, up, faces)[0]
+    """Every corner triangle's orientation against the plane's normal, (C,)."""
+    return turned_corners(m, P, *home_locations(m), np.arange(m.n_faces))[0]
 
 
 @pytest.mark.parametrize("kind", ["quad", "tri"])

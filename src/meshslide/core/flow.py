@@ -46,12 +46,12 @@ import numpy as np
 
 from ..mesh import Mesh
 from ..mesh.evaluate import corner_weights
-from .._jit import threads_for
+from .._jit import kernel, threads_for
 from .charts import CHARTS
 from .falloff import falloff_slope
 from .space import MAX_WALK_FACES, STATUS_OK, DeformationSpace, Handle, SlideResult
 from .strokes import AUTO_STEP_EDGES, _state_after, _take_back, home_locations
-from .trace import trace_steps
+from .trace import _corner_weights, trace_steps
 
 __all__ = ["flow", "weights_field", "flow_steps", "turned_corners", "STEP_SLOPE", "MAX_FLOW_STEPS", "GUARD_HALVINGS",
            "KEEP_CORNER_AREA"]
@@ -80,6 +80,72 @@ GUARD_HALVINGS = 4
 # A corner triangle counts as reflex below this fraction of its area on the input mesh: a
 # corner at zero area would turn over at the next step.
 KEEP_CORNER_AREA = 0.001
+
+
+@kernel
+def _fan_faces(vertex_offsets, vertex_corners, corner_face, verts, n_faces):
+    """The faces round ``verts``, sorted, each once."""
+    mark = np.zeros(n_faces, np.bool_)
+    m = 0
+    for v in verts:
+        for k in range(vertex_offsets[v], vertex_offsets[v + 1]):
+            f = corner_face[vertex_corners[k]]
+            if not mark[f]:
+                mark[f] = True
+                m += 1
+    out = np.empty(m, np.int64)
+    j = 0
+    for f in range(n_faces):
+        if mark[f]:
+            out[j] = f
+            j += 1
+    return out
+
+
+@kernel
+def _orientations(P, N, face_offsets, face_vertices, next_corner, prev_corner, vface, vcoords, faces, max_face):
+    """Each face's vector area (Newell) against the sum of the surface's normals where its
+    corners lie (``N`` interpolated at ``(vface, vcoords)``), (F,), and each of its corner
+    triangles against that sum, (C,) in the faces' corner order."""
+    F = faces.size
+    C = 0
+    for j in range(F):
+        C += face_offsets[faces[j] + 1] - face_offsets[faces[j]]
+    corner = np.empty(C)
+    area = np.empty(F)
+    w = np.empty(max_face)
+    o = 0
+    for j in range(F):
+        f = faces[j]
+        s = face_offsets[f]
+        n = face_offsets[f + 1] - s
+        nx = ny = nz = 0.0
+        ax = ay = az = 0.0
+        for c in range(s, s + n):
+            v = face_vertices[c]
+            g = vface[v]
+            gs = face_offsets[g]
+            gn = face_offsets[g + 1] - gs
+            _corner_weights(gn, vcoords[v, 0], vcoords[v, 1], w)
+            for k in range(gn):
+                u = face_vertices[gs + k]
+                nx += w[k] * N[u, 0]
+                ny += w[k] * N[u, 1]
+                nz += w[k] * N[u, 2]
+            b = face_vertices[next_corner[c]]
+            ax += 0.5 * (P[v, 1] * P[b, 2] - P[v, 2] * P[b, 1])
+            ay += 0.5 * (P[v, 2] * P[b, 0] - P[v, 0] * P[b, 2])
+            az += 0.5 * (P[v, 0] * P[b, 1] - P[v, 1] * P[b, 0])
+        area[j] = ax * nx + ay * ny + az * nz
+        for c in range(s, s + n):
+            v = face_vertices[c]
+            b = face_vertices[next_corner[c]]
+            a = face_vertices[prev_corner[c]]
+            ex, ey, ez = P[b, 0] - P[v, 0], P[b, 1] - P[v, 1], P[b, 2] - P[v, 2]
+            fx, fy, fz = P[a, 0] - P[v, 0], P[a, 1] - P[v, 1], P[a, 2] - P[v, 2]
+            corner[o] = (ey * fz - ez * fy) * nx + (ez * fx - ex * fz) * ny + (ex * fy - ey * fx) * nz
+            o += 1
+    return corner, area
 
 
 def weights_field(reference: Mesh, weights: np.ndarray, face: np.ndarray, coords: np.ndarray) -> np.ndarray:
@@ -131,24 +197,6 @@ def flow_steps(space: DeformationSpace, d: np.ndarray, handles: Sequence[Handle]
     return int(min(max(minimum, math.ceil(need - 1e-9)), max(MAX_FLOW_STEPS, minimum)))
 
 
-def surface_normals(reference: Mesh, face: np.ndarray, coords: np.ndarray) -> np.ndarray:
-    """The surface's normal where each point ``(face, coords)`` lies: the reference's vertex
-    normals interpolated there (as a traced step takes its tangent plane), (n, 3) and
-    not unit.  It is continuous as a point crosses from face to face, and at a vertex's own
-    corner it is that vertex's normal."""
-    t = reference.topology
-    w, ids = corner_weights(t.face_offsets, face, coords, int(t.max_face_size))
-    Nc = reference.vertex_normals[t.face_vertices[np.maximum(ids, 0)]]
-    return np.einsum("nj,njk->nk", w, Nc)
-
-
-def _landing_normals(reference: Mesh, state, verts: np.ndarray) -> np.ndarray:
-    """(V, 3), filled at ``verts``: the surface's normal where each of them lies in ``state``."""
-    n = np.zeros((reference.n_vertices, 3))
-    n[verts] = surface_normals(reference, state[1][verts], state[2][verts])
-    return n
-
-
 def face_corners(reference: Mesh, faces: np.ndarray):
     """The corners of ``faces`` in order, (c,), and the index into ``faces`` of each."""
     t = reference.topology
@@ -159,42 +207,29 @@ def face_corners(reference: Mesh, faces: np.ndarray):
     return corners, owner
 
 
-def turned_corners(reference: Mesh, P: np.ndarray, normals: np.ndarray, faces: np.ndarray, corners=None):
+def turned_corners(reference: Mesh, P: np.ndarray, face: np.ndarray, coords: np.ndarray, faces: np.ndarray):
     """The orientation of every corner triangle and of each of ``faces`` at positions ``P``.
 
     Returns ``(corner, face)``: (c,) the corners' ``(next - v) × (prev - v)`` against their
-    face's normal, in the faces' corner order (``corners``, :func:`face_corners`), and (F,)
-    each face's vector area against that normal (``SlideResult.quality``'s test: ``<= 0`` is
-    a fold).  The face's normal is the sum of ``normals``, the surface's normal where each
-    of its corners lies.
+    face's normal, in the faces' corner order (:func:`face_corners`), and (F,) each face's
+    vector area against that normal (``<= 0`` is a fold, as ``SlideResult.quality`` tests).
+    The face's normal is the sum of the surface's normals where its corners lie: the
+    reference's vertex normals interpolated at each vertex's ``(face, coords)``, continuous
+    as a vertex crosses from face to face (a vertex at home has its own normal).  Each
+    corner is taken against its face's normal, not its own: where the surface turns
+    sharply within a face (Spot's horns: 77° between the corners' normals), a corner's
+    own normal lies nearly in its corner triangle's plane, and a sound step of a vertex
+    to the next face would read as a turn.
     """
     t = reference.topology
-    corners, owner = face_corners(reference, faces) if corners is None else corners
-    v = t.face_vertices[corners]
-    nxt = t.face_vertices[t.next_corner[corners]]
-    prv = t.face_vertices[t.prev_corner[corners]]
-    X = P[v]
-    # Newell's vector area of each face (the mesh's own face area), and its corners' normals.
-    area = np.zeros((faces.size, 3))
-    nsum = np.zeros((faces.size, 3))
-    for k in range(3):
-        area[:, k] = np.bincount(owner, 0.5 * (X[:, (k + 1) % 3] * P[nxt, (k + 2) % 3]
-                                              - X[:, (k + 2) % 3] * P[nxt, (k + 1) % 3]), faces.size)
-        nsum[:, k] = np.bincount(owner, normals[v, k], faces.size)
-    # Each corner against its face's normal (the sum of its corners'), not its own: where
-    # the surface turns sharply within a face (Spot's horns: 77° between the corners'
-    # normals), a corner's own normal lies nearly in its corner triangle's plane, and a
-    # sound step of a vertex to the next face would read as a turn.
-    cross = np.cross(P[nxt] - X, P[prv] - X)
-    corner = np.einsum("ij,ij->i", cross, nsum[owner])
-    return corner, np.einsum("ij,ij->i", area, nsum)
+    return _orientations(P, reference.vertex_normals, t.face_offsets, t.face_vertices, t.next_corner, t.prev_corner,
+                         face, coords, np.ascontiguousarray(faces, dtype=np.int64), int(t.max_face_size))
 
 
 def _touched_faces(reference: Mesh, vertices: np.ndarray) -> np.ndarray:
     t = reference.topology
-    mark = np.zeros(reference.n_vertices, bool)
-    mark[vertices] = True
-    return np.unique(t.corner_face[mark[t.face_vertices]])
+    return _fan_faces(t.vertex_offsets, t.vertex_corners, t.corner_face, np.ascontiguousarray(vertices, np.int64),
+                      reference.n_faces)
 
 
 def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, steps: int | None = None,
@@ -327,11 +362,11 @@ def _min_rotate(a, n1, n2):
     return a + np.cross(v, a) + np.cross(v, np.cross(v, a)) / (1.0 + c)
 
 
-def _bad_faces(reference, before, after, faces, corners, verts, rest):
-    """Faces among ``faces`` (corners ``corners``, vertices ``verts``) that the step from the
+def _bad_faces(reference, before, after, faces, corners, rest):
+    """Faces among ``faces`` (corners ``corners``, :func:`face_corners`) that the step from the
     state ``before`` to ``after`` turned over; ``rest`` their corners' orientations on the input."""
-    cb, fb = turned_corners(reference, before[0], _landing_normals(reference, before, verts), faces, corners)
-    ca, fa = turned_corners(reference, after[0], _landing_normals(reference, after, verts), faces, corners)
+    cb, fb = turned_corners(reference, before[0], before[1], before[2], faces)
+    ca, fa = turned_corners(reference, after[0], after[1], after[2], faces)
     owner = corners[1]
     floor = KEEP_CORNER_AREA * np.abs(rest)
     # A face stays a simple polygon the right way up: of an n-gon's corners at most n - 3
@@ -369,9 +404,9 @@ def _guarded(reference, state, space, targets, dp, back, new_state):
     tp = reference.topology
     faces = _touched_faces(reference, act)
     corners = face_corners(reference, faces)
-    verts = np.unique(tp.face_vertices[corners[0]])
-    rest = turned_corners(reference, reference.vertices, reference.vertex_normals, faces, corners)[0]
-    bad = _bad_faces(reference, state, new_state, faces, corners, verts, rest)
+    home_f, home_c = home_locations(reference)
+    rest = turned_corners(reference, reference.vertices, home_f, home_c, faces)[0]
+    bad = _bad_faces(reference, state, new_state, faces, corners, rest)
     t = np.ones(act.size)
     changed = np.zeros(act.size, bool)
     if bad.size == 0:
@@ -402,7 +437,7 @@ def _guarded(reference, state, space, targets, dp, back, new_state):
         dp[i] = new - np.einsum("ij,ij->i", new, n)[:, None] * n
         changed[i] = True
         back, new_state = _step(reference, state, space, targets, dp, t)
-        bad = _bad_faces(reference, state, new_state, faces, corners, verts, rest)
+        bad = _bad_faces(reference, state, new_state, faces, corners, rest)
         if bad.size == 0:
             return back, new_state, dp, changed
     smallest = 0.5 ** GUARD_HALVINGS
@@ -423,7 +458,7 @@ def _guarded(reference, state, space, targets, dp, back, new_state):
         t[i] = np.where(t[i] > smallest, t[i] * 0.5, 0.0)
         changed[i] = True
         back, new_state = _step(reference, state, space, targets, dp, t)
-        bad = _bad_faces(reference, state, new_state, faces, corners, verts, rest)
+        bad = _bad_faces(reference, state, new_state, faces, corners, rest)
         if bad.size == 0:
             break
     return back, new_state, dp * t[:, None], changed
