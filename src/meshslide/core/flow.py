@@ -50,7 +50,7 @@ from .._jit import kernel, threads_for
 from .charts import CHARTS
 from .falloff import falloff_slope
 from .space import MAX_WALK_FACES, STATUS_OK, DeformationSpace, Handle, SlideResult
-from .strokes import AUTO_STEP_EDGES, _state_after, _take_back, home_locations
+from .strokes import AUTO_STEP_EDGES, _state_after, _take_back, home_locations, reproject
 from .trace import _corner_weights, trace_steps
 
 __all__ = ["flow", "weights_field", "flow_steps", "turned_corners", "STEP_SLOPE", "MAX_FLOW_STEPS", "GUARD_HALVINGS",
@@ -73,8 +73,8 @@ MAX_FLOW_STEPS = 96
 # round where their landing face's corners lie: a step moves a vertex by a fraction of
 # its region, and two rings (what a whole stroke needs) were a third of a step's cost.
 TAKE_BACK_RINGS = 1
-# The guard's rounds of smoothing the step field where a face would turn over.
-GUARD_SMOOTHINGS = 8
+# The guard's rounds of moving the faces that would turn over as patches.
+GUARD_PATCHES = 8
 # The line search on a guarded vertex's step: halved this many times, then no step.
 GUARD_HALVINGS = 4
 # A corner triangle counts as reflex below this fraction of its area on the input mesh: a
@@ -382,17 +382,63 @@ def _bad_faces(reference, before, after, faces, corners, rest):
     return faces[bad]
 
 
-def _guarded(reference, state, space, targets, dp, back, new_state):
-    """The guard of one step: where it would turn a face over, first the step field is
-    smoothed there, then the steps are taken back by halves, down to none.
+def _patches(corner_vertex, owner, n_faces):
+    """The connected patches of some faces (faces meet at a vertex): their distinct
+    vertices, sorted (``members``), and the patch each belongs to (``label``, 0 ..)."""
+    members, cv = np.unique(corner_vertex, return_inverse=True)
+    label = np.arange(members.size)
+    while True:
+        face_label = np.full(n_faces, members.size)
+        np.minimum.at(face_label, owner, label[cv])
+        new = label.copy()
+        np.minimum.at(new, cv, face_label[owner])
+        if np.array_equal(new, label):
+            break
+        label = new
+    return np.unique(label, return_inverse=True)[1], members
 
-    Smoothing: each moving corner of a face the step turns over (not a handle, not on a
-    boundary) takes the mean of the steps of the faces round it, in its tangent plane, up
-    to ``GUARD_SMOOTHINGS`` times.  A patch whose vertices all take the same step moves
-    as a whole, so this mends a fold where the field varies too fast at the faces' scale
-    (a face already thin from the flow's compression, a carried basis that turns fast)
-    without stopping the vertices, and the handle's neighbours keep moving with it.  Then
-    the line search: the steps of the vertices of every face still turned over are
+
+def _move_patches(reference, state, new_state, act, local, is_handle, fixed, patch):
+    """The state with every patch of faces moved as one: its vertices (not on a boundary)
+    translated in space by the mean of their traced moves (a vertex outside the region
+    counts as still; a handle's move where the patch holds one) and put back on the
+    reference at the closest point near where the patch's moves landed.  Returns the new
+    state and the region's (local) ids it moved."""
+    P = state[0]
+    pf = np.flatnonzero(patch)
+    pc, powner = face_corners(reference, pf)
+    label, members = _patches(reference.topology.face_vertices[pc], powner, pf.size)
+    i = local[members]
+    inside = i >= 0
+    move = new_state[0][members] - P[members]
+    move[~inside] = 0.0
+    n_patch = label.max(initial=-1) + 1
+    mean = np.stack([np.bincount(label, move[:, k], n_patch) for k in range(3)], axis=1)
+    mean /= np.bincount(label, minlength=n_patch)[:, None]
+    hp = inside & is_handle[np.maximum(i, 0)]
+    mean[label[hp]] = move[hp]
+    go = inside & ~fixed[np.maximum(i, 0)]
+    v = members[go]
+    X = P[v] + mean[label[go]]
+    # Seeds: where the vertex lies now, and where its own traced move landed.
+    seeds = np.stack([state[1][v], new_state[1][v]], axis=1).reshape(-1)
+    face, coords, _ = reproject(reference, X, np.arange(0, 2 * v.size + 1, 2), seeds, 2)
+    return _state_after(new_state, v, reference.evaluate(face, coords), face, coords), i[go]
+
+
+def _guarded(reference, state, space, targets, dp, back, new_state):
+    """The guard of one step: where it would turn a face over, the faces that turn move
+    as patches, then the steps are taken back by halves, down to none.
+
+    Patches: the faces the step turns over, joined where they meet, each move as one
+    piece, translated in space by the mean of their vertices' traced moves (a handle's,
+    where a patch holds one) and put back on the surface; the faces that then turn over
+    join the patches, up to ``GUARD_PATCHES`` times.  A small patch moving as one does not
+    fold, so this mends a fold where the field varies too fast at the faces' scale: a
+    sliver (the koala's: its corners' traced moves of 0.83 edges differ by 0.1 edge, its
+    height is 0.07 of its longest edge), a face thin from the flow's compression in front
+    of the handle (which the patch then pushes along), a carried basis that turns fast.
+    Then the line search: the steps of the vertices of every face still turned over are
     halved, ``GUARD_HALVINGS`` times, then set to none (those vertices keep their place
     exactly).  The handles give way last: a face is first mended by its other corners, so
     that the region's path stays the handle's.
@@ -415,31 +461,25 @@ def _guarded(reference, state, space, targets, dp, back, new_state):
     local[act] = np.arange(act.size)
     is_handle = np.zeros(act.size, bool)
     is_handle[local[np.asarray(space.handles)]] = True
-    fixed = is_handle | tp.boundary_vertex[act]
-    dp = dp.copy()
-    cv = tp.face_vertices[corners[0]]
-    owner = corners[1]
-    sizes = np.bincount(owner, minlength=faces.size).astype(np.float64)
-    valence = np.bincount(cv, minlength=reference.n_vertices).astype(np.float64)
-    normals = space._N[act]
-    for _ in range(GUARD_SMOOTHINGS):
-        i = local[tp.face_vertices[face_corners(reference, bad)[0]]]
-        i = np.unique(i[i >= 0])
-        i = i[~fixed[i]]
-        if i.size == 0:
-            break
-        full = np.zeros((reference.n_vertices, 3))
-        full[act] = dp
-        face_mean = np.stack([np.bincount(owner, full[cv, k], faces.size) for k in range(3)], axis=1) / sizes[:, None]
-        ring = np.stack([np.bincount(cv, face_mean[owner, k], reference.n_vertices) for k in range(3)], axis=1)
-        new = ring[act[i]] / valence[act[i], None]
-        n = normals[i]
-        dp[i] = new - np.einsum("ij,ij->i", new, n)[:, None] * n
-        changed[i] = True
-        back, new_state = _step(reference, state, space, targets, dp, t)
-        bad = _bad_faces(reference, state, new_state, faces, corners, rest)
+    fixed = tp.boundary_vertex[act]
+    traced = new_state
+    patch = np.zeros(reference.n_faces, bool)
+    for _ in range(GUARD_PATCHES):
+        before = patch.sum()
+        patch[bad] = True
+        if patch.sum() == before:
+            break  # the patches as they are did not mend these faces: the line search must
+        moved_state, moved = _move_patches(reference, state, traced, act, local, is_handle, fixed, patch)
+        bad = _bad_faces(reference, state, moved_state, faces, corners, rest)
         if bad.size == 0:
-            return back, new_state, dp, changed
+            changed[moved] = True
+            P = moved_state[0]
+            step = dp.copy()
+            step[moved] = P[act[moved]] - state[0][act[moved]]  # as a chord: the patch's translation
+            res = SlideResult(P[act], act, moved_state[1][act], moved_state[2][act], space.falloff, step,
+                              back.status, back.walked, reference, base=state[0])
+            return res, moved_state, step, changed
+    bad = _bad_faces(reference, state, traced, faces, corners, rest)
     smallest = 0.5 ** GUARD_HALVINGS
     # Each round takes back at least one vertex's step, and a face whose moving corners
     # all keep their place is as it was, so the rounds end; the bound is a backstop.
