@@ -73,6 +73,8 @@ MAX_FLOW_STEPS = 96
 # round where their landing face's corners lie: a step moves a vertex by a fraction of
 # its region, and two rings (what a whole stroke needs) were a third of a step's cost.
 TAKE_BACK_RINGS = 1
+# The line search's rounds before a step is given up (not taken at all).
+GUARD_ROUNDS = 24
 # The guard's rounds of moving the faces that would turn over as patches.
 GUARD_PATCHES = 8
 # The line search on a guarded vertex's step: halved this many times, then no step.
@@ -482,8 +484,11 @@ def _guarded(reference, state, space, targets, dp, back, new_state):
     bad = _bad_faces(reference, state, traced, faces, corners, rest)
     smallest = 0.5 ** GUARD_HALVINGS
     # Each round takes back at least one vertex's step, and a face whose moving corners
-    # all keep their place is as it was, so the rounds end; the bound is a backstop.
-    for _ in range((GUARD_HALVINGS + 1) * act.size):
+    # all keep their place is as it was, so the rounds would end; but each held vertex
+    # can turn the faces of its moving neighbours, and on the koala the rounds ran into
+    # the thousands (12 s for one slide).  After GUARD_ROUNDS the step is not taken at
+    # all: nothing moves, nothing turns, and the next step tries again from there.
+    for _ in range(GUARD_ROUNDS):
         bad_corners, bad_owner = face_corners(reference, bad)
         i = local[tp.face_vertices[bad_corners]]
         live = (i >= 0) & (t[np.maximum(i, 0)] > 0)
@@ -501,6 +506,10 @@ def _guarded(reference, state, space, targets, dp, back, new_state):
         bad = _bad_faces(reference, state, new_state, faces, corners, rest)
         if bad.size == 0:
             break
+    else:
+        t[:] = 0.0
+        changed[:] = True
+        back, new_state = _step(reference, state, space, targets, dp, t)
     return back, new_state, dp * t[:, None], changed
 
 

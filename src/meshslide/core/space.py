@@ -130,8 +130,9 @@ class SlideResult:
             ``surface_distance``: the largest distance of a moved vertex from the face of
             the input mesh it is mapped to (rounding only: every moved vertex is
             evaluated on an input face); ``flipped_faces``: (k,) ids of faces whose
-            orientation turned over (a fold: the slid face's normal points against the
-            surface where its corners now lie); ``stalled`` / ``on_boundary``: counts of
+            orientation turned over (a fold: the slid face's vector area points against
+            the sum of the surface's normals where its corners now lie, the vertex
+            normals interpolated there); ``stalled`` / ``on_boundary``: counts of
             those statuses; ``held_back``: (h,) ids of the vertices a fold-free slide's
             guard held back (empty for the paper's slide).
         """
@@ -143,9 +144,15 @@ class SlideResult:
         t = m.topology
         faces = np.unique(t.corner_face[touched[t.face_vertices]])
         after = m.with_positions(self.positions).face_vector_areas[faces]
-        # The surface's normal where each corner now lies: its landing face's, or its own.
+        # The surface's normal where each corner now lies: the vertex normals interpolated
+        # at its landing point (continuous as a point crosses from face to face; a landing
+        # face's own normal is ill-defined for a point on an edge, and on the koala's rough
+        # triangles it differs from its neighbours' by tens of degrees), or its own.
+        from ..mesh.evaluate import corner_weights
+
         landing = m.vertex_normals.copy()
-        landing[self.active] = m.face_normals[self.face]
+        w, ids = corner_weights(t.face_offsets, self.face, self.face_coords, int(t.max_face_size))
+        landing[self.active] = np.einsum("nj,njk->nk", w, m.vertex_normals[t.face_vertices[np.maximum(ids, 0)]])
         corner_n = landing[t.face_vertices]
         sums = np.add.reduceat(corner_n, t.face_offsets[:-1], axis=0)[faces] if faces.size else np.zeros((0, 3))
         flipped = faces[np.einsum("ij,ij->i", after, sums) <= 0.0]
