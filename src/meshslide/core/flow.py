@@ -282,20 +282,33 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
     dsum = np.zeros((V, 3))
     status = np.zeros(V, np.int8)
     walked = np.zeros(V, np.int32)
-    for j in range(k):
+    full = np.linalg.norm(step, axis=1)
+    left = full * k  # what each handle has still to travel
+    j = 0
+    while j < k or (guard and j < k + max(k, 1) and np.any(left > 1e-9 * full * k)):
+        # A step the guard held back leaves its handle short; the flow takes more steps
+        # (up to as many again) until every handle has travelled the whole way.
         if j:
             space = DeformationSpace.from_handles(reference.with_positions(state[0]),
                                                   _step_handles(reference, state, handles), **options)
             n_now = space._N[hv]
             step = np.stack([_min_rotate(step[i], n_prev[i], n_now[i]) for i in range(hv.size)])
             n_prev = n_now.copy()
+        j += 1
+        length = np.linalg.norm(step, axis=1)
+        want = np.minimum(full, np.maximum(left, 0.0))
+        step = step * np.where(length > 0, want / np.maximum(length, 1e-300), 0.0)[:, None]
         act = space.active
         targets, dp = space._targets(step)
         t = np.ones(act.size)
         back, new_state = _step(reference, state, space, targets, dp, t)
+        hl = np.searchsorted(act, hv)
+        planned = np.linalg.norm(dp[hl], axis=1)
         if guard:
             back, new_state, dp, changed = _guarded(reference, state, space, targets, dp, back, new_state)
             held[act[changed]] = True
+        taken = np.where(planned > 0, np.linalg.norm(dp[hl], axis=1) / np.maximum(planned, 1e-300), 1.0)
+        left -= taken * want
         ever[act] = True
         fall[act] = np.maximum(fall[act], space.falloff)
         dsum[act] += dp
