@@ -1,0 +1,532 @@
+"""The fold-free slide: the paper's construction as a flow over the surface.
+
+The paper's map sends each active vertex ``x`` to ``exp_x(f(|x - P0| / r) · T(d))`` in one
+jump.  It is one-to-one only while ``|d| · max|f'| / r < 1`` (``|d| < r / 1.5`` for the
+cubic falloff): beyond that the vertices near the handle overtake those ahead of them
+and the faces between turn over.  The *flow* of the same construction moves the handle
+along the paper's slide of the handle (the geodesic from ``P0`` with velocity ``d``) and,
+at every moment ``s``, every point with the velocity ``f(dist(x, H(s)) / r) · T(H'(s))``:
+the falloff round the handle's *current* place, the handle's velocity carried to ``x``
+as the region basis is carried.  The flow of a smooth tangent field is one-to-one at
+every time, so it does not fold at any ``|d|``; as ``|d| → 0`` it agrees with the paper's
+slide to first order, and the handle lands where the paper's slide puts it.
+
+Numerically (:func:`flow`): the flow is taken in sub-steps, each a paper's slide
+(:class:`~meshslide.core.space.DeformationSpace`) of the handle's step on the current
+positions, small enough to be one-to-one (``|step| · slope <= STEP_SLOPE``, the slope the
+falloff's steepest over the radius, or the painted map's steepest over an edge), and
+each step's landing points taken back onto the input surface through the sliding map
+as :class:`~meshslide.core.strokes.Strokes` does, so no step drifts off it.  The handle's
+step is carried from one step to the next by the minimal rotation between the handle's
+normals: the discrete parallel transport of its velocity, so its path is the surface's
+straightest.  With painted weights, the weight at a vertex is the painted map
+interpolated where the vertex lies on the input surface (the map is a field on the
+surface, not a label on the vertex), so the field, and its flow, stay smooth.
+
+A mesh cannot always follow the smooth flow: at the region's rim a face with one corner
+inside and moving and the others outside and still is compressed along the motion, and
+on a face of height ratio 0.1 the moving corner crosses the opposite edge whatever the
+step.  Where the carried basis turns fast (the region wraps round a tight feature:
+shortest geodesics to neighbouring vertices pass either side of it and carry the frame
+up to 180° apart), neighbouring vertices move apart.  So every step is guarded
+(:func:`turned_corners`): a step that would turn a corner of a face over (its corner
+triangle's orientation against the surface where that corner lies, or the face's as
+``SlideResult.quality`` measures it) is taken back by halves for the vertices of that face
+(a line search on each vertex's step, as injectivity-preserving parameterizations do),
+down to no step at all; those vertices are *held back* and reported
+(``SlideResult.held``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from ..mesh import Mesh
+from ..mesh.evaluate import corner_weights
+from .._jit import kernel, threads_for
+from .charts import CHARTS
+from .falloff import falloff_slope
+from .space import MAX_WALK_FACES, STATUS_OK, DeformationSpace, Handle, SlideResult
+from .strokes import AUTO_STEP_EDGES, _state_after, _take_back, home_locations, reproject
+from .trace import _corner_weights, trace_steps
+
+__all__ = ["flow", "weights_field", "flow_steps", "turned_corners", "STEP_SLOPE", "MAX_FLOW_STEPS", "GUARD_HALVINGS",
+           "KEEP_CORNER_AREA"]
+
+# A sub-step moves the handle by at most STEP_SLOPE / slope: half of what would make the
+# step's own map fold on a plane (slope · |step| < 1), so every step is well inside the
+# one-to-one range and the landing points' chart walks stay short.
+STEP_SLOPE = 0.5
+# Beyond a travel of TRAVEL_SLOPE / slope (2 r for the cubic) the steps get shorter as the
+# travel grows: the flow is a snowplow, the points ahead of the handle approach it (as
+# r² / 3s on a plane), and steps of r / 3 that follow it to 3 r leave a face of a plane
+# grid at zero area by 4 r (with steps shorter in proportion to the travel: 1.3 % of its
+# area at 5 r, where 120 steps give 1.5 %).
+TRAVEL_SLOPE = 3.0
+# A slide of up to 96 sub-steps: a constant falloff (a rigid slide of the ball) has no
+# finite slope, and the guard, not the step count, keeps its rim from folding.
+MAX_FLOW_STEPS = 96
+# A step's landing points are taken back to the input surface searched one ring of faces
+# round where their landing face's corners lie: a step moves a vertex by a fraction of
+# its region, and two rings (what a whole stroke needs) were a third of a step's cost.
+TAKE_BACK_RINGS = 1
+# The line search's rounds before a step is given up (not taken at all).
+GUARD_ROUNDS = 24
+# The guard's rounds of moving the faces that would turn over as patches.
+GUARD_PATCHES = 8
+# The line search on a guarded vertex's step: halved this many times, then no step.
+GUARD_HALVINGS = 4
+# A corner triangle counts as reflex below this fraction of its area on the input mesh: a
+# corner at zero area would turn over at the next step.
+KEEP_CORNER_AREA = 0.001
+
+
+@kernel
+def _fan_faces(vertex_offsets, vertex_corners, corner_face, verts, n_faces):
+    """The faces round ``verts``, sorted, each once."""
+    mark = np.zeros(n_faces, np.bool_)
+    m = 0
+    for v in verts:
+        for k in range(vertex_offsets[v], vertex_offsets[v + 1]):
+            f = corner_face[vertex_corners[k]]
+            if not mark[f]:
+                mark[f] = True
+                m += 1
+    out = np.empty(m, np.int64)
+    j = 0
+    for f in range(n_faces):
+        if mark[f]:
+            out[j] = f
+            j += 1
+    return out
+
+
+@kernel
+def _orientations(P, N, face_offsets, face_vertices, next_corner, prev_corner, vface, vcoords, faces, max_face):
+    """Each face's vector area (Newell) against the sum of the surface's normals where its
+    corners lie (``N`` interpolated at ``(vface, vcoords)``), (F,), and each of its corner
+    triangles against that sum, (C,) in the faces' corner order."""
+    F = faces.size
+    C = 0
+    for j in range(F):
+        C += face_offsets[faces[j] + 1] - face_offsets[faces[j]]
+    corner = np.empty(C)
+    area = np.empty(F)
+    w = np.empty(max_face)
+    o = 0
+    for j in range(F):
+        f = faces[j]
+        s = face_offsets[f]
+        n = face_offsets[f + 1] - s
+        nx = ny = nz = 0.0
+        ax = ay = az = 0.0
+        for c in range(s, s + n):
+            v = face_vertices[c]
+            g = vface[v]
+            gs = face_offsets[g]
+            gn = face_offsets[g + 1] - gs
+            _corner_weights(gn, vcoords[v, 0], vcoords[v, 1], w)
+            for k in range(gn):
+                u = face_vertices[gs + k]
+                nx += w[k] * N[u, 0]
+                ny += w[k] * N[u, 1]
+                nz += w[k] * N[u, 2]
+            b = face_vertices[next_corner[c]]
+            ax += 0.5 * (P[v, 1] * P[b, 2] - P[v, 2] * P[b, 1])
+            ay += 0.5 * (P[v, 2] * P[b, 0] - P[v, 0] * P[b, 2])
+            az += 0.5 * (P[v, 0] * P[b, 1] - P[v, 1] * P[b, 0])
+        area[j] = ax * nx + ay * ny + az * nz
+        for c in range(s, s + n):
+            v = face_vertices[c]
+            b = face_vertices[next_corner[c]]
+            a = face_vertices[prev_corner[c]]
+            ex, ey, ez = P[b, 0] - P[v, 0], P[b, 1] - P[v, 1], P[b, 2] - P[v, 2]
+            fx, fy, fz = P[a, 0] - P[v, 0], P[a, 1] - P[v, 1], P[a, 2] - P[v, 2]
+            corner[o] = (ey * fz - ez * fy) * nx + (ez * fx - ex * fz) * ny + (ex * fy - ey * fx) * nz
+            o += 1
+    return corner, area
+
+
+def weights_field(reference: Mesh, weights: np.ndarray, face: np.ndarray, coords: np.ndarray) -> np.ndarray:
+    """The painted map (a per-vertex field on the reference) at each vertex's place on it."""
+    t = reference.topology
+    live = face >= 0
+    out = np.asarray(weights, dtype=np.float64).copy()
+    w, ids = corner_weights(t.face_offsets, face[live], coords[live], int(t.max_face_size))
+    vals = np.where(ids >= 0, out[t.face_vertices[np.maximum(ids, 0)]], 0.0)
+    out[live] = np.clip(np.einsum("nj,nj->n", w, vals), 0.0, 1.0)
+    return out
+
+
+def _slope(reference: Mesh, h: Handle) -> float:
+    """The steepest change of a handle's field per unit length: the falloff's over its
+    radius, or the painted map's over the edges of the region."""
+    if h.weights is None:
+        return falloff_slope(h.falloff) / float(h.radius)
+    w = np.asarray(h.weights, dtype=np.float64)
+    t = reference.topology
+    a = t.face_vertices
+    b = t.face_vertices[t.next_corner]
+    dw = np.abs(w[a] - w[b])
+    live = dw > 0
+    if not live.any():
+        return 0.0
+    P = reference.vertices
+    length = np.linalg.norm(P[a[live]] - P[b[live]], axis=1)
+    return float(np.max(dw[live] / np.maximum(length, 1e-300)))
+
+
+def flow_steps(space: DeformationSpace, d: np.ndarray, handles: Sequence[Handle], minimum: int = 1) -> int:
+    """The number of sub-steps for the flow of ``space`` by ``d`` ((H, 3)): each one-to-one
+    with room to spare (``|step| · slope <= STEP_SLOPE``, shorter in proportion to the travel
+    beyond ``TRAVEL_SLOPE / slope``) and at most ``AUTO_STEP_EDGES`` of the region's edges
+    long, and at least ``minimum``."""
+    N = space._N
+    need = float(minimum)
+    ring = np.hypot(space.chart_uv[:, 0], space.chart_uv[:, 1])
+    edge = float(ring[ring > 0].mean()) if np.any(ring > 0) else 0.0
+    for k, h in enumerate(handles):
+        n = N[space.handles[k]]
+        length = float(np.linalg.norm(d[k] - (d[k] @ n) * n))
+        slope = _slope(space.mesh, h)
+        if math.isfinite(slope) and slope > 0:
+            need = max(need, length * slope / STEP_SLOPE * max(1.0, length * slope / TRAVEL_SLOPE))
+        if edge > 0:
+            need = max(need, length / (AUTO_STEP_EDGES * edge))
+    return int(min(max(minimum, math.ceil(need - 1e-9)), max(MAX_FLOW_STEPS, minimum)))
+
+
+def face_corners(reference: Mesh, faces: np.ndarray):
+    """The corners of ``faces`` in order, (c,), and the index into ``faces`` of each."""
+    t = reference.topology
+    lo = t.face_offsets[faces]
+    sizes = t.face_offsets[faces + 1] - lo
+    owner = np.repeat(np.arange(faces.size), sizes)
+    corners = np.repeat(lo, sizes) + (np.arange(int(sizes.sum())) - np.repeat(np.cumsum(sizes) - sizes, sizes))
+    return corners, owner
+
+
+def turned_corners(reference: Mesh, P: np.ndarray, face: np.ndarray, coords: np.ndarray, faces: np.ndarray):
+    """The orientation of every corner triangle and of each of ``faces`` at positions ``P``.
+
+    Returns ``(corner, face)``: (c,) the corners' ``(next - v) × (prev - v)`` against their
+    face's normal, in the faces' corner order (:func:`face_corners`), and (F,) each face's
+    vector area against that normal (``<= 0`` is a fold, as ``SlideResult.quality`` tests).
+    The face's normal is the sum of the surface's normals where its corners lie: the
+    reference's vertex normals interpolated at each vertex's ``(face, coords)``, continuous
+    as a vertex crosses from face to face (a vertex at home has its own normal).  Each
+    corner is taken against its face's normal, not its own: where the surface turns
+    sharply within a face (Spot's horns: 77° between the corners' normals), a corner's
+    own normal lies nearly in its corner triangle's plane, and a sound step of a vertex
+    to the next face would read as a turn.
+    """
+    t = reference.topology
+    return _orientations(P, reference.vertex_normals, t.face_offsets, t.face_vertices, t.next_corner, t.prev_corner,
+                         face, coords, np.ascontiguousarray(faces, dtype=np.int64), int(t.max_face_size))
+
+
+def _touched_faces(reference: Mesh, vertices: np.ndarray) -> np.ndarray:
+    t = reference.topology
+    return _fan_faces(t.vertex_offsets, t.vertex_corners, t.corner_face, np.ascontiguousarray(vertices, np.int64),
+                      reference.n_faces)
+
+
+def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, steps: int | None = None,
+         first: DeformationSpace | None = None, guard: bool = True):
+    """The fold-free slide of ``handles`` by ``d`` ((H, 3)) from ``state``, on ``reference``.
+
+    Parameters
+    ----------
+    reference : Mesh
+        The input surface: every position stays on it.
+    state : (P, face, face_coords)
+        Where the vertices are ((V, 3)) and their places on ``reference`` ((V,), (V, 2)).
+    handles : sequence of Handle
+        The handles with their radius, falloff or painted weights (a field on the reference).
+    d : (H, 3) float64
+        Each handle's displacement (its part in the handle's tangent plane counts).
+    options : dict
+        ``chart``, ``transport``, ``region``, ``boundary`` for each step's space.
+    steps : int, optional
+        The least number of sub-steps (the count is automatic, :func:`flow_steps`).
+    first : DeformationSpace, optional
+        The space of the first step, already built on ``P`` (a brush's mouse-down).
+    guard : bool
+        Hold back the vertices whose step would turn a face over (default).
+
+    Returns
+    -------
+    result : SlideResult
+        Relative to ``reference``: ``active`` every vertex any step moved, ``falloff`` the
+        largest it had, ``displacement`` the sum of its steps, ``held`` the vertices the
+        guard held back at some step.
+    state : the new ``(P, face, face_coords)``.
+    """
+    handles = list(handles)
+    P0 = state[0]
+    mesh = reference.with_positions(P0) if first is None else first.mesh
+    space = first if first is not None else DeformationSpace.from_handles(mesh, _step_handles(reference, state, handles),
+                                                                         **options)
+    hv = np.asarray(space.handles, dtype=np.int64)
+    n_prev = space._N[hv].copy()
+    step = np.asarray(d, dtype=np.float64) - np.einsum("hj,hj->h", d, n_prev)[:, None] * n_prev
+    k = flow_steps(space, step, handles, 1 if steps is None else int(steps))
+    step = step / k
+    V = reference.n_vertices
+    ever = np.zeros(V, bool)
+    held = np.zeros(V, bool)
+    fall = np.zeros(V)
+    dsum = np.zeros((V, 3))
+    status = np.zeros(V, np.int8)
+    walked = np.zeros(V, np.int32)
+    full = np.linalg.norm(step, axis=1)
+    left = full * k  # what each handle has still to travel
+    j = 0
+    while j < k or (guard and j < k + max(k, 1) and np.any(left > 1e-9 * full * k)):
+        # A step the guard held back leaves its handle short; the flow takes more steps
+        # (up to as many again) until every handle has travelled the whole way.
+        if j:
+            space = DeformationSpace.from_handles(reference.with_positions(state[0]),
+                                                  _step_handles(reference, state, handles), **options)
+            n_now = space._N[hv]
+            step = np.stack([_min_rotate(step[i], n_prev[i], n_now[i]) for i in range(hv.size)])
+            n_prev = n_now.copy()
+        j += 1
+        length = np.linalg.norm(step, axis=1)
+        want = np.minimum(full, np.maximum(left, 0.0))
+        step = step * np.where(length > 0, want / np.maximum(length, 1e-300), 0.0)[:, None]
+        act = space.active
+        targets, dp = space._targets(step)
+        t = np.ones(act.size)
+        back, new_state = _step(reference, state, space, targets, dp, t)
+        hl = np.searchsorted(act, hv)
+        planned = np.linalg.norm(dp[hl], axis=1)
+        if guard:
+            back, new_state, dp, changed = _guarded(reference, state, space, targets, dp, back, new_state)
+            held[act[changed]] = True
+        taken = np.where(planned > 0, np.linalg.norm(dp[hl], axis=1) / np.maximum(planned, 1e-300), 1.0)
+        left -= taken * want
+        ever[act] = True
+        fall[act] = np.maximum(fall[act], space.falloff)
+        dsum[act] += dp
+        status[act] = np.maximum(status[act], back.status)
+        walked[act] += back.walked
+        state = new_state
+    active = np.flatnonzero(ever)
+    P, face, coords = state
+    base = None if P0 is reference.vertices else P0
+    out = SlideResult(P[active], active, face[active], coords[active], fall[active], dsum[active], status[active],
+                      walked[active], reference, base=base, held=np.flatnonzero(held))
+    return out, state
+
+
+def _step(reference, state, space, targets, dp, t):
+    """One sub-step of the vertices of ``space`` by ``t`` (A,) of their displacements, on
+    the reference: each traced from where it lies (:mod:`~meshslide.core.trace`, about a
+    microsecond a vertex), the boundary's vertices and any whose trace did not finish by
+    the space's own slide taken back onto the reference (which moves them along their
+    boundary, or stops or slides them as ``boundary=`` says).  Returns the step's result
+    relative to the reference and the new state; a vertex with ``t == 0`` keeps its place
+    exactly."""
+    act = space.active
+    P, home_f, home_c = state
+    tp = reference.topology
+    step = dp * t[:, None]
+    with threads_for(act.size, 1e-6, 1):
+        face, coords, status, crossed = trace_steps(
+            reference.vertices, reference.vertex_normals, tp.face_offsets, tp.face_vertices, tp.corner_face,
+            tp.next_corner, tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, tp.max_face_size,
+            np.ascontiguousarray(home_f[act]), np.ascontiguousarray(home_c[act]), np.ascontiguousarray(space._N[act]),
+            np.ascontiguousarray(step), 1, CHARTS[space.chart], MAX_WALK_FACES)
+    edge = tp.boundary_vertex[act] | (status != STATUS_OK)
+    if edge.any():
+        whole, _ = _take_back(reference, state, space._locate(np.ascontiguousarray(targets * t[:, None]), step),
+                              TAKE_BACK_RINGS)
+        face[edge] = whole.face[edge]
+        coords[edge] = whole.face_coords[edge]
+        status[edge] = whole.status[edge]
+    still = t == 0.0
+    face[still] = home_f[act[still]]
+    coords[still] = home_c[act[still]]
+    moved = reference.evaluate(face, coords)
+    moved[still] = P[act[still]]
+    res = SlideResult(moved, act, face, coords, space.falloff, step, status, crossed, reference, base=P)
+    return res, _state_after(state, act, moved, face, coords)
+
+
+def _step_handles(reference: Mesh, state, handles: Sequence[Handle]):
+    """The handles of one step: painted weights read where the vertices now lie."""
+    out = []
+    for h in handles:
+        if h.weights is None:
+            out.append(h)
+        else:
+            out.append(Handle(h.vertex, h.radius, h.falloff, weights_field(reference, h.weights, state[1], state[2])))
+    return out
+
+
+def _min_rotate(a, n1, n2):
+    """``a`` turned by the minimal rotation taking unit ``n1`` to ``n2``."""
+    c = float(n1 @ n2)
+    if c <= -1.0 + 1e-12:
+        return a
+    v = np.cross(n1, n2)
+    return a + np.cross(v, a) + np.cross(v, np.cross(v, a)) / (1.0 + c)
+
+
+def _bad_faces(reference, before, after, faces, corners, rest):
+    """Faces among ``faces`` (corners ``corners``, :func:`face_corners`) that the step from the
+    state ``before`` to ``after`` turned over; ``rest`` their corners' orientations on the input."""
+    cb, fb = turned_corners(reference, before[0], before[1], before[2], faces)
+    ca, fa = turned_corners(reference, after[0], after[1], after[2], faces)
+    owner = corners[1]
+    floor = KEEP_CORNER_AREA * np.abs(rest)
+    # A face stays a simple polygon the right way up: of an n-gon's corners at most n - 3
+    # may be reflex (at or below their floor): none of a triangle's, one of a quad's (a
+    # dart; two make a bow tie, one corner past the opposite side).  The flow's own
+    # compression round the handle makes quads of a real mesh reflex at one corner (Spot,
+    # |d| = 2 r: 19 to 29 corners, the same with 24 or 48 steps), so a reflex corner is
+    # no fold; a face already worse (from a paper's slide) may not get worse.
+    n = np.bincount(owner, minlength=faces.size)
+    low_b = np.bincount(owner, cb <= floor, faces.size)
+    low_a = np.bincount(owner, ca <= floor, faces.size)
+    bad = (low_a > np.maximum(n - 3, low_b)) | ((fa <= 0) & (fa < fb))
+    return faces[bad]
+
+
+def _patches(corner_vertex, owner, n_faces):
+    """The connected patches of some faces (faces meet at a vertex): their distinct
+    vertices, sorted (``members``), and the patch each belongs to (``label``, 0 ..)."""
+    members, cv = np.unique(corner_vertex, return_inverse=True)
+    label = np.arange(members.size)
+    while True:
+        face_label = np.full(n_faces, members.size)
+        np.minimum.at(face_label, owner, label[cv])
+        new = label.copy()
+        np.minimum.at(new, cv, face_label[owner])
+        if np.array_equal(new, label):
+            break
+        label = new
+    return np.unique(label, return_inverse=True)[1], members
+
+
+def _move_patches(reference, state, new_state, act, local, is_handle, fixed, patch):
+    """The state with every patch of faces moved as one: its vertices (not on a boundary)
+    translated in space by the mean of their traced moves (a vertex outside the region
+    counts as still; a handle's move where the patch holds one) and put back on the
+    reference at the closest point near where the patch's moves landed.  Returns the new
+    state and the region's (local) ids it moved."""
+    P = state[0]
+    pf = np.flatnonzero(patch)
+    pc, powner = face_corners(reference, pf)
+    label, members = _patches(reference.topology.face_vertices[pc], powner, pf.size)
+    i = local[members]
+    inside = i >= 0
+    move = new_state[0][members] - P[members]
+    move[~inside] = 0.0
+    n_patch = label.max(initial=-1) + 1
+    mean = np.stack([np.bincount(label, move[:, k], n_patch) for k in range(3)], axis=1)
+    mean /= np.bincount(label, minlength=n_patch)[:, None]
+    hp = inside & is_handle[np.maximum(i, 0)]
+    mean[label[hp]] = move[hp]
+    go = inside & ~fixed[np.maximum(i, 0)]
+    v = members[go]
+    X = P[v] + mean[label[go]]
+    # Seeds: where the vertex lies now, and where its own traced move landed.
+    seeds = np.stack([state[1][v], new_state[1][v]], axis=1).reshape(-1)
+    face, coords, _ = reproject(reference, X, np.arange(0, 2 * v.size + 1, 2), seeds, 2)
+    return _state_after(new_state, v, reference.evaluate(face, coords), face, coords), i[go]
+
+
+def _guarded(reference, state, space, targets, dp, back, new_state):
+    """The guard of one step: where it would turn a face over, the faces that turn move
+    as patches, then the steps are taken back by halves, down to none.
+
+    Patches: the faces the step turns over, joined where they meet, each move as one
+    piece, translated in space by the mean of their vertices' traced moves (a handle's,
+    where a patch holds one) and put back on the surface; the faces that then turn over
+    join the patches, up to ``GUARD_PATCHES`` times.  A small patch moving as one does not
+    fold, so this mends a fold where the field varies too fast at the faces' scale: a
+    sliver (the koala's: its corners' traced moves of 0.83 edges differ by 0.1 edge, its
+    height is 0.07 of its longest edge), a face thin from the flow's compression in front
+    of the handle (which the patch then pushes along), a carried basis that turns fast.
+    Then the line search: the steps of the vertices of every face still turned over are
+    halved, ``GUARD_HALVINGS`` times, then set to none (those vertices keep their place
+    exactly).  The handles give way last: a face is first mended by its other corners, so
+    that the region's path stays the handle's.
+
+    Returns the step's result and state, the (A, 3) steps taken and which vertices the
+    guard changed.
+    """
+    act = space.active
+    tp = reference.topology
+    faces = _touched_faces(reference, act)
+    corners = face_corners(reference, faces)
+    home_f, home_c = home_locations(reference)
+    rest = turned_corners(reference, reference.vertices, home_f, home_c, faces)[0]
+    bad = _bad_faces(reference, state, new_state, faces, corners, rest)
+    t = np.ones(act.size)
+    changed = np.zeros(act.size, bool)
+    if bad.size == 0:
+        return back, new_state, dp, changed
+    local = np.full(reference.n_vertices, -1)
+    local[act] = np.arange(act.size)
+    is_handle = np.zeros(act.size, bool)
+    is_handle[local[np.asarray(space.handles)]] = True
+    fixed = tp.boundary_vertex[act]
+    traced = new_state
+    patch = np.zeros(reference.n_faces, bool)
+    for _ in range(GUARD_PATCHES):
+        before = patch.sum()
+        patch[bad] = True
+        if patch.sum() == before:
+            break  # the patches as they are did not mend these faces: the line search must
+        moved_state, moved = _move_patches(reference, state, traced, act, local, is_handle, fixed, patch)
+        bad = _bad_faces(reference, state, moved_state, faces, corners, rest)
+        if bad.size == 0:
+            changed[moved] = True
+            P = moved_state[0]
+            step = dp.copy()
+            step[moved] = P[act[moved]] - state[0][act[moved]]  # as a chord: the patch's translation
+            res = SlideResult(P[act], act, moved_state[1][act], moved_state[2][act], space.falloff, step,
+                              back.status, back.walked, reference, base=state[0])
+            return res, moved_state, step, changed
+    bad = _bad_faces(reference, state, traced, faces, corners, rest)
+    smallest = 0.5 ** GUARD_HALVINGS
+    # Each round takes back at least one vertex's step, and a face whose moving corners
+    # all keep their place is as it was, so the rounds would end; but each held vertex
+    # can turn the faces of its moving neighbours, and on the koala the rounds ran into
+    # the thousands (12 s for one slide).  After GUARD_ROUNDS the step is not taken at
+    # all: nothing moves, nothing turns, and the next step tries again from there.
+    for _ in range(GUARD_ROUNDS):
+        bad_corners, bad_owner = face_corners(reference, bad)
+        i = local[tp.face_vertices[bad_corners]]
+        live = (i >= 0) & (t[np.maximum(i, 0)] > 0)
+        # Per bad face, its moving corners other than a handle; the handle if none is left.
+        others = live & ~is_handle[np.maximum(i, 0)]
+        has_other = np.zeros(bad.size, bool)
+        has_other[bad_owner[others]] = True
+        pick = np.where(has_other[bad_owner], others, live)
+        i = np.unique(i[pick])
+        if i.size == 0:
+            break
+        t[i] = np.where(t[i] > smallest, t[i] * 0.5, 0.0)
+        changed[i] = True
+        back, new_state = _step(reference, state, space, targets, dp, t)
+        bad = _bad_faces(reference, state, new_state, faces, corners, rest)
+        if bad.size == 0:
+            break
+    else:
+        t[:] = 0.0
+        changed[:] = True
+        back, new_state = _step(reference, state, space, targets, dp, t)
+    return back, new_state, dp * t[:, None], changed
+
+
+def home_state(mesh: Mesh):
+    """The state of a mesh whose vertices are where they are: positions and home places."""
+    face, coords = home_locations(mesh)
+    return mesh.vertices, face, coords
