@@ -217,3 +217,50 @@ def test_the_transport_option_offers_the_engines_transports_and_its_default():
     sub = next(a for a in _parser()._actions if a.dest == "command").choices["slide"]
     opt = next(a for a in sub._actions if a.dest == "transport")
     assert sorted(opt.choices) == sorted(TRANSPORTS) and opt.default == DEFAULT_TRANSPORT
+
+
+def _on_a_terminal(argv, env, timeout=600):
+    """Run the command line on a pseudo-terminal; returns everything it wrote."""
+    import os
+    import pty
+    import select
+
+    master, slave = pty.openpty()
+    p = subprocess.Popen([sys.executable, "-m", "meshslide.cli", *argv], stdin=slave, stdout=slave, stderr=slave,
+                         env=env, close_fds=True)
+    os.close(slave)
+    chunks = []
+    try:
+        while True:
+            ready, _, _ = select.select([master], [], [], timeout)
+            if not ready:
+                p.kill()
+                raise AssertionError("the command wrote nothing for too long")
+            try:
+                data = os.read(master, 65536)
+            except OSError:  # the child closed the terminal
+                break
+            if not data:
+                break
+            chunks.append(data)
+    finally:
+        os.close(master)
+        p.wait(timeout)
+    assert p.returncode == 0, b"".join(chunks).decode(errors="replace")
+    return b"".join(chunks).decode(errors="replace")
+
+
+def test_a_cold_first_run_shows_the_compile_moving_and_the_next_run_does_not(tmp_path):
+    import os
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), COLUMNS="120")
+    mesh = str(__import__("pathlib").Path(__file__).parent / "data" / "spot_control_mesh.obj")
+    first = _on_a_terminal(["info", mesh], env)
+    assert "compiling kernels (first run only): 1 compiled" in first
+    counts = [int(x) for x in __import__("re").findall(r"first run only\): (\d+) compiled", first)]
+    assert counts == sorted(counts) and counts[-1] > 5
+    assert f"compiled {counts[-1]} kernels in" in first
+    assert str(tmp_path / "cache") in first.replace("\r", "").replace("\n", "")
+    second = _on_a_terminal(["info", mesh], env)
+    assert "compiling kernels" not in second and "compiled" not in second
+    assert "vertices" in second and "188" in second

@@ -29,7 +29,12 @@ class _Parser(argparse.ArgumentParser):
 
 
 class _Out:
-    """Console output: rich when it is installed and the output is a terminal, plain text otherwise."""
+    """Console output: rich when it is installed and the output is a terminal, plain text otherwise.
+
+    On a terminal a spinner shows what takes time, and, on a first run, how many kernels
+    numba has compiled so far (:meth:`watch_compiles`): a cold start is a minute of
+    compiling on a small machine, which the user should see moving.
+    """
 
     def __init__(self, quiet: bool):
         self.quiet = quiet
@@ -41,6 +46,14 @@ class _Out:
                 self.console = Console(stderr=False, highlight=False)
             except ImportError:
                 self.console = None
+        self._live = None  # the rich Status on screen, if any
+        self._label = None  # what the current step is
+        self.compiled = 0  # functions numba compiled during the command
+        self._compile_t0 = None
+
+    @property
+    def _terminal(self) -> bool:
+        return self.console is not None and self.console.is_terminal
 
     def print(self, *parts):
         if self.quiet:
@@ -51,6 +64,25 @@ class _Out:
         else:
             print(text)
 
+    def _show(self):
+        from rich.text import Text
+
+        text = Text(self._label or "compiling kernels")
+        if self._compile_t0 is not None:
+            seconds = time.perf_counter() - self._compile_t0
+            text.append(f"{'  compiling kernels' if self._label else ''} (first run only): {self.compiled} compiled, "
+                        f"{seconds:.0f} s", style="dim" if self._label else None)
+        if self._live is None:
+            self._live = self.console.status(text)
+            self._live.start()
+        else:
+            self._live.update(text)
+
+    def _hide(self):
+        if self._live is not None:
+            self._live.stop()
+            self._live = None
+
     @contextlib.contextmanager
     def status(self, message: str):
         """A spinner (rich) for steps that may take over a second, with their time printed after."""
@@ -58,12 +90,51 @@ class _Out:
         if self.quiet:
             yield
             return
-        if self.console is not None and self.console.is_terminal:
-            with self.console.status(message):
+        if self._terminal:
+            self._label = message
+            self._show()
+            try:
                 yield
+            finally:
+                self._hide()
+                self._label = None
         else:
             yield
         self.print(f"{message} ... {time.perf_counter() - t0:.2f} s")
+
+    @contextlib.contextmanager
+    def watch_compiles(self):
+        """Count what numba compiles while the command runs, shown on the spinner (a
+        terminal only), and say at the end what the first run compiled and where it is kept."""
+        if not self._terminal:
+            yield
+            return
+        from numba.core import event
+
+        out = self
+
+        class Compiles(event.Listener):
+            def on_start(self, ev):
+                if out._compile_t0 is None:
+                    out._compile_t0 = time.perf_counter()
+                    out._show()
+
+            def on_end(self, ev):
+                out.compiled += 1
+                out._show()
+
+        listener = Compiles()
+        event.register("numba:compile", listener)
+        try:
+            yield
+        finally:
+            event.unregister("numba:compile", listener)
+            self._hide()
+            if self.compiled:
+                from ._jit import kernel_cache_dir
+
+                self.print(f"compiled {self.compiled} kernels in {time.perf_counter() - self._compile_t0:.0f} s, once: "
+                           f"the next runs load them from {kernel_cache_dir()}")
 
     def table(self, title: str, rows: list[tuple[str, str]]):
         if self.quiet:
@@ -383,7 +454,7 @@ def cmd_demo(args, out: _Out) -> int:
     n = mesh.vertex_normals[handle]
     up = np.array([0.0, 1.0, 0.0]) - n[1] * n
     d = 3.0 * edge * up / np.linalg.norm(up)
-    with out.status("compile and build the deformation space (the first run compiles the kernels)"):
+    with out.status("build the deformation space"):
         space = DeformationSpace(mesh, handle, radius)
         space.displace(np.zeros(3))
     t0 = time.perf_counter()
@@ -511,7 +582,9 @@ def main(argv=None) -> int:
     """Run the command line; returns the exit status."""
     try:
         args = _parser().parse_args(argv)
-        return args.run(args, _Out(args.quiet))
+        out = _Out(args.quiet)
+        with out.watch_compiles():
+            return args.run(args, out)
     except MeshslideError as exc:
         print(f"meshslide: error: {exc}", file=sys.stderr)
         return 2
