@@ -111,7 +111,7 @@ def test_a_long_brush_session_never_leaves_the_original_sphere():
 
 def test_press_drag_release_undo_redo_are_exact():
     m = grid(24)
-    s = BrushSession(m, radius=0.5)
+    s = BrushSession(m, radius=0.5, fold_free=False)
     P0 = m.vertices.copy()
     pick = s.press([0.05, 0.0, 2.0], [0, 0, -1])
     assert pick is not None and s.pressed and s.space.n_active > 10
@@ -161,6 +161,39 @@ def test_release_without_a_move_commits_nothing_and_cancel_drops_the_preview():
     s.cancel()
     assert not s.pressed and np.array_equal(s.mesh.vertices, m.vertices)
     assert s.press([5, 5, 1], [0, 0, -1]) is None and not s.pressed  # a miss changes nothing
+
+
+def test_the_fold_free_brush_turns_no_face_over_where_the_paper_s_map_folds():
+    """A drag to 3 r in 30 frames on a plane grid: the flow (the default) leaves no face
+    turned over, the paper's map folds many; both stay on the surface, the release
+    commits the last frame exactly, and a cancel leaves the committed mesh."""
+    m = grid(30)
+    r = 0.4
+    out = {}
+    for fold_free in (True, False):
+        s = BrushSession(m, radius=r, fold_free=fold_free)
+        assert s.fold_free is fold_free
+        s.press([0.0, 0.0, 1.0], [0, 0, -1])
+        h = s.space.handle
+        for k in range(1, 31):
+            upd = s.drag([0.1 * k * r, 0.0, 0.0])
+        res = upd.result
+        assert np.allclose(m.evaluate(res.face, res.face_coords), upd.positions[res.active], atol=1e-12)
+        out[fold_free] = res.quality()["flipped_faces"].size
+        P = upd.positions.copy()
+        assert s.release() and np.array_equal(s.mesh.vertices, P)
+        assert np.array_equal(m.evaluate(s.strokes.face, s.strokes.face_coords), s.mesh.vertices)
+        if fold_free:
+            # The handle travels along the drag, most of the way: the flow's guard holds it
+            # back where the grid's faces ahead of it would turn over (0.8 of 3 r here; one
+            # flow of the whole drag: 0.74).
+            moved = P[h] - m.vertices[h]
+            assert 0.6 * 3 * r < moved[0] <= 3 * r + 1e-12 and abs(moved[1]) < 1e-9
+            s.press([0.3, 0.3, 1.0], [0, 0, -1])
+            s.drag([0.2, 0.1, 0.0])
+            s.cancel()
+            assert np.array_equal(s.mesh.vertices, P)
+    assert out[True] == 0 and out[False] > 5, out
 
 
 def test_the_session_refuses_bad_settings_and_a_drag_before_press():
@@ -262,7 +295,7 @@ def test_save_writes_the_committed_mesh(tmp_path):
 
 def test_worker_serialises_latest_drag_wins_and_commits_the_final_drag():
     m = grid(24)
-    s = BrushSession(m, radius=0.5)
+    s = BrushSession(m, radius=0.5, fold_free=False)  # the paper's slide: a frame is a function of d alone
     frames = []
     w = Worker(s, on_frame=frames.append, smoothing=0.0, max_rate=0).start()
     try:
@@ -280,7 +313,7 @@ def test_worker_serialises_latest_drag_wins_and_commits_the_final_drag():
         final = np.array([0.06, 0.02, 0.0])
         assert w.release(final).result(30) is True
         assert len(frames) < 200  # drags were coalesced
-        exact = BrushSession(m, radius=0.5)
+        exact = BrushSession(m, radius=0.5, fold_free=False)
         exact.press([0, 0, 1], [0, 0, -1])
         assert np.array_equal(s.mesh.vertices, exact.drag(final).positions)
         # Drags with no press behind them are dropped, not run.
@@ -293,7 +326,7 @@ def test_worker_serialises_latest_drag_wins_and_commits_the_final_drag():
 
 def test_worker_eases_toward_the_latest_drag_with_exact_frames():
     m = grid(16)
-    s = BrushSession(m, radius=0.6)
+    s = BrushSession(m, radius=0.6, fold_free=False)
     frames = []
     w = Worker(s, on_frame=frames.append, smoothing=0.02, max_rate=200).start()
     try:
@@ -473,6 +506,7 @@ class _Page:
             self.page = self.context.new_page()
             self.page.goto(self.app.url)
             self.page.wait_for_selector("canvas", timeout=30000)
+            self.app.warm.wait(900)  # the page refuses presses while the kernels compile
         except BaseException:
             self.close()
             raise

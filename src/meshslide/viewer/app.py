@@ -17,7 +17,13 @@ On the page:
   rim of its region on the surface (:mod:`~meshslide.viewer.footprint`);
 * brush size (the region radius): the slider, or the keys ``]`` / ``[`` (and B,
   Shift+B); region (ball or over the surface); mode (slide, gather, spread);
-  falloff; undo and redo (Ctrl+Z, Ctrl+Shift+Z); save.
+  fold-free (on: the flow that turns no face over; off: the paper's map); falloff;
+  undo and redo (Ctrl+Z, Ctrl+Shift+Z); save.  The stats line counts the folded
+  faces of every update.
+
+The page opens at once and compiles (or loads) the kernels in the background
+(``meshslide.warm_up``), saying "compiling kernels..." until they are ready; a press
+before then is refused with that message rather than freezing the page for minutes.
 
 An error shows in the status line and as one notification, whose count goes up when
 it repeats (a drag that fails fails on every frame); the next press clears them.
@@ -25,6 +31,7 @@ it repeats (a drag that fails fails on every frame); the next press clears them.
 
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 
@@ -55,8 +62,8 @@ class BrushApp:
         Listen address; ``127.0.0.1`` (this machine only) unless told otherwise.
     port : int
         viser takes the next free port if this one is in use; see :attr:`port`.
-    radius, falloff, region :
-        The brush's first size, falloff and region (see :class:`BrushSession`).
+    radius, falloff, region, fold_free :
+        The brush's first size, falloff, region and slide (see :class:`BrushSession`).
     save_path : path, optional
         The save box's first value.
     smoothing, max_rate :
@@ -68,12 +75,15 @@ class BrushApp:
     """
 
     def __init__(self, mesh, *, host: str = "127.0.0.1", port: int = 8080, radius: float | None = None,
-                 falloff: str = "cubic", region: str = "ball", save_path=None, smoothing: float = 0.03,
+                 falloff: str = "cubic", region: str = "ball", fold_free: bool = True, save_path=None,
+                 smoothing: float = 0.03,
                  max_rate: float = 60.0, chunk_faces: int = 8192, verbose: bool = False,
                  label: str = "meshslide brush", camera=None):
         import viser
 
-        self.session = BrushSession(mesh, radius=radius, falloff=falloff, region=region)
+        from ..warmup import warm_up
+
+        self.session = BrushSession(mesh, radius=radius, falloff=falloff, region=region, fold_free=fold_free)
         P = mesh.vertices
         lo, hi = (P.min(axis=0), P.max(axis=0)) if P.size else (np.zeros(3), np.ones(3))
         self.diagonal = float(np.linalg.norm(hi - lo)) or 1.0
@@ -102,6 +112,19 @@ class BrushApp:
             raise
         self.worker = Worker(self.session, on_frame=self._on_frame, on_error=self._on_error,
                              smoothing=smoothing, max_rate=max_rate).start()
+        #: The kernels' warm-up (``meshslide.warm_up`` in the background); presses wait for it.
+        self.warm = warm_up(background=True)
+        self._warm_thread = threading.Thread(target=self._watch_warm_up, name="meshslide-warm-up-status", daemon=True)
+        self._warm_thread.start()
+
+    def _watch_warm_up(self) -> None:
+        """Say "compiling kernels..." on the page until the warm-up ends."""
+        while not self.warm.wait(0.5):
+            self._set_status(f"{self.warm.message}... the brush takes strokes when they are ready")
+        if self.warm.error is not None:
+            self._set_status(f"the warm-up stopped ({self.warm.error}); the kernels compile on first use")
+        else:
+            self._set_status(f"kernels ready in {self.warm.seconds:.1f} s: drag on the mesh to slide")
 
     # ------------------------------------------------------------------ set-up
     @property
@@ -164,6 +187,10 @@ class BrushApp:
                                               hint="slide along the drag; gather toward / spread from the handle "
                                                    "(a drag of one brush radius is the strongest)")
         self.mode_dropdown.on_update(self._on_mode)
+        self.fold_free_checkbox = gui.add_checkbox("Fold-free", initial_value=self.session.fold_free,
+                                                   hint="on: the slide as a flow, which turns no face over at any "
+                                                        "drag; off: the paper's map, which folds long drags")
+        self.fold_free_checkbox.on_update(self._on_fold_free)
         self.falloff_dropdown = gui.add_dropdown("Falloff", sorted(FALLOFFS), initial_value=self.session.falloff)
         self.falloff_dropdown.on_update(self._on_falloff)
         self.wire_checkbox = gui.add_checkbox("Wireframe", initial_value=True,
@@ -243,6 +270,10 @@ class BrushApp:
         region = self.region_dropdown.value
         self.worker.submit(self._do_region, region)
 
+    async def _on_fold_free(self, event) -> None:
+        on = bool(self.fold_free_checkbox.value)
+        self.worker.submit(lambda s: s.set_fold_free(on))
+
     async def _on_mode(self, event) -> None:
         label = self.mode_dropdown.value
         mode = self._mode_labels.get(label, label)
@@ -305,6 +336,9 @@ class BrushApp:
                          f"deformation space built in {1e3 * s.space_seconds:.0f} ms")
 
     def _do_press(self, s: BrushSession, origin, point):
+        if not self.warm.done:
+            self._set_status(f"{self.warm.message}... the brush takes strokes when they are ready")
+            return None
         direction = None if origin is None else point - origin
         pick = s.press(origin, direction, near=point) if origin is not None else None
         if pick is None:
@@ -386,6 +420,14 @@ class BrushApp:
         self.last_update = upd
         self._normals[res.active] = res.mesh.face_normals[res.face]  # the landing faces, on the original surface
         with self.server.atomic():
+            if not self.view.covers(res.active):
+                # The fold-free slide's region travels with the handle: the patch grows to
+                # the vertices moved so far and those a brush radius and a half round the
+                # handle now (sent once, as at the press).
+                near = np.flatnonzero(np.linalg.norm(upd.positions - upd.positions[self.selected], axis=1)
+                                      < 1.5 * self.session.space_radius)
+                grown = np.union1d(np.flatnonzero(self.view.patch_vertices), np.union1d(res.active, near))
+                self.view.begin(grown, upd.positions, self._normals)
             self.last_bytes = self.view.show_patch(upd.positions, self._normals)
             if self.selected is not None:
                 self.marker.position = tuple(upd.positions[self.selected])
@@ -399,12 +441,15 @@ class BrushApp:
             eng, snd = st.mean_ms()
             n = st.frames - f0
             rate = f"{n / (now - t0):.3g}/s this stroke" if t0 is not None and now > t0 and n > 1 else "first frame"
-            folds = res.quality()["flipped_faces"].size
+            q = res.quality()
+            folds = q["flipped_faces"].size
+            n_held = q["held_back"].size
+            held = f" · {n_held} held back by the fold guard" if n_held else ""
             self.stats_md.content = (
                 f"**Server per update:** {1e3 * upd.seconds:.1f} ms engine + {1e3 * st.send_seconds:.1f} ms send "
                 f"(mean {eng:.1f} + {snd:.1f}), {self.last_bytes / 1e3:.1f} kB  \n"
                 f"**Updates sent:** {rate} · {res.active.size:,} active vertices · "
-                f"{folds} folded faces · {int(np.count_nonzero(res.status))} stopped at a boundary")
+                f"**{folds} folds**{held} · {int(np.count_nonzero(res.status))} stopped at a boundary")
 
     def _set_status(self, text: str) -> None:
         self.message = text

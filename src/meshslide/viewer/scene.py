@@ -194,6 +194,7 @@ class MeshView:
         self.wireframe = True
         #: The press's patch and its nodes, between :meth:`begin` and :meth:`end`.
         self.patch: Patch | None = None
+        self.patch_vertices = np.zeros(layout.n_vertices, bool)  # the vertices the patch was built for
         self._patch_nodes: list = []
         self.mesh_handles = []
         for i, p in enumerate(layout.parts):
@@ -258,6 +259,12 @@ class MeshView:
                 color=WIRE_COLOUR, wireframe=True, cast_shadow=False, receive_shadow=False,
                 visible=self.wireframe)))
         self.patch, self._patch_nodes = patch, nodes
+        self.patch_vertices = np.zeros(lay.n_vertices, bool)
+        self.patch_vertices[np.asarray(active, dtype=np.int64)] = True
+
+    def covers(self, active: np.ndarray) -> bool:
+        """Whether every vertex of ``active`` is one the patch lets move."""
+        return self.patch is not None and bool(self.patch_vertices[active].all())
 
     def show_patch(self, positions: np.ndarray, normals: np.ndarray) -> int:
         """A drag frame: send the patch's vertices; returns the number of bytes queued."""

@@ -144,6 +144,9 @@ class BrushSession:
     region : {"ball", "surface"}
         How the brush measures its radius: in 3D (the paper's ball, which takes in the
         other lip when they are closer than the radius) or over the surface.
+    fold_free : bool
+        Slide by the flow that turns no face over (default), or by the paper's map
+        (False), which folds the mesh on drags longer than about ``r / 1.5``.
     history : int
         How many commits undo can take back.
 
@@ -154,7 +157,7 @@ class BrushSession:
     """
 
     def __init__(self, mesh: Mesh, *, radius: float | None = None, falloff: str = "cubic", mode: str = "slide",
-                 region: str = "ball", history: int = 200):
+                 region: str = "ball", fold_free: bool = True, history: int = 200):
         if not isinstance(mesh, Mesh):
             raise MeshslideError(f"BrushSession needs a meshslide.Mesh; got {type(mesh).__name__}")
         from ..core.strokes import Strokes
@@ -170,8 +173,10 @@ class BrushSession:
         self.falloff = self._check_falloff(falloff)
         self.mode = self._check_mode(mode)
         self.region = self._check_region(region)
+        self.fold_free = bool(fold_free)
         self.history = int(history)
         self.space: DeformationSpace | None = None
+        self._flow: dict | None = None
         #: The brush radius the current press was built with (gather and spread measure drags against it).
         self.space_radius = self.radius
         self.pick: Pick | None = None
@@ -210,6 +215,10 @@ class BrushSession:
     def set_region(self, region) -> None:
         """Measure the brush in 3D (``"ball"``) or over the surface; takes effect at the next press."""
         self.region = self._check_region(region)
+
+    def set_fold_free(self, fold_free: bool) -> None:
+        """The flow (True) or the paper's map (False); takes effect at the next press."""
+        self.fold_free = bool(fold_free)
 
     def set_radius(self, radius) -> None:
         """A new brush size; takes effect at the next press."""
@@ -279,6 +288,15 @@ class BrushSession:
         t0 = time.perf_counter()
         space = DeformationSpace(self.mesh, int(handle), self.radius, self.falloff, region=self.region)
         self.space_radius = self.radius
+        self._flow = None
+        if self.fold_free and self.mode == "slide":
+            s = self.strokes
+            #: The flow's progress this press: where the last frame left the vertices
+            #: ((P, face, face_coords) on the original), the drag it reached, each
+            #: vertex's largest falloff so far, and the vertices any frame moved.
+            self._flow = {"state": (s.positions, s.face, s.face_coords), "d": np.zeros(3),
+                          "falloff": np.zeros(s.positions.shape[0]), "moved": np.zeros(s.positions.shape[0], bool),
+                          "held": np.zeros(s.positions.shape[0], bool), "first": space}
         self.space_seconds = time.perf_counter() - t0
         if pick is None:
             P = self.mesh.vertices[int(handle)]
@@ -289,22 +307,60 @@ class BrushSession:
     def drag(self, d) -> DragUpdate:
         """Mouse drag: the handle displacement ``d`` = pointer now - pointer at mouse-down.
 
-        Only the engine's cheap call runs (:func:`_apply`).  A failed drag raises and
-        leaves the previous preview in place.
+        The paper's slide (and gather and spread): only the engine's cheap call runs
+        (:func:`_apply`), from the committed positions.  Fold-free: the flow goes on from
+        where the last frame left the vertices by the drag since then (:meth:`_flow_to`).
+        A failed drag raises and leaves the previous preview in place.
         """
         if self.space is None:
             raise MeshslideError("drag before press: click on the mesh first")
         t0 = time.perf_counter()
-        # Taken back onto the original surface at once, so that what the drag shows is
-        # exactly what the release commits.
-        res = self.strokes.take_back(_apply(self.space, d, self.mode, self.space_radius))
+        if self._flow is not None and self.mode == "slide":
+            res = self._flow_to(np.asarray(d, dtype=np.float64).reshape(3))
+        else:
+            # Taken back onto the original surface at once, so that what the drag shows is
+            # exactly what the release commits.
+            res = self.strokes.take_back(_apply(self.space, d, self.mode, self.space_radius))
         self.last = DragUpdate(res.positions, res, time.perf_counter() - t0)
         return self.last
+
+    def _flow_to(self, d: np.ndarray) -> SlideResult:
+        """The fold-free drag to ``d``: the flow from the last frame's positions by the
+        drag since then (``meshslide.core.flow``), so that a frame costs one short flow,
+        not the whole travel again.  The slide follows the pointer's path, as a sculpting
+        brush does; a drag that returns to its start need not restore the start (Esc
+        does).  Returns the press's whole slide so far, relative to the original, with
+        its base the committed positions (what :meth:`release` commits, exactly)."""
+        from ..core.flow import flow
+        from ..core.space import Handle
+
+        if not np.all(np.isfinite(d)):
+            raise MeshslideError(f"a drag must be finite; got {d.tolist()}")
+        fl = self._flow
+        step = d - fl["d"]
+        reference, handle = self.strokes.reference, self.space.handle
+        if np.any(step != 0.0):
+            specs = [Handle(handle, self.space_radius, self.falloff, None)]
+            first = fl.pop("first", None)
+            part, state = flow(reference, fl["state"], specs, step[None, :], {"region": self.region}, None,
+                               first=first)
+            fl["state"], fl["d"] = state, d.copy()
+            np.maximum.at(fl["falloff"], part.active, part.falloff)
+            fl["moved"][part.active] = True
+            if part.held is not None:
+                fl["held"][part.held] = True
+        P, face, coords = fl["state"]
+        act = np.flatnonzero(fl["moved"])
+        base = self.strokes.positions
+        n = act.size
+        return SlideResult(P[act], act, face[act], coords[act], fl["falloff"][act], P[act] - base[act],
+                           np.zeros(n, np.int8), np.zeros(n, np.int32), reference, base=base,
+                           held=np.flatnonzero(fl["held"]))
 
     def release(self) -> bool:
         """Mouse-up: commit the last drag.  Returns whether anything moved."""
         space, last = self.space, self.last
-        self.space, self.pick, self.last = None, None, None
+        self.space, self.pick, self.last, self._flow = None, None, None, None
         if space is None or last is None or np.array_equal(last.positions, self.mesh.vertices):
             return False
         self.strokes.commit(last.result)
@@ -313,7 +369,7 @@ class BrushSession:
 
     def cancel(self) -> None:
         """Drop the current press and its preview without committing."""
-        self.space, self.pick, self.last = None, None, None
+        self.space, self.pick, self.last, self._flow = None, None, None, None
 
     def undo(self) -> bool:
         """Restore the positions before the last commit, exactly.  Returns False when there is none."""
