@@ -631,6 +631,14 @@ def _choose(page, label, option):
     page.get_by_role("option", name=option, exact=True).click(timeout=90000)
 
 
+def _set_fold_free(app, page, on: bool):
+    """Tick or untick the page's Fold-free box, as a user does."""
+    box = page.get_by_label("Fold-free", exact=True)
+    if box.is_checked() != on:
+        box.click(timeout=90000)
+    assert _wait(lambda: app.session.fold_free is on, 15)
+
+
 def _drag(page, x, y, dx, dy, moves=10, hold=None):
     """Press at (x, y), move by (dx, dy) in ``moves`` moves, call ``hold`` while still pressed, release."""
     page.mouse.move(x, y)
@@ -739,6 +747,7 @@ def test_the_region_selector_sets_how_the_brush_measures(browser_page):
 
     app, page = browser_page.app, browser_page.page
     s = app.session
+    _set_fold_free(app, page, False)  # the paper's map moves the region's vertices alone
     try:
         for region in ("surface", "ball"):
             _choose(page, "Region", region)
@@ -755,6 +764,7 @@ def test_the_region_selector_sets_how_the_brush_measures(browser_page):
             assert np.array_equal(res.active, want)
     finally:
         _choose(page, "Region", "ball")
+        _set_fold_free(app, page, True)
 
 
 def test_bytes_per_update_follow_the_active_vertices(browser_page):
@@ -778,6 +788,7 @@ def test_bytes_per_update_follow_the_active_vertices(browser_page):
     time.sleep(3.0)
     r0 = s.radius
     rows = []
+    _set_fold_free(app, page, False)  # the paper's map: the active vertices are the region's
     try:
         for r in (0.5 * r0, 1.0 * r0):
             app.worker.submit(lambda ss, r=r: ss.set_radius(r)).result(10)
@@ -805,6 +816,7 @@ def test_bytes_per_update_follow_the_active_vertices(browser_page):
             rows.append((active, app.last_bytes, sum(received), held["frames"]))
     finally:
         app.worker.submit(lambda ss: ss.set_radius(r0)).result(10)
+        _set_fold_free(app, page, True)
     print("bytes per update (active, server bytes, websocket bytes held, frames held):", rows)
     (a1, b1, w1, f1), (a2, b2, w2, f2) = rows
     assert a2 > 2.5 * a1
@@ -813,6 +825,32 @@ def test_bytes_per_update_follow_the_active_vertices(browser_page):
     # What the browser received, per update (the frames sent while the pointer was held).
     assert f1 >= 2 and f2 >= 2 and w1 > 0 and w2 > 0, rows
     assert 0.5 < (w2 / f2 / a2) / (w1 / f1 / a1) < 2.0, rows
+
+
+def test_the_fold_free_toggle_and_the_folds_in_the_stats_line(browser_page):
+    """A drag of about two brush radii: fold-free (the page's default) leaves no fold;
+    the paper's map, ticked off in the page, folds, and the stats line says how many."""
+    app, page = browser_page.app, browser_page.page
+    s = app.session
+    while s.can_undo:  # from Spot as loaded: the earlier tests' strokes (gathers among them) may fold
+        app.worker.submit(app._do_history, "undo").result(60)
+    assert page.get_by_label("Fold-free", exact=True).is_checked() and s.fold_free
+    cx, cy = _centre(browser_page)
+    folds = {}
+    try:
+        for on in (True, False):
+            _set_fold_free(app, page, on)
+            n_undo = len(s.strokes._undo)
+            _drag(page, cx, cy, 0, -130, moves=8)
+            assert _wait(lambda: len(s.strokes._undo) == n_undo + 1, 60), app.message
+            app.wait_idle()
+            folds[on] = app.last_update.result.quality()["flipped_faces"].size
+            assert _wait(lambda: f"{folds[on]} folded faces" in page.inner_text("body"), 20), page.inner_text("body")
+            page.get_by_role("button", name="Undo").click()
+            assert _wait(lambda: len(s.strokes._undo) == n_undo, 20)
+    finally:
+        _set_fold_free(app, page, True)
+    assert folds[True] == 0 and folds[False] > 0, folds
 
 
 def test_the_bracket_keys_resize_the_brush(browser_page):
@@ -829,7 +867,9 @@ def test_the_bracket_keys_resize_the_brush(browser_page):
 
 
 def screenshot(path, mesh_path=None):
-    """Serve the ICT face, slide the skin above the nose up with a scripted drag, and save a picture."""
+    """Serve the ICT face, slide the skin above the nose up by about the brush radius with
+    a scripted drag (fold-free, the page's default: the paper's map folds this drag), and
+    save a picture."""
     exe = shutil.which("chromium")
     if exe is None:
         raise SystemExit("no chromium (apt-get install chromium)")
@@ -859,7 +899,10 @@ def screenshot(path, mesh_path=None):
         app.wait_idle()
         time.sleep(4.0)
         page.screenshot(path=str(path))
-        print(f"wrote {path}: {app.message}")
+        res = app.last_update.result
+        print(f"wrote {path}: {app.message}; {res.quality()['flipped_faces'].size} flipped faces, "
+              f"handle moved {np.linalg.norm(res.positions[app.selected] - mesh.vertices[app.selected]):.2f} "
+              f"(radius {app.session.radius:g})")
     finally:
         p.close()
 

@@ -433,7 +433,7 @@ def cmd_view(args, out: _Out) -> int:
         raise MeshslideError(f"the brush needs the viewer extra: pip install \"meshslide[viewer]\" ({exc})") from None
     _load(args.mesh)  # a bad file is a one-line error before the server starts
     return run(args.mesh, host=args.host, port=args.port, radius=args.radius, falloff=args.falloff,
-               print_fn=out.print) or 0
+               region=args.region, fold_free=not args.paper, print_fn=out.print) or 0
 
 
 def _new_folder(base: Path) -> Path:
@@ -581,6 +581,10 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--host", default="127.0.0.1", help="listen address (default 127.0.0.1: this machine only)")
     s.add_argument("--radius", type=float, help="first brush size (default: 8 mean edge lengths)")
     s.add_argument("--falloff", default="cubic", choices=sorted(FALLOFFS))
+    s.add_argument("--region", default="ball", choices=["ball", "surface"],
+                   help="the brush's first region: within the radius in 3D (default) or over the surface")
+    s.add_argument("--paper", action="store_true",
+                   help="start with the paper's map instead of the fold-free slide (the page has a toggle)")
     s.set_defaults(run=cmd_view)
 
     s = sub.add_parser("demo", help="slide the bundled ICT face and write the result and a picture")

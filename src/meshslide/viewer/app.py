@@ -364,6 +364,13 @@ class BrushApp:
         self._end(s)
         self._show_brush(s, self.selected)
         self._sync_history()
+        upd = self.last_update
+        if upd is not None and not self.errors:
+            res = upd.result
+            slide = "fold-free" if s.fold_free and s.mode == "slide" else ("the paper's map" if s.mode == "slide"
+                                                                            else s.mode)
+            self._set_status(f"stroke committed ({slide}): {res.active.size:,} vertices slid, "
+                             f"{res.quality()['flipped_faces'].size} folded faces")
 
     def _do_cancel(self, s: BrushSession) -> None:
         """Esc: drop the drag in progress; the page shows the committed positions again, exactly."""
