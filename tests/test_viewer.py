@@ -466,6 +466,32 @@ def test_the_server_listens_on_loopback_and_reports_failures_on_the_page(tmp_pat
         app.stop()
 
 
+def test_presses_wait_for_the_kernels_and_the_page_says_so():
+    pytest.importorskip("viser", reason="the brush needs viser: pip install 'meshslide[viewer]'")
+    from meshslide.viewer import serve
+
+    class Compiling:  # a warm-up still under way
+        done = ready = False
+        error = None
+        message = "compiling kernels 3/12: charts"
+
+        def wait(self, timeout=None):
+            time.sleep(min(timeout or 0.0, 0.05))
+            return False
+
+    app = serve(grid(10), port=_free_port(), smoothing=0.0)
+    try:
+        assert app.warm.wait(900)
+        app.warm = Compiling()
+        assert app.worker.submit(app._do_press, np.array([0.0, 0.0, 2.0]), np.zeros(3)).result(30) is None
+        assert not app.session.pressed and app.message.startswith("compiling kernels 3/12")
+        app.warm = ms.warm_up()  # done: presses go through
+        assert app.worker.submit(app._do_press, np.array([0.0, 0.0, 2.0]), np.zeros(3)).result(60) is not None
+        assert app.session.pressed
+    finally:
+        app.stop()
+
+
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
