@@ -882,7 +882,8 @@ def test_the_fold_free_toggle_and_the_folds_in_the_stats_line(browser_page):
 def test_the_bracket_keys_resize_the_brush(browser_page):
     app, page = browser_page.app, browser_page.page
     r0 = app.session.radius
-    page.locator("canvas").first.focus()
+    # The page's hotkeys skip keys typed into a form field (a box ticked last keeps the focus).
+    page.evaluate("() => document.activeElement && document.activeElement.blur()")
     page.keyboard.press("]")
     assert _wait(lambda: app.session.radius > r0 * 1.1, 15), "] did not grow the brush"
     page.keyboard.press("[")

@@ -112,6 +112,7 @@ class BrushApp:
             raise
         self.worker = Worker(self.session, on_frame=self._on_frame, on_error=self._on_error,
                              smoothing=smoothing, max_rate=max_rate).start()
+        self._stopped = False
         #: The kernels' warm-up (``meshslide.warm_up`` in the background); presses wait for it.
         self.warm = warm_up(background=True)
         self._warm_thread = threading.Thread(target=self._watch_warm_up, name="meshslide-warm-up-status", daemon=True)
@@ -120,7 +121,11 @@ class BrushApp:
     def _watch_warm_up(self) -> None:
         """Say "compiling kernels..." on the page until the warm-up ends."""
         while not self.warm.wait(0.5):
+            if self._stopped:
+                return
             self._set_status(f"{self.warm.message}... the brush takes strokes when they are ready")
+        if self._stopped:
+            return
         if self.warm.error is not None:
             self._set_status(f"the warm-up stopped ({self.warm.error}); the kernels compile on first use")
         else:
@@ -219,6 +224,7 @@ class BrushApp:
 
     def stop(self) -> None:
         """Stop the worker and the server."""
+        self._stopped = True
         self.worker.stop()
         self.server.stop()
 
