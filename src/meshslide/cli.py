@@ -172,7 +172,12 @@ def _interrupted(args, what: str, replaced_before: int) -> str:
 
 
 class _Out:
-    """Console output: rich when it is installed and the output is a terminal, plain text otherwise."""
+    """Console output: rich when it is installed and the output is a terminal, plain text otherwise.
+
+    On a terminal a spinner shows what takes time, and, on a first run, how many kernels
+    numba has compiled so far (:meth:`watch_compiles`): a cold start is a minute of
+    compiling on a small machine, which the user should see moving.
+    """
 
     def __init__(self, quiet: bool):
         self.quiet = quiet
@@ -184,6 +189,14 @@ class _Out:
                 self.console = Console(stderr=False, highlight=False)
             except ImportError:
                 self.console = None
+        self._live = None  # the rich Status on screen, if any
+        self._label = None  # what the current step is
+        self.compiled = 0  # functions numba compiled during the command
+        self._compile_t0 = None
+
+    @property
+    def _terminal(self) -> bool:
+        return self.console is not None and self.console.is_terminal
 
     def print(self, *parts):
         if self.quiet:
@@ -194,6 +207,25 @@ class _Out:
         else:
             print(text)
 
+    def _show(self):
+        from rich.text import Text
+
+        text = Text(self._label or "compiling kernels")
+        if self._compile_t0 is not None:
+            seconds = time.perf_counter() - self._compile_t0
+            text.append(f"{'  compiling kernels' if self._label else ''} (first run only): {self.compiled} compiled, "
+                        f"{seconds:.0f} s", style="dim" if self._label else None)
+        if self._live is None:
+            self._live = self.console.status(text)
+            self._live.start()
+        else:
+            self._live.update(text)
+
+    def _hide(self):
+        if self._live is not None:
+            self._live.stop()
+            self._live = None
+
     @contextlib.contextmanager
     def status(self, message: str):
         """A spinner (rich) for steps that may take over a second, with their time printed after."""
@@ -201,12 +233,51 @@ class _Out:
         if self.quiet:
             yield
             return
-        if self.console is not None and self.console.is_terminal:
-            with self.console.status(message):
+        if self._terminal:
+            self._label = message
+            self._show()
+            try:
                 yield
+            finally:
+                self._hide()
+                self._label = None
         else:
             yield
         self.print(f"{message} ... {time.perf_counter() - t0:.2f} s")
+
+    @contextlib.contextmanager
+    def watch_compiles(self):
+        """Count what numba compiles while the command runs, shown on the spinner (a
+        terminal only), and say at the end what the first run compiled and where it is kept."""
+        if not self._terminal:
+            yield
+            return
+        from numba.core import event
+
+        out = self
+
+        class Compiles(event.Listener):
+            def on_start(self, ev):
+                if out._compile_t0 is None:
+                    out._compile_t0 = time.perf_counter()
+                    out._show()
+
+            def on_end(self, ev):
+                out.compiled += 1
+                out._show()
+
+        listener = Compiles()
+        event.register("numba:compile", listener)
+        try:
+            yield
+        finally:
+            event.unregister("numba:compile", listener)
+            self._hide()
+            if self.compiled:
+                from ._jit import kernel_cache_dir
+
+                self.print(f"compiled {self.compiled} kernels in {time.perf_counter() - self._compile_t0:.0f} s, once: "
+                           f"the next runs load them from {kernel_cache_dir()}")
 
     def table(self, title: str, rows: list[tuple[str, str]]):
         if self.quiet:
@@ -312,12 +383,16 @@ def _slid_mesh(mesh, res, carry_uv, out):
 def _summary(res, mesh, seconds) -> list[tuple[str, str]]:
     moved = np.linalg.norm(res.positions[res.active] - mesh.vertices[res.active], axis=1)
     st = np.bincount(res.status, minlength=3)
-    return [
+    q = res.quality()
+    rows = [
         ("active vertices", f"{res.active.size:,} of {mesh.n_vertices:,}"),
         ("largest move", f"{moved.max(initial=0):.6g} ({moved.max(initial=0) / mesh.mean_edge_length:.2f} mean edges)"),
         ("landed / boundary / stopped", f"{st[0]:,} / {st[1]:,} / {st[2]:,}"),
-        ("time", f"{seconds * 1e3:.1f} ms"),
+        ("flipped faces", f"{q['flipped_faces'].size:,}"),
     ]
+    if res.held is not None:
+        rows.append(("held back (fold-free guard)", f"{q['held_back'].size:,}"))
+    return rows + [("time", f"{seconds * 1e3:.1f} ms")]
 
 
 # --------------------------------------------------------------------------- commands
@@ -487,7 +562,11 @@ def cmd_slide(args, out: _Out) -> int:
         t0 = time.perf_counter()
         steps = args.steps
         space = _space(mesh, args, handles)
-        if handles is not None:
+        if not args.paper:
+            # The flow: no face turns over; --steps is the least number of its sub-steps.
+            d = np.array(ds, float) if handles is not None else args.displacement
+            res = space.displace(d, fold_free=True, steps=None if steps == "auto" else steps)
+        elif handles is not None:
             if steps not in ("auto", 1):
                 raise MeshslideError("--steps works with one handle (--handle or --near), not with --handles")
             res = space.displace(np.array(ds, float))
@@ -499,6 +578,9 @@ def cmd_slide(args, out: _Out) -> int:
     _write_outputs(args, res, _slid_mesh(mesh, res, args.carry_uv, out))
     out.table(f"slid {args.input} -> {args.output} (handles {', '.join(map(str, space.handles))})",
               _summary(res, mesh, seconds))
+    folded = res.quality()["flipped_faces"].size
+    if args.paper and folded:
+        out.print(f"{folded} faces folded; drop --paper to slide without folding")
     return 0
 
 
@@ -552,7 +634,7 @@ def cmd_view(args, out: _Out) -> int:
         raise MeshslideError(f"the brush needs the viewer extra: pip install \"meshslide[viewer]\" ({exc})") from None
     _load(args.mesh)  # a bad file is a one-line error before the server starts
     return run(args.mesh, host=args.host, port=args.port, radius=args.radius, falloff=args.falloff,
-               print_fn=out.print) or 0
+               region=args.region, fold_free=not args.paper, print_fn=out.print) or 0
 
 
 def _new_folder(base: Path) -> Path:
@@ -599,7 +681,7 @@ def _demo(folder: Path, out: _Out) -> int:
     n = mesh.vertex_normals[handle]
     up = np.array([0.0, 1.0, 0.0]) - n[1] * n
     d = 3.0 * edge * up / np.linalg.norm(up)
-    with out.status("compile and build the deformation space (the first run compiles the kernels)"):
+    with out.status("build the deformation space"):
         space = DeformationSpace(mesh, handle, radius)
         space.displace(np.zeros(3))
     t0 = time.perf_counter()
@@ -682,10 +764,14 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--displacement", "-d", type=_number(), nargs=3, metavar=("DX", "DY", "DZ"),
                    help="the handle's displacement (its part along the normal is dropped)")
     region_options(s)
+    s.add_argument("--paper", action="store_true",
+                   help="the paper's map, one jump per vertex (folds once |d| > r / 1.5 with the cubic falloff); "
+                        "default: the fold-free flow")
     s.add_argument("--steps", default="auto", type=_steps, metavar="K",
-                   help="make the slide in K parts, each traced on the surface from where the last landed "
-                        "(converges as K grows); default auto: one part while the longest move is within "
-                        "four edge lengths, one more for every four beyond; at most 1024)")
+                   help="fold-free (the default): at least K sub-steps of the flow (the count is automatic); "
+                        "with --paper: make the slide in K parts, each traced on the surface from where the last "
+                        "landed (converges as K grows); default auto: one part while the longest move is within "
+                        "four edge lengths, one more for every four beyond; at most 1024")
     s.set_defaults(run=cmd_slide)
 
     for name, what in (("gather", "toward"), ("spread", "away from")):
@@ -716,6 +802,10 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--host", default="127.0.0.1", help="listen address (default 127.0.0.1: this machine only)")
     s.add_argument("--radius", type=_number(0.0, above=True), help="first brush size (default: 8 mean edge lengths)")
     s.add_argument("--falloff", default="cubic", choices=sorted(FALLOFFS))
+    s.add_argument("--region", default="ball", choices=["ball", "surface"],
+                   help="the brush's first region: within the radius in 3D (default) or over the surface")
+    s.add_argument("--paper", action="store_true",
+                   help="start with the paper's map instead of the fold-free slide (the page has a toggle)")
     s.set_defaults(run=cmd_view)
 
     s = sub.add_parser("demo", help="slide the bundled ICT face and write the result and a picture")
@@ -742,7 +832,9 @@ def main(argv=None) -> int:
             # below or nothing the user can act on.
             warnings.simplefilter("ignore")
             args = _parser().parse_args(argv)
-            return args.run(args, _Out(args.quiet))
+            out = _Out(args.quiet)
+            with out.watch_compiles():
+                return args.run(args, out)
     except MeshslideError as exc:
         print(f"meshslide: error: {exc}", file=sys.stderr)
         return 2

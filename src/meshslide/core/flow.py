@@ -46,9 +46,12 @@ import numpy as np
 
 from ..mesh import Mesh
 from ..mesh.evaluate import corner_weights
+from .._jit import kernel, threads_for
+from .charts import CHARTS
 from .falloff import falloff_slope
-from .space import DeformationSpace, Handle, SlideResult
-from .strokes import AUTO_STEP_EDGES, _state_after, _take_back, home_locations
+from .space import MAX_WALK_FACES, STATUS_OK, DeformationSpace, Handle, SlideResult
+from .strokes import AUTO_STEP_EDGES, _state_after, _take_back, home_locations, reproject
+from .trace import _corner_weights, trace_steps
 
 __all__ = ["flow", "weights_field", "flow_steps", "turned_corners", "STEP_SLOPE", "MAX_FLOW_STEPS", "GUARD_HALVINGS",
            "KEEP_CORNER_AREA"]
@@ -57,14 +60,94 @@ __all__ = ["flow", "weights_field", "flow_steps", "turned_corners", "STEP_SLOPE"
 # step's own map fold on a plane (slope · |step| < 1), so every step is well inside the
 # one-to-one range and the landing points' chart walks stay short.
 STEP_SLOPE = 0.5
-# A slide of up to 64 sub-steps: a constant falloff (a rigid slide of the ball) has no
+# Beyond a travel of TRAVEL_SLOPE / slope (2 r for the cubic) the steps get shorter as the
+# travel grows: the flow is a snowplow, the points ahead of the handle approach it (as
+# r² / 3s on a plane), and steps of r / 3 that follow it to 3 r leave a face of a plane
+# grid at zero area by 4 r (with steps shorter in proportion to the travel: 1.3 % of its
+# area at 5 r, where 120 steps give 1.5 %).
+TRAVEL_SLOPE = 3.0
+# A slide of up to 96 sub-steps: a constant falloff (a rigid slide of the ball) has no
 # finite slope, and the guard, not the step count, keeps its rim from folding.
-MAX_FLOW_STEPS = 64
+MAX_FLOW_STEPS = 96
+# A step's landing points are taken back to the input surface searched one ring of faces
+# round where their landing face's corners lie: a step moves a vertex by a fraction of
+# its region, and two rings (what a whole stroke needs) were a third of a step's cost.
+TAKE_BACK_RINGS = 1
+# The line search's rounds before a step is given up (not taken at all).
+GUARD_ROUNDS = 24
+# The guard's rounds of moving the faces that would turn over as patches.
+GUARD_PATCHES = 8
 # The line search on a guarded vertex's step: halved this many times, then no step.
 GUARD_HALVINGS = 4
-# A corner triangle may shrink to this fraction of its area on the input mesh before a
-# step counts as turning it over: a corner at zero area would turn over at the next step.
+# A corner triangle counts as reflex below this fraction of its area on the input mesh: a
+# corner at zero area would turn over at the next step.
 KEEP_CORNER_AREA = 0.001
+
+
+@kernel
+def _fan_faces(vertex_offsets, vertex_corners, corner_face, verts, n_faces):
+    """The faces round ``verts``, sorted, each once."""
+    mark = np.zeros(n_faces, np.bool_)
+    m = 0
+    for v in verts:
+        for k in range(vertex_offsets[v], vertex_offsets[v + 1]):
+            f = corner_face[vertex_corners[k]]
+            if not mark[f]:
+                mark[f] = True
+                m += 1
+    out = np.empty(m, np.int64)
+    j = 0
+    for f in range(n_faces):
+        if mark[f]:
+            out[j] = f
+            j += 1
+    return out
+
+
+@kernel
+def _orientations(P, N, face_offsets, face_vertices, next_corner, prev_corner, vface, vcoords, faces, max_face):
+    """Each face's vector area (Newell) against the sum of the surface's normals where its
+    corners lie (``N`` interpolated at ``(vface, vcoords)``), (F,), and each of its corner
+    triangles against that sum, (C,) in the faces' corner order."""
+    F = faces.size
+    C = 0
+    for j in range(F):
+        C += face_offsets[faces[j] + 1] - face_offsets[faces[j]]
+    corner = np.empty(C)
+    area = np.empty(F)
+    w = np.empty(max_face)
+    o = 0
+    for j in range(F):
+        f = faces[j]
+        s = face_offsets[f]
+        n = face_offsets[f + 1] - s
+        nx = ny = nz = 0.0
+        ax = ay = az = 0.0
+        for c in range(s, s + n):
+            v = face_vertices[c]
+            g = vface[v]
+            gs = face_offsets[g]
+            gn = face_offsets[g + 1] - gs
+            _corner_weights(gn, vcoords[v, 0], vcoords[v, 1], w)
+            for k in range(gn):
+                u = face_vertices[gs + k]
+                nx += w[k] * N[u, 0]
+                ny += w[k] * N[u, 1]
+                nz += w[k] * N[u, 2]
+            b = face_vertices[next_corner[c]]
+            ax += 0.5 * (P[v, 1] * P[b, 2] - P[v, 2] * P[b, 1])
+            ay += 0.5 * (P[v, 2] * P[b, 0] - P[v, 0] * P[b, 2])
+            az += 0.5 * (P[v, 0] * P[b, 1] - P[v, 1] * P[b, 0])
+        area[j] = ax * nx + ay * ny + az * nz
+        for c in range(s, s + n):
+            v = face_vertices[c]
+            b = face_vertices[next_corner[c]]
+            a = face_vertices[prev_corner[c]]
+            ex, ey, ez = P[b, 0] - P[v, 0], P[b, 1] - P[v, 1], P[b, 2] - P[v, 2]
+            fx, fy, fz = P[a, 0] - P[v, 0], P[a, 1] - P[v, 1], P[a, 2] - P[v, 2]
+            corner[o] = (ey * fz - ez * fy) * nx + (ez * fx - ex * fz) * ny + (ex * fy - ey * fx) * nz
+            o += 1
+    return corner, area
 
 
 def weights_field(reference: Mesh, weights: np.ndarray, face: np.ndarray, coords: np.ndarray) -> np.ndarray:
@@ -98,8 +181,9 @@ def _slope(reference: Mesh, h: Handle) -> float:
 
 def flow_steps(space: DeformationSpace, d: np.ndarray, handles: Sequence[Handle], minimum: int = 1) -> int:
     """The number of sub-steps for the flow of ``space`` by ``d`` ((H, 3)): each one-to-one
-    with room to spare (``|step| · slope <= STEP_SLOPE``) and at most ``AUTO_STEP_EDGES`` of
-    the region's edges long, and at least ``minimum``."""
+    with room to spare (``|step| · slope <= STEP_SLOPE``, shorter in proportion to the travel
+    beyond ``TRAVEL_SLOPE / slope``) and at most ``AUTO_STEP_EDGES`` of the region's edges
+    long, and at least ``minimum``."""
     N = space._N
     need = float(minimum)
     ring = np.hypot(space.chart_uv[:, 0], space.chart_uv[:, 1])
@@ -109,52 +193,45 @@ def flow_steps(space: DeformationSpace, d: np.ndarray, handles: Sequence[Handle]
         length = float(np.linalg.norm(d[k] - (d[k] @ n) * n))
         slope = _slope(space.mesh, h)
         if math.isfinite(slope) and slope > 0:
-            need = max(need, length * slope / STEP_SLOPE)
+            need = max(need, length * slope / STEP_SLOPE * max(1.0, length * slope / TRAVEL_SLOPE))
         if edge > 0:
             need = max(need, length / (AUTO_STEP_EDGES * edge))
     return int(min(max(minimum, math.ceil(need - 1e-9)), max(MAX_FLOW_STEPS, minimum)))
 
 
-def _landing_normals(reference: Mesh, face: np.ndarray, moved: np.ndarray) -> np.ndarray:
-    """The surface's normal where each vertex lies, as ``SlideResult.quality`` takes it: the
-    landing face's for a vertex the slide moved, the vertex normal for the others."""
-    n = reference.vertex_normals.copy()
-    n[moved] = reference.face_normals[face[moved]]
-    return n
-
-
-def turned_corners(reference: Mesh, P: np.ndarray, normals: np.ndarray, faces: np.ndarray):
-    """The orientation of every corner triangle and of each of ``faces`` at positions ``P``.
-
-    Returns ``(corner, face)``: (c,) the corners' ``(next - v) × (prev - v) · n_v`` in the
-    faces' corner order, and (F,) each face's vector area against the sum of its corners'
-    normals (``SlideResult.quality``'s test: ``<= 0`` is a fold).  ``normals`` is the
-    surface's normal where each vertex lies.
-    """
+def face_corners(reference: Mesh, faces: np.ndarray):
+    """The corners of ``faces`` in order, (c,), and the index into ``faces`` of each."""
     t = reference.topology
-    lo, hi = t.face_offsets[faces], t.face_offsets[faces + 1]
-    sizes = hi - lo
+    lo = t.face_offsets[faces]
+    sizes = t.face_offsets[faces + 1] - lo
     owner = np.repeat(np.arange(faces.size), sizes)
     corners = np.repeat(lo, sizes) + (np.arange(int(sizes.sum())) - np.repeat(np.cumsum(sizes) - sizes, sizes))
-    v = t.face_vertices[corners]
-    nxt = t.face_vertices[t.next_corner[corners]]
-    prv = t.face_vertices[t.prev_corner[corners]]
-    X = P[v]
-    cross = np.cross(P[nxt] - X, P[prv] - X)
-    corner = np.einsum("ij,ij->i", cross, normals[v])
-    # Newell's vector area of each face (the mesh's own face area), and its corners' normals.
-    area = np.zeros((faces.size, 3))
-    np.add.at(area, owner, 0.5 * np.cross(X, P[nxt]))
-    nsum = np.zeros((faces.size, 3))
-    np.add.at(nsum, owner, normals[v])
-    return corner, np.einsum("ij,ij->i", area, nsum), owner, v
+    return corners, owner
+
+
+def turned_corners(reference: Mesh, P: np.ndarray, face: np.ndarray, coords: np.ndarray, faces: np.ndarray):
+    """The orientation of every corner triangle and of each of ``faces`` at positions ``P``.
+
+    Returns ``(corner, face)``: (c,) the corners' ``(next - v) × (prev - v)`` against their
+    face's normal, in the faces' corner order (:func:`face_corners`), and (F,) each face's
+    vector area against that normal (``<= 0`` is a fold, as ``SlideResult.quality`` tests).
+    The face's normal is the sum of the surface's normals where its corners lie: the
+    reference's vertex normals interpolated at each vertex's ``(face, coords)``, continuous
+    as a vertex crosses from face to face (a vertex at home has its own normal).  Each
+    corner is taken against its face's normal, not its own: where the surface turns
+    sharply within a face (Spot's horns: 77° between the corners' normals), a corner's
+    own normal lies nearly in its corner triangle's plane, and a sound step of a vertex
+    to the next face would read as a turn.
+    """
+    t = reference.topology
+    return _orientations(P, reference.vertex_normals, t.face_offsets, t.face_vertices, t.next_corner, t.prev_corner,
+                         face, coords, np.ascontiguousarray(faces, dtype=np.int64), int(t.max_face_size))
 
 
 def _touched_faces(reference: Mesh, vertices: np.ndarray) -> np.ndarray:
     t = reference.topology
-    mark = np.zeros(reference.n_vertices, bool)
-    mark[vertices] = True
-    return np.unique(t.corner_face[mark[t.face_vertices]])
+    return _fan_faces(t.vertex_offsets, t.vertex_corners, t.corner_face, np.ascontiguousarray(vertices, np.int64),
+                      reference.n_faces)
 
 
 def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, steps: int | None = None,
@@ -205,23 +282,35 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
     dsum = np.zeros((V, 3))
     status = np.zeros(V, np.int8)
     walked = np.zeros(V, np.int32)
-    for j in range(k):
+    full = np.linalg.norm(step, axis=1)
+    left = full * k  # what each handle has still to travel
+    j = 0
+    while j < k or (guard and j < k + max(k, 1) and np.any(left > 1e-9 * full * k)):
+        # A step the guard held back leaves its handle short; the flow takes more steps
+        # (up to as many again) until every handle has travelled the whole way.
         if j:
             space = DeformationSpace.from_handles(reference.with_positions(state[0]),
                                                   _step_handles(reference, state, handles), **options)
             n_now = space._N[hv]
             step = np.stack([_min_rotate(step[i], n_prev[i], n_now[i]) for i in range(hv.size)])
             n_prev = n_now.copy()
+        j += 1
+        length = np.linalg.norm(step, axis=1)
+        want = np.minimum(full, np.maximum(left, 0.0))
+        step = step * np.where(length > 0, want / np.maximum(length, 1e-300), 0.0)[:, None]
         act = space.active
         targets, dp = space._targets(step)
-        res = space._locate(targets, dp)
-        back, new_state = _take_back(reference, state, res)
+        t = np.ones(act.size)
+        back, new_state = _step(reference, state, space, targets, dp, t)
+        hl = np.searchsorted(act, hv)
+        planned = np.linalg.norm(dp[hl], axis=1)
         if guard:
-            back, new_state, t = _guarded(reference, state, space, targets, dp, back, new_state, ever)
-            held[act[t < 1.0]] = True
-            dp = dp * t[:, None]
+            back, new_state, dp, changed = _guarded(reference, state, space, targets, dp, back, new_state)
+            held[act[changed]] = True
+        taken = np.where(planned > 0, np.linalg.norm(dp[hl], axis=1) / np.maximum(planned, 1e-300), 1.0)
+        left -= taken * want
         ever[act] = True
-        fall[act] = np.maximum(fall[act], res.falloff)
+        fall[act] = np.maximum(fall[act], space.falloff)
         dsum[act] += dp
         status[act] = np.maximum(status[act], back.status)
         walked[act] += back.walked
@@ -232,6 +321,40 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
     out = SlideResult(P[active], active, face[active], coords[active], fall[active], dsum[active], status[active],
                       walked[active], reference, base=base, held=np.flatnonzero(held))
     return out, state
+
+
+def _step(reference, state, space, targets, dp, t):
+    """One sub-step of the vertices of ``space`` by ``t`` (A,) of their displacements, on
+    the reference: each traced from where it lies (:mod:`~meshslide.core.trace`, about a
+    microsecond a vertex), the boundary's vertices and any whose trace did not finish by
+    the space's own slide taken back onto the reference (which moves them along their
+    boundary, or stops or slides them as ``boundary=`` says).  Returns the step's result
+    relative to the reference and the new state; a vertex with ``t == 0`` keeps its place
+    exactly."""
+    act = space.active
+    P, home_f, home_c = state
+    tp = reference.topology
+    step = dp * t[:, None]
+    with threads_for(act.size, 1e-6, 1):
+        face, coords, status, crossed = trace_steps(
+            reference.vertices, reference.vertex_normals, tp.face_offsets, tp.face_vertices, tp.corner_face,
+            tp.next_corner, tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, tp.max_face_size,
+            np.ascontiguousarray(home_f[act]), np.ascontiguousarray(home_c[act]), np.ascontiguousarray(space._N[act]),
+            np.ascontiguousarray(step), 1, CHARTS[space.chart], MAX_WALK_FACES)
+    edge = tp.boundary_vertex[act] | (status != STATUS_OK)
+    if edge.any():
+        whole, _ = _take_back(reference, state, space._locate(np.ascontiguousarray(targets * t[:, None]), step),
+                              TAKE_BACK_RINGS)
+        face[edge] = whole.face[edge]
+        coords[edge] = whole.face_coords[edge]
+        status[edge] = whole.status[edge]
+    still = t == 0.0
+    face[still] = home_f[act[still]]
+    coords[still] = home_c[act[still]]
+    moved = reference.evaluate(face, coords)
+    moved[still] = P[act[still]]
+    res = SlideResult(moved, act, face, coords, space.falloff, step, status, crossed, reference, base=P)
+    return res, _state_after(state, act, moved, face, coords)
 
 
 def _step_handles(reference: Mesh, state, handles: Sequence[Handle]):
@@ -254,71 +377,153 @@ def _min_rotate(a, n1, n2):
     return a + np.cross(v, a) + np.cross(v, np.cross(v, a)) / (1.0 + c)
 
 
-def _bad_faces(reference, before, after, moved, faces, rest):
-    """Faces among ``faces`` whose corner (or whole face) the step from ``before`` to
-    ``after`` positions turned over; ``rest`` their corners' orientations on the input."""
-    cb, fb, owner, _ = turned_corners(reference, before[0], _landing_normals(reference, before[1], moved), faces)
-    ca, fa, _, _ = turned_corners(reference, after[0], _landing_normals(reference, after[1], moved), faces)
-    floor = KEEP_CORNER_AREA * np.maximum(rest, 0.0)
-    # A corner convex on the input may not go below its floor, nor further once there;
-    # a face may not turn over, nor further once turned (it came so from a paper's slide).
-    bad_c = (rest > 0) & (ca <= floor) & (ca < cb)
-    bad = np.zeros(faces.size, bool)
-    bad[owner[bad_c]] = True
-    bad |= (fa <= 0) & (fa < fb)
+def _bad_faces(reference, before, after, faces, corners, rest):
+    """Faces among ``faces`` (corners ``corners``, :func:`face_corners`) that the step from the
+    state ``before`` to ``after`` turned over; ``rest`` their corners' orientations on the input."""
+    cb, fb = turned_corners(reference, before[0], before[1], before[2], faces)
+    ca, fa = turned_corners(reference, after[0], after[1], after[2], faces)
+    owner = corners[1]
+    floor = KEEP_CORNER_AREA * np.abs(rest)
+    # A face stays a simple polygon the right way up: of an n-gon's corners at most n - 3
+    # may be reflex (at or below their floor): none of a triangle's, one of a quad's (a
+    # dart; two make a bow tie, one corner past the opposite side).  The flow's own
+    # compression round the handle makes quads of a real mesh reflex at one corner (Spot,
+    # |d| = 2 r: 19 to 29 corners, the same with 24 or 48 steps), so a reflex corner is
+    # no fold; a face already worse (from a paper's slide) may not get worse.
+    n = np.bincount(owner, minlength=faces.size)
+    low_b = np.bincount(owner, cb <= floor, faces.size)
+    low_a = np.bincount(owner, ca <= floor, faces.size)
+    bad = (low_a > np.maximum(n - 3, low_b)) | ((fa <= 0) & (fa < fb))
     return faces[bad]
 
 
-def _guarded(reference, state, space, targets, dp, back, new_state, ever):
-    """The line search: the step taken back by halves for the vertices of every face it
-    turns over, down to no step (those vertices keep their place exactly).  The handles
-    give way last: a face is first mended by its other corners, so that the region's
-    path stays the handle's."""
+def _patches(corner_vertex, owner, n_faces):
+    """The connected patches of some faces (faces meet at a vertex): their distinct
+    vertices, sorted (``members``), and the patch each belongs to (``label``, 0 ..)."""
+    members, cv = np.unique(corner_vertex, return_inverse=True)
+    label = np.arange(members.size)
+    while True:
+        face_label = np.full(n_faces, members.size)
+        np.minimum.at(face_label, owner, label[cv])
+        new = label.copy()
+        np.minimum.at(new, cv, face_label[owner])
+        if np.array_equal(new, label):
+            break
+        label = new
+    return np.unique(label, return_inverse=True)[1], members
+
+
+def _move_patches(reference, state, new_state, act, local, is_handle, fixed, patch):
+    """The state with every patch of faces moved as one: its vertices (not on a boundary)
+    translated in space by the mean of their traced moves (a vertex outside the region
+    counts as still; a handle's move where the patch holds one) and put back on the
+    reference at the closest point near where the patch's moves landed.  Returns the new
+    state and the region's (local) ids it moved."""
+    P = state[0]
+    pf = np.flatnonzero(patch)
+    pc, powner = face_corners(reference, pf)
+    label, members = _patches(reference.topology.face_vertices[pc], powner, pf.size)
+    i = local[members]
+    inside = i >= 0
+    move = new_state[0][members] - P[members]
+    move[~inside] = 0.0
+    n_patch = label.max(initial=-1) + 1
+    mean = np.stack([np.bincount(label, move[:, k], n_patch) for k in range(3)], axis=1)
+    mean /= np.bincount(label, minlength=n_patch)[:, None]
+    hp = inside & is_handle[np.maximum(i, 0)]
+    mean[label[hp]] = move[hp]
+    go = inside & ~fixed[np.maximum(i, 0)]
+    v = members[go]
+    X = P[v] + mean[label[go]]
+    # Seeds: where the vertex lies now, and where its own traced move landed.
+    seeds = np.stack([state[1][v], new_state[1][v]], axis=1).reshape(-1)
+    face, coords, _ = reproject(reference, X, np.arange(0, 2 * v.size + 1, 2), seeds, 2)
+    return _state_after(new_state, v, reference.evaluate(face, coords), face, coords), i[go]
+
+
+def _guarded(reference, state, space, targets, dp, back, new_state):
+    """The guard of one step: where it would turn a face over, the faces that turn move
+    as patches, then the steps are taken back by halves, down to none.
+
+    Patches: the faces the step turns over, joined where they meet, each move as one
+    piece, translated in space by the mean of their vertices' traced moves (a handle's,
+    where a patch holds one) and put back on the surface; the faces that then turn over
+    join the patches, up to ``GUARD_PATCHES`` times.  A small patch moving as one does not
+    fold, so this mends a fold where the field varies too fast at the faces' scale: a
+    sliver (the koala's: its corners' traced moves of 0.83 edges differ by 0.1 edge, its
+    height is 0.07 of its longest edge), a face thin from the flow's compression in front
+    of the handle (which the patch then pushes along), a carried basis that turns fast.
+    Then the line search: the steps of the vertices of every face still turned over are
+    halved, ``GUARD_HALVINGS`` times, then set to none (those vertices keep their place
+    exactly).  The handles give way last: a face is first mended by its other corners, so
+    that the region's path stays the handle's.
+
+    Returns the step's result and state, the (A, 3) steps taken and which vertices the
+    guard changed.
+    """
     act = space.active
-    moved_after = ever.copy()
-    moved_after[act] = True
-    faces = _touched_faces(reference, act)
-    rest = turned_corners(reference, reference.vertices, reference.vertex_normals, faces)[0]
-    bad = _bad_faces(reference, state, new_state, moved_after, faces, rest)
-    t = np.ones(act.size)
-    if bad.size == 0:
-        return back, new_state, t
     tp = reference.topology
+    faces = _touched_faces(reference, act)
+    corners = face_corners(reference, faces)
+    home_f, home_c = home_locations(reference)
+    rest = turned_corners(reference, reference.vertices, home_f, home_c, faces)[0]
+    bad = _bad_faces(reference, state, new_state, faces, corners, rest)
+    t = np.ones(act.size)
+    changed = np.zeros(act.size, bool)
+    if bad.size == 0:
+        return back, new_state, dp, changed
     local = np.full(reference.n_vertices, -1)
     local[act] = np.arange(act.size)
     is_handle = np.zeros(act.size, bool)
     is_handle[local[np.asarray(space.handles)]] = True
+    fixed = tp.boundary_vertex[act]
+    traced = new_state
+    patch = np.zeros(reference.n_faces, bool)
+    for _ in range(GUARD_PATCHES):
+        before = patch.sum()
+        patch[bad] = True
+        if patch.sum() == before:
+            break  # the patches as they are did not mend these faces: the line search must
+        moved_state, moved = _move_patches(reference, state, traced, act, local, is_handle, fixed, patch)
+        bad = _bad_faces(reference, state, moved_state, faces, corners, rest)
+        if bad.size == 0:
+            changed[moved] = True
+            P = moved_state[0]
+            step = dp.copy()
+            step[moved] = P[act[moved]] - state[0][act[moved]]  # as a chord: the patch's translation
+            res = SlideResult(P[act], act, moved_state[1][act], moved_state[2][act], space.falloff, step,
+                              back.status, back.walked, reference, base=state[0])
+            return res, moved_state, step, changed
+    bad = _bad_faces(reference, state, traced, faces, corners, rest)
     smallest = 0.5 ** GUARD_HALVINGS
     # Each round takes back at least one vertex's step, and a face whose moving corners
-    # all keep their place is as it was, so the rounds end; the bound is a backstop.
-    for _ in range((GUARD_HALVINGS + 1) * act.size):
-        corners = np.concatenate([np.arange(tp.face_offsets[f], tp.face_offsets[f + 1]) for f in bad])
-        owner = np.repeat(np.arange(bad.size), tp.face_offsets[bad + 1] - tp.face_offsets[bad])
-        i = local[tp.face_vertices[corners]]
+    # all keep their place is as it was, so the rounds would end; but each held vertex
+    # can turn the faces of its moving neighbours, and on the koala the rounds ran into
+    # the thousands (12 s for one slide).  After GUARD_ROUNDS the step is not taken at
+    # all: nothing moves, nothing turns, and the next step tries again from there.
+    for _ in range(GUARD_ROUNDS):
+        bad_corners, bad_owner = face_corners(reference, bad)
+        i = local[tp.face_vertices[bad_corners]]
         live = (i >= 0) & (t[np.maximum(i, 0)] > 0)
         # Per bad face, its moving corners other than a handle; the handle if none is left.
         others = live & ~is_handle[np.maximum(i, 0)]
         has_other = np.zeros(bad.size, bool)
-        has_other[owner[others]] = True
-        pick = np.where(has_other[owner], others, live)
+        has_other[bad_owner[others]] = True
+        pick = np.where(has_other[bad_owner], others, live)
         i = np.unique(i[pick])
         if i.size == 0:
             break
         t[i] = np.where(t[i] > smallest, t[i] * 0.5, 0.0)
-        res = space._locate(np.ascontiguousarray(targets * t[:, None]), dp * t[:, None])
-        back, new_state = _take_back(reference, state, res)
-        still = t == 0.0
-        if still.any():
-            # No step: the vertex keeps its place on the reference exactly.
-            P, f, c = state
-            keep = act[still]
-            new_state = _state_after(new_state, keep, P[keep], f[keep], c[keep])
-            back = SlideResult(new_state[0][act], act, new_state[1][act], new_state[2][act], back.falloff,
-                               back.displacement, back.status, back.walked, reference, base=back.base)
-        bad = _bad_faces(reference, state, new_state, moved_after, faces, rest)
+        changed[i] = True
+        back, new_state = _step(reference, state, space, targets, dp, t)
+        bad = _bad_faces(reference, state, new_state, faces, corners, rest)
         if bad.size == 0:
             break
-    return back, new_state, t
+    else:
+        t[:] = 0.0
+        changed[:] = True
+        back, new_state = _step(reference, state, space, targets, dp, t)
+    return back, new_state, dp * t[:, None], changed
 
 
 def home_state(mesh: Mesh):

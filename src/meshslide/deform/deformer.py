@@ -123,7 +123,7 @@ def handle_bases(mesh, handles) -> np.ndarray:
     return np.array([_handle_basis(P, mesh, int(v)) for v in handles]).reshape(-1, 2, 3)
 
 
-def rest_slide(space: DeformationSpace, rest_bases, posed, D):
+def rest_slide(space: DeformationSpace, rest_bases, posed, D, *, fold_free: bool = False):
     """Rest mode's slide of one frame (the module's docstring): each ``D[k]`` taken in its
     handle's tangent basis on ``posed``, re-expressed in the rest pose's basis
     ``rest_bases[k]`` (:func:`handle_bases` of the space's mesh), the rest space displaced
@@ -138,6 +138,8 @@ def rest_slide(space: DeformationSpace, rest_bases, posed, D):
         The frame's surface (the space's topology).
     D : (H, 3) float64
         Each handle's displacement on the frame, in the mesh's space.
+    fold_free : bool
+        Slide by the flow (no face turns over) instead of the paper's map.
 
     Returns
     -------
@@ -149,7 +151,7 @@ def rest_slide(space: DeformationSpace, rest_bases, posed, D):
     for k, v in enumerate(space.handles):
         B = _handle_basis(posed.vertices, posed, v)  # the handle's basis on this frame
         D_rest[k] = (B @ D[k]) @ rest_bases[k]
-    res = space.displace(D_rest)
+    res = space.displace(D_rest, fold_free=fold_free)
     return res, res.apply_to(posed)
 
 
@@ -268,10 +270,11 @@ class Deformer:
         posed = self.mesh.with_positions(P)
         try:
             if self.rig.mode == "per-frame":
-                res = self._space(posed).displace(D)
+                res = self._space(posed).displace(D, fold_free=self.rig.fold_free)
                 positions = res.positions
             else:
-                res, positions = rest_slide(self.rest_space(), self._rest_basis, posed, D)
+                res, positions = rest_slide(self.rest_space(), self._rest_basis, posed, D,
+                                             fold_free=self.rig.fold_free)
         except RigError:
             raise
         except MeshslideError as exc:
