@@ -231,7 +231,7 @@ def turned_corners(reference: Mesh, P: np.ndarray, face: np.ndarray, coords: np.
 def _touched_faces(reference: Mesh, vertices: np.ndarray) -> np.ndarray:
     t = reference.topology
     return _fan_faces(t.vertex_offsets, t.vertex_corners, t.corner_face, np.ascontiguousarray(vertices, np.int64),
-                      reference.n_faces)
+                      t.face_offsets.size - 1)
 
 
 def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, steps: int | None = None,
@@ -282,6 +282,9 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
     dsum = np.zeros((V, 3))
     status = np.zeros(V, np.int8)
     walked = np.zeros(V, np.int32)
+    # Where each vertex's own corner is (the input's normals at rest): the state itself
+    # when the vertices are at home, as for a slide of the input.
+    home = (state[1], state[2]) if P0 is reference.vertices else home_locations(reference)
     full = np.linalg.norm(step, axis=1)
     left = full * k  # what each handle has still to travel
     j = 0
@@ -305,7 +308,7 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
         hl = np.searchsorted(act, hv)
         planned = np.linalg.norm(dp[hl], axis=1)
         if guard:
-            back, new_state, dp, changed = _guarded(reference, state, space, targets, dp, back, new_state)
+            back, new_state, dp, changed = _guarded(reference, state, space, targets, dp, back, new_state, home)
             held[act[changed]] = True
         taken = np.where(planned > 0, np.linalg.norm(dp[hl], axis=1) / np.maximum(planned, 1e-300), 1.0)
         left -= taken * want
@@ -441,7 +444,7 @@ def _move_patches(reference, state, new_state, act, local, is_handle, fixed, pat
     return _state_after(new_state, v, reference.evaluate(face, coords), face, coords), i[go]
 
 
-def _guarded(reference, state, space, targets, dp, back, new_state):
+def _guarded(reference, state, space, targets, dp, back, new_state, home):
     """The guard of one step: where it would turn a face over, the faces that turn move
     as patches, then the steps are taken back by halves, down to none.
 
@@ -465,8 +468,7 @@ def _guarded(reference, state, space, targets, dp, back, new_state):
     tp = reference.topology
     faces = _touched_faces(reference, act)
     corners = face_corners(reference, faces)
-    home_f, home_c = home_locations(reference)
-    rest = turned_corners(reference, reference.vertices, home_f, home_c, faces)[0]
+    rest = turned_corners(reference, reference.vertices, home[0], home[1], faces)[0]
     bad = _bad_faces(reference, state, new_state, faces, corners, rest)
     t = np.ones(act.size)
     changed = np.zeros(act.size, bool)
@@ -478,7 +480,7 @@ def _guarded(reference, state, space, targets, dp, back, new_state):
     is_handle[local[np.asarray(space.handles)]] = True
     fixed = tp.boundary_vertex[act]
     traced = new_state
-    patch = np.zeros(reference.n_faces, bool)
+    patch = np.zeros(tp.face_offsets.size - 1, bool)
     for _ in range(GUARD_PATCHES):
         before = patch.sum()
         patch[bad] = True
