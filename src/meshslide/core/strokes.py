@@ -22,6 +22,8 @@ while the longest vertex displacement is within four edge lengths, more beyond.
 from __future__ import annotations
 
 import math
+import threading
+import weakref
 
 import numpy as np
 
@@ -119,12 +121,26 @@ def _homes(face_offsets, vertex_offsets, vertex_corners, corner_face):
     return face, coords
 
 
+# Home places depend on the connectivity alone: kept per topology (on the ICT head they
+# were 3.6 ms, a fifth of a fold-free slide of 300 vertices, made again every slide).
+_HOMES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_HOMES_LOCK = threading.Lock()
+
+
 def home_locations(mesh: Mesh):
     """Every vertex's place on its own mesh as a sliding map: a face of its fan and the
     face coordinates of its corner there ((V,) face, -1 for an unreferenced vertex, and
-    (V, 2) coordinates); ``mesh.evaluate`` gives the vertices back bit for bit."""
+    (V, 2) coordinates, read-only); ``mesh.evaluate`` gives the vertices back bit for bit."""
     t = mesh.topology
-    return _homes(t.face_offsets, t.vertex_offsets, t.vertex_corners, t.corner_face)
+    with _HOMES_LOCK:
+        kept = _HOMES.get(t)
+    if kept is None:
+        kept = _homes(t.face_offsets, t.vertex_offsets, t.vertex_corners, t.corner_face)
+        for a in kept:
+            a.setflags(write=False)
+        with _HOMES_LOCK:
+            _HOMES[t] = kept
+    return kept
 
 
 def _check_steps(steps) -> int | None:
