@@ -18,7 +18,7 @@ It also runs the handle by Spot's horns where the paper's slide folds on short d
 (the region wraps round a tip and the carried basis turns by up to 178° across an edge),
 outside the targets.  Writes ``benchmarks/results/folds.md`` and ``folds.json``.
 
-Run: ``python benchmarks/folds.py`` (about ten minutes on two shared cores).
+Run: ``python benchmarks/folds.py`` (about five minutes on two shared cores; ``--quick`` for one mesh).
 """
 
 from __future__ import annotations

@@ -120,3 +120,24 @@ def test_child_modes_in_process(bench, tmp_path):
     mem = bench_child.memory({"V": str(tmp_path / "V.npy"), "F": str(tmp_path / "F.npy"), "handle": w.handle,
                               "radius": args["radius"], "d": args["d"]})
     assert mem["n_vertices"] == w.n_vertices and mem["rss_peak_mib"] > 0
+
+
+def test_the_folds_benchmark_runs_and_its_table_reads_its_rows(monkeypatch):
+    """``benchmarks/folds.py`` on one mesh, one radius, two displacements: its rows hold the
+    measures the table reports, and the table one line per mesh, radius and |d|."""
+    monkeypatch.setattr(sys, "path", list(sys.path))
+    spec = importlib.util.spec_from_file_location("meshslide_bench_folds", BENCH / "folds.py")
+    folds = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, folds)
+    spec.loader.exec_module(folds)
+    path, point = folds.MESHES["Spot"]
+    rows = folds.measure("Spot", path, point, fractions=(0.1, 1.0), radii=(7,), timing=False)
+    assert len(rows) == 4  # two directions, two displacements
+    for r in rows:
+        assert r["flipped_fold_free"] == 0 and r["on_face_edges"] <= 1e-9
+    assert all(r["flipped_paper"] > 0 for r in rows if r["d_over_r"] == 1.0)
+    assert all("agree_pct" in r for r in rows if r["d_over_r"] == 0.1)
+    text = folds.table(rows, "abc1234", "2026-01-01")
+    assert "at abc1234" in text
+    lines = [line for line in text.splitlines() if line.startswith("| Spot |")]
+    assert len(lines) == 2 and lines[1].split("|")[6].strip() == "0 + 0"
