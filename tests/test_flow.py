@@ -225,3 +225,27 @@ def test_bad_steps_are_refused():
         space.displace([0.1, 0, 0], steps=3)
     with pytest.raises(SlideError, match="weights must have one value per vertex"):
         ms.Strokes(m).stroke(200, [0.1, 0, 0], weights=np.ones(3), fold_free=True)
+
+
+def test_a_brush_drag_fold_free_commits_onto_the_reference():
+    """What the brush does: a space on the history's current mesh (mouse-down), fold-free
+    drags from it (each from the mouse-down state), the last one committed."""
+    m = ms.load(DATA / "spot_quadrangulated.obj")
+    e = m.mean_edge_length
+    strokes = ms.Strokes(m)
+    strokes.stroke(1000, 0.5 * 8 * e * np.cross(m.vertex_normals[1000], [0, 0, 1.0]) / np.linalg.norm(
+        np.cross(m.vertex_normals[1000], [0, 0, 1.0])), radius=8 * e)
+    space = ms.DeformationSpace(strokes.mesh, 1010, 8 * e)
+    n = strokes.mesh.vertex_normals[1010]
+    a = np.cross(n, [0, 1.0, 0])
+    a /= np.linalg.norm(a)
+    for frac in (0.3, 0.9, 1.5):
+        res = space.displace(frac * 8 * e * a, fold_free=True)
+        assert res.mesh is space.mesh and res.held is not None
+        assert res.quality()["flipped_faces"].size == 0
+    before = strokes.positions
+    done = strokes.commit(res)
+    assert done.mesh is m and done.held is not None
+    assert np.array_equal(m.evaluate(strokes.face, strokes.face_coords), strokes.positions)
+    assert np.abs(strokes.positions - before).max() > e
+    assert strokes.undo() and np.array_equal(strokes.positions, before)

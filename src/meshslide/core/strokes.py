@@ -357,7 +357,7 @@ def _take_back(reference, state, res, rings=SEARCH_RINGS):
     moved = reference.evaluate(face, coords)
     moved[still] = P[act[still]]
     out = SlideResult(moved, act, face, coords, res.falloff, res.displacement, res.status, res.walked, reference,
-                      base=P)
+                      base=P, held=res.held)
     return out, _state_after(state, act, moved, face, coords)
 
 
