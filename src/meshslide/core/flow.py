@@ -11,30 +11,31 @@ as the region basis is carried.  The flow of a smooth tangent field is one-to-on
 every time, so it does not fold at any ``|d|``; as ``|d| → 0`` it agrees with the paper's
 slide to first order, and the handle lands where the paper's slide puts it.
 
-Numerically (:func:`flow`): the flow is taken in sub-steps, each a paper's slide
+Numerically (:func:`flow`): the flow is taken in sub-steps, each the paper's slide
 (:class:`~meshslide.core.space.DeformationSpace`) of the handle's step on the current
 positions, small enough to be one-to-one (``|step| · slope <= STEP_SLOPE``, the slope the
-falloff's steepest over the radius, or the painted map's steepest over an edge), and
-each step's landing points taken back onto the input surface through the sliding map
-as :class:`~meshslide.core.strokes.Strokes` does, so no step drifts off it.  The handle's
-step is carried from one step to the next by the minimal rotation between the handle's
-normals: the discrete parallel transport of its velocity, so its path is the surface's
-straightest.  With painted weights, the weight at a vertex is the painted map
-interpolated where the vertex lies on the input surface (the map is a field on the
-surface, not a label on the vertex), so the field, and its flow, stay smooth.
+falloff's steepest over the radius, or the painted map's steepest over an edge; shorter
+as the travel grows beyond ``TRAVEL_SLOPE / slope``), each vertex's step traced on the
+input surface from where it lies (:mod:`~meshslide.core.trace`), so no step drifts off
+it.  The handle's step is carried from one step to the next by the minimal rotation
+between the handle's normals: the discrete parallel transport of its velocity, so its
+path is the surface's straightest.  With painted weights, the weight at a vertex is the
+painted map interpolated where the vertex lies on the input surface (the map is a field
+on the surface, not a label on the vertex), so the field, and its flow, stay smooth.
 
-A mesh cannot always follow the smooth flow: at the region's rim a face with one corner
-inside and moving and the others outside and still is compressed along the motion, and
-on a face of height ratio 0.1 the moving corner crosses the opposite edge whatever the
-step.  Where the carried basis turns fast (the region wraps round a tight feature:
-shortest geodesics to neighbouring vertices pass either side of it and carry the frame
-up to 180° apart), neighbouring vertices move apart.  So every step is guarded
-(:func:`turned_corners`): a step that would turn a corner of a face over (its corner
-triangle's orientation against the surface where that corner lies, or the face's as
-``SlideResult.quality`` measures it) is taken back by halves for the vertices of that face
-(a line search on each vertex's step, as injectivity-preserving parameterizations do),
-down to no step at all; those vertices are *held back* and reported
-(``SlideResult.held``).
+A mesh cannot always follow the smooth flow: a sliver (the koala's, of height 0.07 of
+its longest edge) turns over when its corners' traced steps differ by a tenth of an
+edge; the flow bunches the skin in front of the handle (a snowplow) until its faces are
+thin; where the region wraps round a tight feature, shortest geodesics to neighbouring
+vertices pass either side of it and carry the frame up to 180° apart.  So every step is
+guarded (:func:`turned_corners`, ``_guarded``): the faces a step would turn over (their
+area against the surface's normals where their corners lie, as ``SlideResult.quality``
+measures it, or more than ``n - 3`` corners turned reflex) first move as patches, each
+translated by the mean of its vertices' moves (a handle's where it holds one); then the
+steps of their vertices are taken back by halves (a line search on each vertex's step,
+as injectivity-preserving parameterizations do), the handles last, down to none; after
+``GUARD_ROUNDS`` the step is not taken.  The vertices the guard touched are reported
+(``SlideResult.held``), and a handle held back catches up with further steps.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ TRAVEL_SLOPE = 3.0
 MAX_FLOW_STEPS = 96
 # A step's landing points are taken back to the input surface searched one ring of faces
 # round where their landing face's corners lie: a step moves a vertex by a fraction of
-# its region, and two rings (what a whole stroke needs) were a third of a step's cost.
+# its region, and two rings (what a whole stroke needs) would be a third of a step's cost.
 TAKE_BACK_RINGS = 1
 # The line search's rounds before a step is given up (not taken at all).
 GUARD_ROUNDS = 24
@@ -500,9 +501,9 @@ def _guarded(reference, state, space, targets, dp, back, new_state, home):
     smallest = 0.5 ** GUARD_HALVINGS
     # Each round takes back at least one vertex's step, and a face whose moving corners
     # all keep their place is as it was, so the rounds would end; but each held vertex
-    # can turn the faces of its moving neighbours, and on the koala the rounds ran into
-    # the thousands (12 s for one slide).  After GUARD_ROUNDS the step is not taken at
-    # all: nothing moves, nothing turns, and the next step tries again from there.
+    # can turn the faces of its moving neighbours, and on the koala the rounds can run
+    # into the thousands.  After GUARD_ROUNDS the step is not taken at all: nothing
+    # moves, nothing turns, and the next step tries again from there.
     for _ in range(GUARD_ROUNDS):
         bad_corners, bad_owner = face_corners(reference, bad)
         i = local[tp.face_vertices[bad_corners]]

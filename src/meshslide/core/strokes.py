@@ -122,7 +122,7 @@ def _homes(face_offsets, vertex_offsets, vertex_corners, corner_face):
 
 
 # Home places depend on the connectivity alone: kept per topology (on the ICT head they
-# were 3.6 ms, a fifth of a fold-free slide of 300 vertices, made again every slide).
+# take 3.6 ms, a fifth of a fold-free slide of 300 vertices).
 _HOMES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 _HOMES_LOCK = threading.Lock()
 
