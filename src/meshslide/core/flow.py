@@ -327,36 +327,49 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
     return out, state
 
 
-def _step(reference, state, space, targets, dp, t):
+def _step(reference, state, space, targets, dp, t, prev=None, redo=None):
     """One sub-step of the vertices of ``space`` by ``t`` (A,) of their displacements, on
     the reference: each traced from where it lies (:mod:`~meshslide.core.trace`, about a
     microsecond a vertex), the boundary's vertices and any whose trace did not finish by
     the space's own slide taken back onto the reference (which moves them along their
     boundary, or stops or slides them as ``boundary=`` says).  Returns the step's result
     relative to the reference and the new state; a vertex with ``t == 0`` keeps its place
-    exactly."""
+    exactly.  Given ``prev`` (a result of this step) and ``redo`` (local ids whose ``t``
+    changed since), only those vertices are traced again: the guard's rounds change a few."""
     act = space.active
     P, home_f, home_c = state
     tp = reference.topology
     step = dp * t[:, None]
-    with threads_for(act.size, 1e-6, 1):
-        face, coords, status, crossed = trace_steps(
+    idx = np.arange(act.size) if prev is None else np.asarray(redo, dtype=np.int64)
+    ids = act[idx]
+    with threads_for(idx.size, 1e-6, 1):
+        f_i, c_i, s_i, w_i = trace_steps(
             reference.vertices, reference.vertex_normals, tp.face_offsets, tp.face_vertices, tp.corner_face,
             tp.next_corner, tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, tp.max_face_size,
-            np.ascontiguousarray(home_f[act]), np.ascontiguousarray(home_c[act]), np.ascontiguousarray(space._N[act]),
-            np.ascontiguousarray(step), 1, CHARTS[space.chart], MAX_WALK_FACES)
-    edge = tp.boundary_vertex[act] | (status != STATUS_OK)
+            np.ascontiguousarray(home_f[ids]), np.ascontiguousarray(home_c[ids]), np.ascontiguousarray(space._N[ids]),
+            np.ascontiguousarray(step[idx]), 1, CHARTS[space.chart], MAX_WALK_FACES)
+    edge = tp.boundary_vertex[ids] | (s_i != STATUS_OK)
     if edge.any():
-        whole, _ = _take_back(reference, state, space._locate(np.ascontiguousarray(targets * t[:, None]), step),
-                              TAKE_BACK_RINGS)
-        face[edge] = whole.face[edge]
-        coords[edge] = whole.face_coords[edge]
-        status[edge] = whole.status[edge]
-    still = t == 0.0
-    face[still] = home_f[act[still]]
-    coords[still] = home_c[act[still]]
-    moved = reference.evaluate(face, coords)
-    moved[still] = P[act[still]]
+        whole = space._locate(np.ascontiguousarray(targets * t[:, None]), step)
+        # Only those vertices are taken back (the search a vertex is most of a step's cost).
+        e = idx[edge]
+        sub = SlideResult(whole.moved[e], act[e], whole.face[e], whole.face_coords[e], whole.falloff[e],
+                          whole.displacement[e], whole.status[e], whole.walked[e], whole.mesh)
+        back, _ = _take_back(reference, state, sub, TAKE_BACK_RINGS)
+        f_i[edge] = back.face
+        c_i[edge] = back.face_coords
+        s_i[edge] = back.status
+    still = t[idx] == 0.0
+    f_i[still] = home_f[ids[still]]
+    c_i[still] = home_c[ids[still]]
+    m_i = reference.evaluate(f_i, c_i)
+    m_i[still] = P[ids[still]]
+    if prev is None:
+        face, coords, status, crossed, moved = f_i, c_i, s_i, w_i, m_i
+    else:
+        face, coords = prev[0].face.copy(), prev[0].face_coords.copy()
+        status, crossed, moved = prev[0].status.copy(), prev[0].walked.copy(), prev[0].moved.copy()
+        face[idx], coords[idx], status[idx], crossed[idx], moved[idx] = f_i, c_i, s_i, w_i, m_i
     res = SlideResult(moved, act, face, coords, space.falloff, step, status, crossed, reference, base=P)
     return res, _state_after(state, act, moved, face, coords)
 
@@ -518,7 +531,7 @@ def _guarded(reference, state, space, targets, dp, back, new_state, home):
             break
         t[i] = np.where(t[i] > smallest, t[i] * 0.5, 0.0)
         changed[i] = True
-        back, new_state = _step(reference, state, space, targets, dp, t)
+        back, new_state = _step(reference, state, space, targets, dp, t, prev=(back, new_state), redo=i)
         bad = _bad_faces(reference, state, new_state, faces, corners, rest)
         if bad.size == 0:
             break
