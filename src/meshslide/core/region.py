@@ -204,7 +204,10 @@ def check_handle(mesh, handle) -> int:
 
 def check_weights(weights, n_vertices: int) -> np.ndarray:
     """A painted weight map as (V,) float64, checked: one finite value in [0, 1] a vertex."""
-    w = np.asarray(weights, dtype=np.float64)
+    try:
+        w = np.asarray(weights, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise SlideError(f"weights must be an array of numbers, one per vertex; got {weights!r:.60}") from None
     if w.shape != (n_vertices,):
         raise SlideError(f"weights must have one value per vertex, shape ({n_vertices},); got {w.shape}")
     bad = np.flatnonzero(~np.isfinite(w) | (w < 0) | (w > 1))

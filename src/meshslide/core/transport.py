@@ -3,15 +3,22 @@ every active vertex.
 
 The region basis ``{a1, a2}`` is the handle's tangent basis.  Each active vertex needs
 its representation ``{a1', a2'}`` in its own tangent plane, so that one displacement
-``(s, t)`` means the same direction everywhere (equation 7).  Four ways, chosen by
-``transport=``:
+``(s, t)`` means the same direction everywhere (equation 7).  Five ways, chosen by
+``transport=``; what each converges to as the mesh is refined is in brackets:
+
+``"geodesic"`` (the default)
+    Parallel transport along a fan of geodesics from the handle, read off at every
+    vertex as ``"fan"`` reads its curves (:mod:`meshslide.core.geodesic_fan`).  [The
+    contract's parallel transport along the geodesic from the handle, at second order,
+    on every smooth surface.]
 
 ``"paper"``
     §3.2 as written: breadth-first from the handle over the mesh edges, each vertex
     takes the mean of its already-processed neighbours' ``a1``, ``a2`` projected into
     its tangent plane (the garbled equation 4), then Gram-Schmidt.  The frame follows
     the staircase of the breadth-first rings and drifts: on a quad sphere about 0.85°
-    mean / 3.7° max off parallel transport over a region of radius 0.7R.
+    mean / 3.7° max off parallel transport over a region of radius 0.7R.  [Nothing: the
+    staircase stays as the mesh is refined.]
 ``"normal-curve"``
     The frame is carried from the handle along the normal curve to each vertex (the
     same curve §3.1 uses for lengths), turned at every crossed edge by the minimal
@@ -24,7 +31,10 @@ its representation ``{a1', a2'}`` in its own tangent plane, so that one displace
     of distance from the handle, from the frames of its already-settled neighbours
     carried by the minimal rotation between the two vertex normals; a vertex that no
     path reaches (another component) takes the handle's frame projected into its plane.
-``"fan"`` (the default)
+    [Transport along the normal sections from the handle: parallel transport along the
+    geodesic only where the two curves coincide (planes, spheres, cylinders); on a torus
+    or an ellipsoid its max stays 0.16-0.3 % of ``|d_p|``, whatever the mesh.]
+``"fan"``
     The same curves, a fan of them: normal curves from the handle in directions at
     most an edge length apart at the region's rim, each walked once, and every vertex
     reads its frame off the two on either side of it at its distance from the handle.
@@ -33,12 +43,16 @@ its representation ``{a1', a2'}`` in its own tangent plane, so that one displace
     frames are within 0.001° of the normal-curve ones on the reference surfaces and
     0.05° mean on the koala.  Where the two curves either side of a vertex do not both
     pass close to it with its normal (round a fold, a fin, over an eyelid) the vertex
-    walks its own curve, and is settled as above where that fails too.
+    walks its own curve, and is settled as above where that fails too.  [The same as
+    ``"normal-curve"``.]
 ``"upwind"``
     A fast-marching front over the active vertices from the handle, each vertex given
     the frame of the update that set its marched distance (see ``_upwind_frames``).
     Smooth by construction, but marched distances are first order, so it strays from
     parallel transport by up to a few tenths of a degree (``docs/algorithm.md``).
+    [Parallel transport along the geodesics in the mean, at first order; not in the
+    max, which wanders with the mesh (on the cube-sphere ellipsoid 0.09, 0.12, 0.08
+    degrees at 24, 48, 96 quads a side).]
 """
 
 from __future__ import annotations
@@ -46,6 +60,7 @@ from __future__ import annotations
 import heapq
 import math
 import threading
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -58,9 +73,10 @@ TRANSPORT_PAPER = 0
 TRANSPORT_NORMAL_CURVE = 1
 TRANSPORT_UPWIND = 2
 TRANSPORT_FAN = 3
-DEFAULT_TRANSPORT = "fan"
+TRANSPORT_GEODESIC = 4  # the fan of geodesics: meshslide.core.geodesic_fan
+DEFAULT_TRANSPORT = "geodesic"
 TRANSPORTS = {"paper": TRANSPORT_PAPER, "normal-curve": TRANSPORT_NORMAL_CURVE, "upwind": TRANSPORT_UPWIND,
-              "fan": TRANSPORT_FAN}
+              "fan": TRANSPORT_FAN, "geodesic": TRANSPORT_GEODESIC}
 # A normal curve from the handle gives up when it is this many times longer than the
 # chord to its vertex (a curve that long has gone round a fold; the vertex is settled
 # from its neighbours instead).  4 and 2 gave the same curves on every mesh of the
@@ -523,19 +539,24 @@ def fan_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, toleranc
     room = np.ceil(FAN_ROOM * reach / e).astype(np.int64) + 8 if e > 0.0 else np.full(reach.size, 8, np.int64)
     offsets = np.zeros(reach.size + 1, np.int64)
     np.cumsum(room, out=offsets[1:])
-    rows = int(offsets[-1])
-    with _FAN_POOL_LOCK:
-        buf = _FAN_POOL.pop() if _FAN_POOL else np.empty(0)
-    if buf.size < rows * FAN_COLUMNS:
-        buf = np.empty(max(rows * FAN_COLUMNS, buf.size * 3 // 2))
-    try:
-        samples = buf[:rows * FAN_COLUMNS].reshape(rows, FAN_COLUMNS)
+    with fan_buffer(int(offsets[-1])) as samples:
         start, count = _fan_walk(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
                                  t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, handle, a1, angles, reach,
                                  stretch, offsets, samples, get_num_threads())
         return _fan_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
                            t.vertex_offsets, t.vertex_corners, handle, a1, active, sector, alpha, chord, start,
                            samples, count, stretch, tolerance * spacing * e, min_cos, min_frame_cos)
+
+
+@contextmanager
+def fan_buffer(rows):
+    """A ``(rows, FAN_COLUMNS)`` array for a fan's crossings, from the pool and back to it."""
+    with _FAN_POOL_LOCK:
+        buf = _FAN_POOL.pop() if _FAN_POOL else np.empty(0)
+    if buf.size < rows * FAN_COLUMNS:
+        buf = np.empty(max(rows * FAN_COLUMNS, buf.size * 3 // 2))
+    try:
+        yield buf[:rows * FAN_COLUMNS].reshape(rows, FAN_COLUMNS)
     finally:
         if buf.nbytes <= FAN_POOL_BYTES:
             with _FAN_POOL_LOCK:
@@ -836,7 +857,13 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
     # curves would have left them (on the ICT brow: 188 of 512, walking 1 ms a frame).
     component = t.vertex_component
     reached = component[active] == component[handle]
-    if mode == TRANSPORT_FAN and active.size >= FAN_MIN_ACTIVE:
+    if mode == TRANSPORT_GEODESIC:
+        from .geodesic_fan import geodesic_frames  # it builds on the fan's parts here
+
+        frames, ok = geodesic_frames(mesh, N, handle, a1, active, stretch)
+        ok &= reached
+        walk = ~ok & reached
+    elif mode == TRANSPORT_FAN and active.size >= FAN_MIN_ACTIVE:
         frames, ok = fan_frames(mesh, N, handle, a1, active, stretch)
         ok &= reached
         walk = ~ok & reached
