@@ -11,30 +11,31 @@ as the region basis is carried.  The flow of a smooth tangent field is one-to-on
 every time, so it does not fold at any ``|d|``; as ``|d| → 0`` it agrees with the paper's
 slide to first order, and the handle lands where the paper's slide puts it.
 
-Numerically (:func:`flow`): the flow is taken in sub-steps, each a paper's slide
+Numerically (:func:`flow`): the flow is taken in sub-steps, each the paper's slide
 (:class:`~meshslide.core.space.DeformationSpace`) of the handle's step on the current
 positions, small enough to be one-to-one (``|step| · slope <= STEP_SLOPE``, the slope the
-falloff's steepest over the radius, or the painted map's steepest over an edge), and
-each step's landing points taken back onto the input surface through the sliding map
-as :class:`~meshslide.core.strokes.Strokes` does, so no step drifts off it.  The handle's
-step is carried from one step to the next by the minimal rotation between the handle's
-normals: the discrete parallel transport of its velocity, so its path is the surface's
-straightest.  With painted weights, the weight at a vertex is the painted map
-interpolated where the vertex lies on the input surface (the map is a field on the
-surface, not a label on the vertex), so the field, and its flow, stay smooth.
+falloff's steepest over the radius, or the painted map's steepest over an edge; shorter
+as the travel grows beyond ``TRAVEL_SLOPE / slope``), each vertex's step traced on the
+input surface from where it lies (:mod:`~meshslide.core.trace`), so no step drifts off
+it.  The handle's step is carried from one step to the next by the minimal rotation
+between the handle's normals: the discrete parallel transport of its velocity, so its
+path is the surface's straightest.  With painted weights, the weight at a vertex is the
+painted map interpolated where the vertex lies on the input surface (the map is a field
+on the surface, not a label on the vertex), so the field, and its flow, stay smooth.
 
-A mesh cannot always follow the smooth flow: at the region's rim a face with one corner
-inside and moving and the others outside and still is compressed along the motion, and
-on a face of height ratio 0.1 the moving corner crosses the opposite edge whatever the
-step.  Where the carried basis turns fast (the region wraps round a tight feature:
-shortest geodesics to neighbouring vertices pass either side of it and carry the frame
-up to 180° apart), neighbouring vertices move apart.  So every step is guarded
-(:func:`turned_corners`): a step that would turn a corner of a face over (its corner
-triangle's orientation against the surface where that corner lies, or the face's as
-``SlideResult.quality`` measures it) is taken back by halves for the vertices of that face
-(a line search on each vertex's step, as injectivity-preserving parameterizations do),
-down to no step at all; those vertices are *held back* and reported
-(``SlideResult.held``).
+A mesh cannot always follow the smooth flow: a sliver (the koala's, of height 0.07 of
+its longest edge) turns over when its corners' traced steps differ by a tenth of an
+edge; the flow bunches the skin in front of the handle (a snowplow) until its faces are
+thin; where the region wraps round a tight feature, shortest geodesics to neighbouring
+vertices pass either side of it and carry the frame up to 180° apart.  So every step is
+guarded (:func:`turned_corners`, ``_guarded``): the faces a step would turn over (their
+area against the surface's normals where their corners lie, as ``SlideResult.quality``
+measures it, or more than ``n - 3`` corners turned reflex) first move as patches, each
+translated by the mean of its vertices' moves (a handle's where it holds one); then the
+steps of their vertices are taken back by halves (a line search on each vertex's step,
+as injectivity-preserving parameterizations do), the handles last, down to none; after
+``GUARD_ROUNDS`` the step is not taken.  The vertices the guard touched are reported
+(``SlideResult.held``), and a handle held back catches up with further steps.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ TRAVEL_SLOPE = 3.0
 MAX_FLOW_STEPS = 96
 # A step's landing points are taken back to the input surface searched one ring of faces
 # round where their landing face's corners lie: a step moves a vertex by a fraction of
-# its region, and two rings (what a whole stroke needs) were a third of a step's cost.
+# its region, and two rings (what a whole stroke needs) would be a third of a step's cost.
 TAKE_BACK_RINGS = 1
 # The line search's rounds before a step is given up (not taken at all).
 GUARD_ROUNDS = 24
@@ -231,7 +232,7 @@ def turned_corners(reference: Mesh, P: np.ndarray, face: np.ndarray, coords: np.
 def _touched_faces(reference: Mesh, vertices: np.ndarray) -> np.ndarray:
     t = reference.topology
     return _fan_faces(t.vertex_offsets, t.vertex_corners, t.corner_face, np.ascontiguousarray(vertices, np.int64),
-                      reference.n_faces)
+                      t.face_offsets.size - 1)
 
 
 def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, steps: int | None = None,
@@ -282,6 +283,9 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
     dsum = np.zeros((V, 3))
     status = np.zeros(V, np.int8)
     walked = np.zeros(V, np.int32)
+    # Where each vertex's own corner is (the input's normals at rest): the state itself
+    # when the vertices are at home, as for a slide of the input.
+    home = (state[1], state[2]) if P0 is reference.vertices else home_locations(reference)
     full = np.linalg.norm(step, axis=1)
     left = full * k  # what each handle has still to travel
     j = 0
@@ -305,7 +309,7 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
         hl = np.searchsorted(act, hv)
         planned = np.linalg.norm(dp[hl], axis=1)
         if guard:
-            back, new_state, dp, changed = _guarded(reference, state, space, targets, dp, back, new_state)
+            back, new_state, dp, changed = _guarded(reference, state, space, targets, dp, back, new_state, home)
             held[act[changed]] = True
         taken = np.where(planned > 0, np.linalg.norm(dp[hl], axis=1) / np.maximum(planned, 1e-300), 1.0)
         left -= taken * want
@@ -323,36 +327,49 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
     return out, state
 
 
-def _step(reference, state, space, targets, dp, t):
+def _step(reference, state, space, targets, dp, t, prev=None, redo=None):
     """One sub-step of the vertices of ``space`` by ``t`` (A,) of their displacements, on
     the reference: each traced from where it lies (:mod:`~meshslide.core.trace`, about a
     microsecond a vertex), the boundary's vertices and any whose trace did not finish by
     the space's own slide taken back onto the reference (which moves them along their
     boundary, or stops or slides them as ``boundary=`` says).  Returns the step's result
     relative to the reference and the new state; a vertex with ``t == 0`` keeps its place
-    exactly."""
+    exactly.  Given ``prev`` (a result of this step) and ``redo`` (local ids whose ``t``
+    changed since), only those vertices are traced again: the guard's rounds change a few."""
     act = space.active
     P, home_f, home_c = state
     tp = reference.topology
     step = dp * t[:, None]
-    with threads_for(act.size, 1e-6, 1):
-        face, coords, status, crossed = trace_steps(
+    idx = np.arange(act.size) if prev is None else np.asarray(redo, dtype=np.int64)
+    ids = act[idx]
+    with threads_for(idx.size, 1e-6, 1):
+        f_i, c_i, s_i, w_i = trace_steps(
             reference.vertices, reference.vertex_normals, tp.face_offsets, tp.face_vertices, tp.corner_face,
             tp.next_corner, tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, tp.max_face_size,
-            np.ascontiguousarray(home_f[act]), np.ascontiguousarray(home_c[act]), np.ascontiguousarray(space._N[act]),
-            np.ascontiguousarray(step), 1, CHARTS[space.chart], MAX_WALK_FACES)
-    edge = tp.boundary_vertex[act] | (status != STATUS_OK)
+            np.ascontiguousarray(home_f[ids]), np.ascontiguousarray(home_c[ids]), np.ascontiguousarray(space._N[ids]),
+            np.ascontiguousarray(step[idx]), 1, CHARTS[space.chart], MAX_WALK_FACES)
+    edge = tp.boundary_vertex[ids] | (s_i != STATUS_OK)
     if edge.any():
-        whole, _ = _take_back(reference, state, space._locate(np.ascontiguousarray(targets * t[:, None]), step),
-                              TAKE_BACK_RINGS)
-        face[edge] = whole.face[edge]
-        coords[edge] = whole.face_coords[edge]
-        status[edge] = whole.status[edge]
-    still = t == 0.0
-    face[still] = home_f[act[still]]
-    coords[still] = home_c[act[still]]
-    moved = reference.evaluate(face, coords)
-    moved[still] = P[act[still]]
+        whole = space._locate(np.ascontiguousarray(targets * t[:, None]), step)
+        # Only those vertices are taken back (the search a vertex is most of a step's cost).
+        e = idx[edge]
+        sub = SlideResult(whole.moved[e], act[e], whole.face[e], whole.face_coords[e], whole.falloff[e],
+                          whole.displacement[e], whole.status[e], whole.walked[e], whole.mesh)
+        back, _ = _take_back(reference, state, sub, TAKE_BACK_RINGS)
+        f_i[edge] = back.face
+        c_i[edge] = back.face_coords
+        s_i[edge] = back.status
+    still = t[idx] == 0.0
+    f_i[still] = home_f[ids[still]]
+    c_i[still] = home_c[ids[still]]
+    m_i = reference.evaluate(f_i, c_i)
+    m_i[still] = P[ids[still]]
+    if prev is None:
+        face, coords, status, crossed, moved = f_i, c_i, s_i, w_i, m_i
+    else:
+        face, coords = prev[0].face.copy(), prev[0].face_coords.copy()
+        status, crossed, moved = prev[0].status.copy(), prev[0].walked.copy(), prev[0].moved.copy()
+        face[idx], coords[idx], status[idx], crossed[idx], moved[idx] = f_i, c_i, s_i, w_i, m_i
     res = SlideResult(moved, act, face, coords, space.falloff, step, status, crossed, reference, base=P)
     return res, _state_after(state, act, moved, face, coords)
 
@@ -441,7 +458,7 @@ def _move_patches(reference, state, new_state, act, local, is_handle, fixed, pat
     return _state_after(new_state, v, reference.evaluate(face, coords), face, coords), i[go]
 
 
-def _guarded(reference, state, space, targets, dp, back, new_state):
+def _guarded(reference, state, space, targets, dp, back, new_state, home):
     """The guard of one step: where it would turn a face over, the faces that turn move
     as patches, then the steps are taken back by halves, down to none.
 
@@ -465,8 +482,7 @@ def _guarded(reference, state, space, targets, dp, back, new_state):
     tp = reference.topology
     faces = _touched_faces(reference, act)
     corners = face_corners(reference, faces)
-    home_f, home_c = home_locations(reference)
-    rest = turned_corners(reference, reference.vertices, home_f, home_c, faces)[0]
+    rest = turned_corners(reference, reference.vertices, home[0], home[1], faces)[0]
     bad = _bad_faces(reference, state, new_state, faces, corners, rest)
     t = np.ones(act.size)
     changed = np.zeros(act.size, bool)
@@ -478,7 +494,7 @@ def _guarded(reference, state, space, targets, dp, back, new_state):
     is_handle[local[np.asarray(space.handles)]] = True
     fixed = tp.boundary_vertex[act]
     traced = new_state
-    patch = np.zeros(reference.n_faces, bool)
+    patch = np.zeros(tp.face_offsets.size - 1, bool)
     for _ in range(GUARD_PATCHES):
         before = patch.sum()
         patch[bad] = True
@@ -498,9 +514,9 @@ def _guarded(reference, state, space, targets, dp, back, new_state):
     smallest = 0.5 ** GUARD_HALVINGS
     # Each round takes back at least one vertex's step, and a face whose moving corners
     # all keep their place is as it was, so the rounds would end; but each held vertex
-    # can turn the faces of its moving neighbours, and on the koala the rounds ran into
-    # the thousands (12 s for one slide).  After GUARD_ROUNDS the step is not taken at
-    # all: nothing moves, nothing turns, and the next step tries again from there.
+    # can turn the faces of its moving neighbours, and on the koala the rounds can run
+    # into the thousands.  After GUARD_ROUNDS the step is not taken at all: nothing
+    # moves, nothing turns, and the next step tries again from there.
     for _ in range(GUARD_ROUNDS):
         bad_corners, bad_owner = face_corners(reference, bad)
         i = local[tp.face_vertices[bad_corners]]
@@ -515,7 +531,7 @@ def _guarded(reference, state, space, targets, dp, back, new_state):
             break
         t[i] = np.where(t[i] > smallest, t[i] * 0.5, 0.0)
         changed[i] = True
-        back, new_state = _step(reference, state, space, targets, dp, t)
+        back, new_state = _step(reference, state, space, targets, dp, t, prev=(back, new_state), redo=i)
         bad = _bad_faces(reference, state, new_state, faces, corners, rest)
         if bad.size == 0:
             break
