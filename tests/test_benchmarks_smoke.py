@@ -120,3 +120,27 @@ def test_child_modes_in_process(bench, tmp_path):
     mem = bench_child.memory({"V": str(tmp_path / "V.npy"), "F": str(tmp_path / "F.npy"), "handle": w.handle,
                               "radius": args["radius"], "d": args["d"]})
     assert mem["n_vertices"] == w.n_vertices and mem["rss_peak_mib"] > 0
+
+
+def test_coldstart_measures_compiles_in_a_fresh_process_and_writes_its_table(tmp_path, monkeypatch):
+    """benchmarks/coldstart.py: a child run records numba's compiles, the next process on
+    the same cache compiles nothing, and the table lists both and the per-kernel rows."""
+    monkeypatch.setattr(sys, "path", list(sys.path))
+    spec = importlib.util.spec_from_file_location("meshslide_bench_coldstart", BENCH / "coldstart.py")
+    cs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cs)
+    src = pathlib.Path(ms.__file__).resolve().parent.parent
+    mesh = str(pathlib.Path(__file__).parent / "data" / "spot_control_mesh.obj")
+    cache = tmp_path / "cache"
+    cold = cs._measure(src, cache, "cli", ["-q", "info", mesh], tmp_path)
+    warm = cs._measure(src, cache, "cli", ["-q", "info", mesh], tmp_path)
+    assert cold["n_compiled"] > 5 and warm["n_compiled"] == 0
+    assert cold["cache_files"] > 5 and warm["cache_files"] == cold["cache_files"]
+    assert all(c["seconds"] >= c["self"] >= 0 for c in cold["compiles"])
+    assert any(c["name"].startswith("meshslide.io.") for c in cold["compiles"])
+    results = {"label": "smoke", "src": str(src), "commit": "x", "date": "today", "cpus": 2,
+               "runs": {"cold demo": cold, "warm demo": warm}}
+    (tmp_path / "coldstart-smoke.json").write_text(json.dumps(results))
+    table = cs.write_table(tmp_path).read_text()
+    assert "| cold demo |" in table and "| warm demo |" in table
+    assert "`io._scan." in table
