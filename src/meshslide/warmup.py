@@ -77,6 +77,7 @@ class WarmUp:
         self.message = f"compiling kernels 0/{n_steps}"
         self.compiled = 0  # functions numba compiled (not loaded from the cache) so far
         self.seconds = 0.0
+        self.step_seconds: dict[str, float] = {}  # what each step took
         self.thread: threading.Thread | None = None
 
     @property
@@ -210,7 +211,9 @@ def _run(state: WarmUp, steps) -> None:
         total = sum(w for _, w, _ in steps)
         for k, (name, weight, fn) in enumerate(steps):
             state.message = f"compiling kernels {k + 1}/{len(steps)}: {name}"
+            t = time.perf_counter()
             fn(mesh, handle)
+            state.step_seconds[name] = time.perf_counter() - t
             state._weight_done += weight / total
         state.message = "kernels ready"
     except BaseException as exc:  # reported on the state, never raised in a thread
