@@ -68,3 +68,31 @@ def test_the_digest_ignores_modules_without_kernels(package_copy):
         (package_copy / "meshslide" / "errors.py").read_text() + "\n# an edit\n")
     after = _run(package_copy)
     assert after[2] == before and after[1] == "hit"
+
+
+def test_a_kernel_called_with_constants_and_prange_indices_compiles_once():
+    import numpy as np
+    from numba.core.caching import NullCache
+
+    from meshslide._jit import kernel, prange
+
+    @kernel(nrt=False)
+    def callee(x, k, flag):
+        return x * k + (1.0 if flag else 0.0)
+
+    @kernel
+    def with_constants(x):
+        return callee(x, 2, True) + callee(x, 3, False) + callee(x, 2, flag=False)
+
+    @kernel(parallel=True)
+    def with_prange(out):
+        for i in prange(out.size):
+            out[i] = callee(1.5, i, False)
+
+    for d in (callee, with_constants, with_prange):
+        d._cache = NullCache()  # compiled here, not loaded: the signatures are what this process compiled
+    assert with_constants(1.0) == 2.0 + 1.0 + 3.0 + 2.0
+    out = np.zeros(5)
+    with_prange(out)
+    assert out.tolist() == [1.5 * i for i in range(5)]
+    assert [str(s) for s in callee.signatures] == ["(float64, int64, bool)"]

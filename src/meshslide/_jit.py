@@ -35,6 +35,7 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 from numba.core import caching as _caching  # noqa: E402
 from numba.core import config as _numba_config  # noqa: E402
+from numba.core import types as _types  # noqa: E402
 from numba.core.registry import CPUDispatcher as _Dispatcher  # noqa: E402
 
 __all__ = ["kernel", "kernel_cache_dir", "kernel_sources_digest", "prange", "get_num_threads", "threads_for", "launch_seconds", "PARALLEL_MIN_WORK",
@@ -193,6 +194,31 @@ class _KernelCache(_caching.FunctionCache):
     _impl_class = _KernelCacheImpl
 
 
+# --------------------------------------------------------------------------- one specialization
+#
+# A kernel called from another kernel is compiled for the types at the call site, and
+# numba keeps a constant argument's value in its type (``Literal[int](0)``, a literal
+# True) and types a prange index as uint64: ``normal_curve(..., 0, ...)`` and
+# ``normal_curve(..., k, ...)`` were two compiles of the whole walk, and the demo's
+# path compiled 14 kernels two or three times over (a fifth of its compile time).  A
+# kernel called from a kernel is compiled for plain types instead: literals as their
+# plain type, unsigned 64-bit integers (prange indices, all below 2**63) as int64, so
+# that each kernel compiles once.  Results do not change: a literal only let LLVM fold
+# a constant, which it does without changing any floating-point result (no fastmath).
+def _plain(t):
+    t = _types.unliteral(t)
+    return _types.int64 if t == _types.uint64 else t
+
+
+def _one_specialization(d):
+    call_template = d.get_call_template
+
+    def get_call_template(args, kws):
+        return call_template(tuple(_plain(a) for a in args), {k: _plain(v) for k, v in kws.items()})
+
+    d.get_call_template = get_call_template
+
+
 def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
     """Compile ``fn`` with meshslide's flags; ``parallel=True`` enables ``prange``.
 
@@ -210,6 +236,7 @@ def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
         d = numba.njit(nogil=True, parallel=parallel, fastmath=False, error_model="numpy", _nrt=nrt)(f)
         if isinstance(d, _Dispatcher):  # not with NUMBA_DISABLE_JIT=1
             d._cache = _KernelCache(f)  # what cache=True does (Dispatcher.enable_caching), with the locator above
+            _one_specialization(d)
         return d
 
     return wrap if fn is None else wrap(fn)
