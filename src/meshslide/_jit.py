@@ -197,16 +197,14 @@ class _KernelCache(_caching.FunctionCache):
 # --------------------------------------------------------------------------- one specialization
 #
 # A kernel called from another kernel is compiled for the types at the call site, and
-# numba keeps a constant argument's value in its type (``Literal[int](0)``, a literal
-# True) and types a prange index as uint64: ``normal_curve(..., 0, ...)`` and
-# ``normal_curve(..., k, ...)`` were two compiles of the whole walk, and the demo's
-# path compiled 14 kernels two or three times over (a fifth of its compile time).  A
-# kernel called from a kernel is compiled for plain types instead: literals as their
-# plain type, unsigned 64-bit integers (prange indices, all below 2**63) as int64, so
-# that each kernel compiles once.  Results do not change: a literal only let LLVM fold
-# a constant, which it does without changing any floating-point result (no fastmath).
+# numba types a prange index as uint64: a helper called with a prange index in one
+# kernel and an int64 in another compiled twice (the normals' _newell and _fan_normal).
+# An unsigned 64-bit integer argument (a prange index, below 2**63) is taken as int64,
+# so that such a helper compiles once, with the same results.  Literal arguments keep
+# their specialization: compiled for plain types as well, the 14 kernels the demo
+# compiles two or three times for different constants compiled once (an eighth less
+# compile), but a drag ran 10-30 % slower without its constants folded.
 def _plain(t):
-    t = _types.unliteral(t)
     return _types.int64 if t == _types.uint64 else t
 
 
