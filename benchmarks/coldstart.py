@@ -187,10 +187,10 @@ def _commit(src: pathlib.Path) -> str:
         return "?"
 
 
-def run(src: pathlib.Path, label: str, only: set | None, say=print, save=None) -> dict:
+def run(src: pathlib.Path, label: str, only: set | None, say=print, save=None, commit=None) -> dict:
     """Every measurement in turn; ``save(results)`` after each (a long run on a loaded
     machine keeps what it measured if it is stopped)."""
-    results = {"label": label, "src": str(src), "commit": _commit(src),
+    results = {"label": label, "src": str(src), "commit": commit or _commit(src),
                "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
                "cpus": os.cpu_count(), "runs": {}}
     with tempfile.TemporaryDirectory(prefix="meshslide-coldstart-") as t:
@@ -272,8 +272,9 @@ def write_table(folder: pathlib.Path) -> pathlib.Path:
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
     lines += ["", "## Where the cold demo's compile goes", "",
               "Per function numba compiled in the cold demo: specializations, seconds of its own (its callees'",
-              "compiles taken out) summed over them, and its longest compile including callees. Sorted by",
-              "the first column's own time.", ""]
+              "compiles taken out) summed over them, and its longest compile including callees. These are",
+              "wall seconds in the child, so the load stretches them (compare a column's rows with each",
+              "other, the columns by their CPU totals above). Sorted by the first column's own time.", ""]
     per = [_per_kernel(r["runs"]["cold demo"]) if "cold demo" in r["runs"] else {} for r in runs]
     keys = sorted(set().union(*per), key=lambda k: -max(p.get(k, {"self": 0})["self"] for p in per))
     lines += ["| kernel | " + " | ".join(f"{r['label']}: n | self s | incl s" for r in runs) + " |",
@@ -307,6 +308,7 @@ def main(argv=None) -> int:
     ap.add_argument("--src", default=str(ROOT / "src"), help="the src folder to measure (default: this checkout's)")
     ap.add_argument("--label", default="after", help="the column's name in the table (default: after)")
     ap.add_argument("--only", nargs="*", help="measure only these (substrings of the names; the cold demo always runs)")
+    ap.add_argument("--commit", help="the commit the measured src is at (default: asked of git in --src)")
     ap.add_argument("--out", default=str(HERE / "results"))
     ap.add_argument("--table-only", action="store_true", help="write coldstart.md from the JSON files already there")
     a = ap.parse_args(argv)
@@ -318,7 +320,7 @@ def main(argv=None) -> int:
             tmp.write_text(json.dumps(res, indent=1))
             tmp.replace(out / f"coldstart-{a.label}.json")
 
-        run(pathlib.Path(a.src).resolve(), a.label, set(a.only) if a.only else None, save=save)
+        run(pathlib.Path(a.src).resolve(), a.label, set(a.only) if a.only else None, save=save, commit=a.commit)
     print(write_table(out))
     return 0
 
