@@ -69,33 +69,3 @@ def test_the_digest_ignores_modules_without_kernels(package_copy):
     after = _run(package_copy)
     assert after[2] == before and after[1] == "hit"
 
-
-def test_a_helper_called_with_a_prange_index_and_an_int64_compiles_once():
-    import numpy as np
-    from numba.core.caching import NullCache
-
-    from meshslide._jit import kernel, prange
-
-    @kernel(nrt=False)
-    def callee(x, k):
-        return x * k
-
-    @kernel
-    def with_int64(x, ks):
-        s = 0.0
-        for j in range(ks.size):
-            s += callee(x, ks[j])
-        return s
-
-    @kernel(parallel=True)
-    def with_prange(out):
-        for i in prange(out.size):
-            out[i] = callee(1.5, i)
-
-    for d in (callee, with_int64, with_prange):
-        d._cache = NullCache()  # compiled here, not loaded: the signatures are what this process compiled
-    assert with_int64(2.0, np.arange(4, dtype=np.int64)) == 12.0
-    out = np.zeros(5)
-    with_prange(out)
-    assert out.tolist() == [1.5 * i for i in range(5)]
-    assert [str(s) for s in callee.signatures] == ["(float64, int64)"]

@@ -35,7 +35,6 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 from numba.core import caching as _caching  # noqa: E402
 from numba.core import config as _numba_config  # noqa: E402
-from numba.core import types as _types  # noqa: E402
 from numba.core.registry import CPUDispatcher as _Dispatcher  # noqa: E402
 
 __all__ = ["kernel", "kernel_cache_dir", "kernel_sources_digest", "prange", "get_num_threads", "threads_for", "launch_seconds", "PARALLEL_MIN_WORK",
@@ -194,29 +193,6 @@ class _KernelCache(_caching.FunctionCache):
     _impl_class = _KernelCacheImpl
 
 
-# --------------------------------------------------------------------------- one specialization
-#
-# A kernel called from another kernel is compiled for the types at the call site, and
-# numba types a prange index as uint64: a helper called with a prange index in one
-# kernel and an int64 in another compiled twice (the normals' _newell and _fan_normal).
-# An unsigned 64-bit integer argument (a prange index, below 2**63) is taken as int64,
-# so that such a helper compiles once, with the same results.  Literal arguments keep
-# their specialization: compiled for plain types as well, the 14 kernels the demo
-# compiles two or three times for different constants compiled once (an eighth less
-# compile), but a drag ran 10-30 % slower without its constants folded.
-def _plain(t):
-    return _types.int64 if t == _types.uint64 else t
-
-
-def _one_specialization(d):
-    call_template = d.get_call_template
-
-    def get_call_template(args, kws):
-        return call_template(tuple(_plain(a) for a in args), {k: _plain(v) for k, v in kws.items()})
-
-    d.get_call_template = get_call_template
-
-
 def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
     """Compile ``fn`` with meshslide's flags; ``parallel=True`` enables ``prange``.
 
@@ -231,10 +207,13 @@ def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
     """
 
     def wrap(f):
+        # A kernel called from a kernel keeps numba's specialization for each call site's
+        # types, constants (literals) and prange indices (uint64) included: compiled for
+        # plain types it compiles once, but runs slower without its constants folded and
+        # with signed indices checked for wraparound (docs/algorithm.md, the first run).
         d = numba.njit(nogil=True, parallel=parallel, fastmath=False, error_model="numpy", _nrt=nrt)(f)
         if isinstance(d, _Dispatcher):  # not with NUMBA_DISABLE_JIT=1
             d._cache = _KernelCache(f)  # what cache=True does (Dispatcher.enable_caching), with the locator above
-            _one_specialization(d)
         return d
 
     return wrap if fn is None else wrap(fn)
