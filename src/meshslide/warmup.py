@@ -106,8 +106,8 @@ class WarmUp:
 def _steps():
     """What the warm-up runs, in order: (name, relative compile weight, function of the mesh).
 
-    The weights are the steps' shares of a cold compile (measured by
-    ``benchmarks/coldstart.py``), so that the progress moves at an even pace.
+    The weights are the steps' shares of a cold warm-up (``WarmUp.step_seconds`` in
+    ``benchmarks/results/coldstart.md``), so that the progress moves at an even pace.
     """
     from . import DeformationSpace, Handle, slide
     from .core.strokes import Strokes  # noqa: F401 - compiled by the brush step
@@ -176,19 +176,19 @@ def _steps():
                 return
 
     return [
-        ("mesh", 1.0, mesh_facts),
-        ("slide", 40.0, slide_default),
-        ("surface region", 5.0, lambda m, h: space(m, h, region="surface")),
-        ("boundary slide", 5.0, lambda m, h: space(m, h, boundary="slide")),
-        ("normal-curve transport", 3.0, lambda m, h: space(m, h, transport="normal-curve")),
-        ("upwind transport", 3.0, lambda m, h: space(m, h, transport="upwind")),
+        ("mesh", 2.0, mesh_facts),
+        ("slide", 45.0, slide_default),
+        ("surface region", 3.0, lambda m, h: space(m, h, region="surface")),
+        ("boundary slide", 0.5, lambda m, h: space(m, h, boundary="slide")),
+        ("normal-curve transport", 0.5, lambda m, h: space(m, h, transport="normal-curve")),
+        ("upwind transport", 4.0, lambda m, h: space(m, h, transport="upwind")),
         ("paper's steps", 3.0, lambda m, h: space(m, h, transport="paper", chart="paper")),
-        ("gather and spread", 3.0, radial),
-        ("several handles", 2.0, handles),
-        ("slide in parts", 8.0, parts),
-        ("brush drag", 3.0, brush),
-        ("files", 4.0, files),
-        ("picture", 3.0, picture),
+        ("gather and spread", 7.0, radial),
+        ("several handles", 0.5, handles),
+        ("slide in parts", 20.0, parts),
+        ("brush drag", 0.5, brush),
+        ("files", 8.0, files),
+        ("picture", 5.0, picture),
     ]
 
 
