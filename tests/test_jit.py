@@ -68,3 +68,4 @@ def test_the_digest_ignores_modules_without_kernels(package_copy):
         (package_copy / "meshslide" / "errors.py").read_text() + "\n# an edit\n")
     after = _run(package_copy)
     assert after[2] == before and after[1] == "hit"
+

@@ -207,6 +207,10 @@ def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
     """
 
     def wrap(f):
+        # A kernel called from a kernel keeps numba's specialization for each call site's
+        # types, constants (literals) and prange indices (uint64) included: compiled for
+        # plain types it compiles once, but runs slower without its constants folded and
+        # with signed indices checked for wraparound (docs/algorithm.md, the first run).
         d = numba.njit(nogil=True, parallel=parallel, fastmath=False, error_model="numpy", _nrt=nrt)(f)
         if isinstance(d, _Dispatcher):  # not with NUMBA_DISABLE_JIT=1
             d._cache = _KernelCache(f)  # what cache=True does (Dispatcher.enable_caching), with the locator above

@@ -77,6 +77,7 @@ class WarmUp:
         self.message = f"compiling kernels 0/{n_steps}"
         self.compiled = 0  # functions numba compiled (not loaded from the cache) so far
         self.seconds = 0.0
+        self.step_seconds: dict[str, float] = {}  # what each step took
         self.thread: threading.Thread | None = None
 
     @property
@@ -105,8 +106,8 @@ class WarmUp:
 def _steps():
     """What the warm-up runs, in order: (name, relative compile weight, function of the mesh).
 
-    The weights are the steps' shares of a cold compile (measured by
-    ``benchmarks/coldstart.py``), so that the progress moves at an even pace.
+    The weights are the steps' shares of a cold warm-up (``WarmUp.step_seconds`` in
+    ``benchmarks/results/coldstart.md``), so that the progress moves at an even pace.
     """
     from . import DeformationSpace, Handle, slide
     from .core.strokes import Strokes
@@ -188,21 +189,21 @@ def _steps():
                 return
 
     return [
-        ("mesh", 1.0, mesh_facts),
-        ("slide", 40.0, slide_default),
-        ("surface region", 5.0, lambda m, h: space(m, h, region="surface")),
-        ("boundary slide", 5.0, lambda m, h: space(m, h, boundary="slide")),
-        ("normal-curve transport", 3.0, lambda m, h: space(m, h, transport="normal-curve")),
-        ("upwind transport", 3.0, lambda m, h: space(m, h, transport="upwind")),
+        ("mesh", 2.0, mesh_facts),
+        ("slide", 45.0, slide_default),
+        ("surface region", 3.0, lambda m, h: space(m, h, region="surface")),
+        ("boundary slide", 0.5, lambda m, h: space(m, h, boundary="slide")),
+        ("normal-curve transport", 0.5, lambda m, h: space(m, h, transport="normal-curve")),
+        ("upwind transport", 4.0, lambda m, h: space(m, h, transport="upwind")),
         ("paper's steps", 3.0, lambda m, h: space(m, h, transport="paper", chart="paper")),
-        ("gather and spread", 3.0, radial),
-        ("several handles", 2.0, handles),
-        ("slide in parts", 8.0, parts),
+        ("gather and spread", 7.0, radial),
+        ("several handles", 0.5, handles),
+        ("slide in parts", 20.0, parts),
         ("fold-free slide", 8.0, fold_free),
         ("rest-mode deformer", 1.0, rest_deformer),
-        ("brush drag", 3.0, brush),
-        ("files", 4.0, files),
-        ("picture", 3.0, picture),
+        ("brush drag", 0.5, brush),
+        ("files", 8.0, files),
+        ("picture", 5.0, picture),
     ]
 
 
@@ -225,7 +226,9 @@ def _run(state: WarmUp, steps) -> None:
         total = sum(w for _, w, _ in steps)
         for k, (name, weight, fn) in enumerate(steps):
             state.message = f"compiling kernels {k + 1}/{len(steps)}: {name}"
+            t = time.perf_counter()
             fn(mesh, handle)
+            state.step_seconds[name] = time.perf_counter() - t
             state._weight_done += weight / total
         state.message = "kernels ready"
     except BaseException as exc:  # reported on the state, never raised in a thread
