@@ -346,25 +346,6 @@ def cylinder(n_around=64, n_along=40, radius=1.0, height=None, kind="quad"):
     raise ValueError(f"cylinder: unknown kind {kind!r}; use 'quad' or 'tri'")
 
 
-def torus(n_major=32, n_minor=16, major=3.0, minor=1.0):
-    """A closed quad torus about the z axis: ``n_major * n_minor`` vertices.
-
-    Vertex ``i * n_minor + j`` sits at angle ``2 pi i / n_major`` round the z axis and
-    ``2 pi j / n_minor`` round the tube; normals point out of the tube.
-    """
-    u = 2.0 * np.pi * np.arange(n_major) / n_major
-    v = 2.0 * np.pi * np.arange(n_minor) / n_minor
-    U, W = np.meshgrid(u, v, indexing="ij")
-    rho = major + minor * np.cos(W)
-    V = np.stack([(rho * np.cos(U)).ravel(), (rho * np.sin(U)).ravel(), (minor * np.sin(W)).ravel()], axis=1)
-    i, j = np.meshgrid(np.arange(n_major), np.arange(n_minor), indexing="ij")
-    a = i * n_minor + j
-    b = ((i + 1) % n_major) * n_minor + j
-    c = ((i + 1) % n_major) * n_minor + (j + 1) % n_minor
-    d = i * n_minor + (j + 1) % n_minor
-    return V, np.stack([a.ravel(), b.ravel(), c.ravel(), d.ravel()], axis=1).astype(np.int64)
-
-
 def bent_cylinder(bend_angle=np.pi / 2, n_around=32, n_along=40, radius=0.25, length=2.0):
     """A cylinder bent about the y direction; the same faces for every angle.
 

@@ -2,6 +2,7 @@
 
 import json
 import shutil
+import re
 import subprocess
 import sys
 
@@ -134,6 +135,8 @@ def test_demo_as_a_real_command(tmp_path):
     assert np.allclose(a.evaluate(m["face"], m["face_coords"]), b.vertices[m["active"]])
     assert m["active"].size > 500
     assert "active vertices" in done.stdout
+    # The demo slides fold-free, as the command line does by default: no face turns over.
+    assert re.findall(r"flipped faces\W+([\d,]+)", done.stdout) == ["0"], done.stdout
 
 
 def test_quiet_prints_nothing(grid, tmp_path, capsys):

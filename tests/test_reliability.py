@@ -54,7 +54,7 @@ def one_line_error(code, err, *words):
 
 @pytest.fixture
 def torus(tmp_path):
-    V, F = Z.torus()
+    V, F = Z.torus(32, 16, R=3.0, r=1.0)
     p = tmp_path / "torus.obj"
     ms.save(p, ms.Mesh(V, F))
     return p
@@ -62,7 +62,7 @@ def torus(tmp_path):
 
 @pytest.fixture(scope="module")
 def torus_mesh():
-    return ms.Mesh(*Z.torus())
+    return ms.Mesh(*Z.torus(32, 16, R=3.0, r=1.0))
 
 
 def names(folder) -> set[str]:
@@ -183,7 +183,7 @@ def test_a_huge_displacement_is_refused_at_once(torus, tmp_path, capsys):
     (lambda m: ms.slide(m, 5, [1.1e7, 0, 0], 1.5), "MAX_SLIDE_EDGES"),
     (lambda m: ms.slide(m, 5, [1e30, 0, 0], 1.5), "MAX_SLIDE_EDGES"),
     (lambda m: ms.Strokes(m).stroke(5, [1e30, 0, 0], 1.5), "MAX_SLIDE_EDGES"),
-    (lambda m: ms.DeformationSpace(m, 5, 1.5).displace([1e308, 1e308, 0]), "moves a vertex 1.364e"),
+    (lambda m: ms.DeformationSpace(m, 5, 1.5).displace([1e308, 1e308, 0]), r"moves a vertex \d\.\d+e\+30\d "),
     (lambda m: ms.DeformationSpace(m, 5, 1.5).displace([1e308, 1e308, 1e308]), "MAX_SLIDE_EDGES"),
     (lambda m: ms.DeformationSpace(m, 5, 1.5).displace_radial(-1e300), "the amount moves a vertex"),
     (lambda m: ms.slide(m, 5, [0.1, 0, 0], 1.5, steps=10**20), "MAX_STEPS = 1024"),
@@ -298,7 +298,7 @@ def test_negative_numbers_in_any_notation_parse(torus, tmp_path, capsys):
         code, _, err = run(["slide", torus, tmp_path / "o.obj", "--near", "-4e0", 0, 0, "-r", 1.5, "-d", *d], capsys)
         assert code == 0, err
     want = ms.slide(ms.load(torus), int(np.argmin(np.linalg.norm(ms.load(torus).vertices - [-4, 0, 0], axis=1))),
-                    [-1e-3, 0, -0.0], 1.5)
+                    [-1e-3, 0, -0.0], 1.5, fold_free=True)
     assert np.array_equal(ms.load(tmp_path / "o.obj").vertices, want.positions)
 
 
@@ -311,12 +311,12 @@ def test_quiet_goes_before_or_after_the_sub_command(torus, tmp_path, capsys):
 
 
 def test_ctrl_c_during_a_slide_says_nothing_was_written(torus, tmp_path, capsys, monkeypatch):
-    import meshslide.core.strokes as strokes
+    import meshslide.core.flow as flow
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(strokes, "displace_in_parts", interrupted)
+    monkeypatch.setattr(flow, "flow", interrupted)  # the command line's default slide
     code, _, err = run(["slide", torus, tmp_path / "o.obj", "--handle", 5, "-r", 1, "-d", 0.1, 0, 0], capsys)
     assert code == 130 and err == "meshslide: interrupted; nothing was written (every output is as it was)\n"
     assert "bake" not in err and names(tmp_path) == {"torus.obj"}
@@ -359,7 +359,7 @@ def test_render_writes_the_format_its_suffix_names(torus, tmp_path, capsys):
 def animated_usd(tmp_path):
     pytest.importorskip("pxr")
     from pxr import Usd, UsdGeom, Vt
-    V, F = Z.torus(16, 8)
+    V, F = Z.torus(16, 8, R=3.0, r=1.0)
     path = tmp_path / "anim.usda"
     stage = Usd.Stage.CreateNew(str(path))
     mesh = UsdGeom.Mesh.Define(stage, "/torus")
@@ -402,7 +402,7 @@ _TOKENS = ["--handle", "--near", "--radius", "-r", "-d", "--displacement", "--st
 
 
 def _garbage_file(data: st.DrawFn) -> bytes:
-    V, F = Z.torus(8, 4)
+    V, F = Z.torus(8, 4, R=3.0, r=1.0)
     valid = "".join(f"v {x} {y} {z}\n" for x, y, z in V) + "".join(f"f {a+1} {b+1} {c+1} {d+1}\n" for a, b, c, d in F)
     kind = data.draw(st.sampled_from(["random", "truncated", "mutated", "valid", "valid"]))
     if kind == "random":

@@ -687,7 +687,7 @@ def _demo(folder: Path, out: _Out) -> int:
     t0 = time.perf_counter()
     space = DeformationSpace(mesh, handle, radius)
     t1 = time.perf_counter()
-    res = space.displace(d)
+    res = space.displace(d, fold_free=True)  # as `meshslide slide` does by default: no face turns over
     t2 = time.perf_counter()
     slid = mesh.with_positions(res.positions)
     out_mesh = folder / "ict_face_slid.obj"
@@ -707,7 +707,7 @@ def _demo(folder: Path, out: _Out) -> int:
             out.print(f"no picture: {exc}")
     rows = _summary(res, mesh, t2 - t0) + [
         ("deformation space", f"{(t1 - t0) * 1e3:.1f} ms (charts + region basis)"),
-        ("displace", f"{(t2 - t1) * 1e3:.2f} ms"),
+        ("fold-free slide", f"{(t2 - t1) * 1e3:.2f} ms"),
         ("handle", f"vertex {handle}, radius {radius:.4g}, |d| = {np.linalg.norm(d):.4g}"),
         ("wrote", f"{out_mesh.name}, ict_face.obj, sliding_map.npz" + (", before_after.png" if picture else "")),
         ("folder", str(folder)),
