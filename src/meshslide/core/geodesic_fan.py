@@ -48,7 +48,7 @@ from .._jit import get_num_threads, kernel, prange, slice_bounds, worker_slices
 from .geometry import _turn, cross_face, dot3, norm3, normals_cache, row, tadd, tcross, tlerp, tscale, tsub, \
     tunit, vnormal, vnormal_cached
 from .transport import (FAN_FRAME_COS, FAN_NORMAL_COS, FAN_ROOM, FAN_SPACING, FAN_TOLERANCE, TRANSPORT_STRETCH,
-                        _fan_at, _fan_plan, _handle_frame, _keep, _unit_in_plane, fan_buffer)
+                        _fan_at, _fan_plan, _handle_frame, _keep, _unit_in_plane, fan_buffer, first_crossing)
 
 # How many of the fan's curves a vertex's place may lie from the sector its chord's
 # direction names (a geodesic and the normal section in the same direction part).  With
@@ -99,32 +99,8 @@ def _geodesic_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
     _keep(samples, r, 0.0, 0.0, 0.0, X0, e1, n0)
     n = 1
     room = r_end - r
-    # The first crossing, as the fan's: the edge opposite the handle that the half-plane
-    # of n0 and w cuts, the most nearly straight ahead.
-    exit_h = -1
-    tau = 0.0
-    Y = X0
-    best_cos = -np.inf
-    for kk in range(vertex_offsets[handle], vertex_offsets[handle + 1]):
-        h = vertex_corners[kk]
-        e = next_corner[h]
-        while next_corner[e] != h:
-            Pa = row(P, face_vertices[e])
-            Pb = row(P, face_vertices[next_corner[e]])
-            sa = dot3(m, tsub(Pa, X0))
-            sb = dot3(m, tsub(Pb, X0))
-            if (sa >= 0.0) != (sb >= 0.0):
-                t = sa / (sa - sb)
-                Z = tlerp(Pa, Pb, t)
-                dz = tsub(Z, X0)
-                lz = norm3(dz)
-                c = dot3(dz, w) / lz if lz > 0.0 else -np.inf
-                if c > 0.0 and c > best_cos:
-                    best_cos = c
-                    exit_h = e
-                    tau = t
-                    Y = Z
-            e = next_corner[e]
+    # The first crossing, as the fan's.
+    exit_h, tau, Y = first_crossing(P, face_vertices, next_corner, vertex_offsets, vertex_corners, handle, X0, m, w)
     if exit_h < 0 or reach == 0.0:
         return n
     f = e1

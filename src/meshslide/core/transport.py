@@ -354,16 +354,12 @@ def _fan_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
 
 
 @kernel(nrt=False)
-def _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
-               vertex_corners, handle, X0, n0, e1, w, reach, stretch, r, r_end, samples, cache_ids, cache_normals):
-    """One curve of :func:`_fan_walk`, in the direction ``w``, kept in rows ``r`` to
-    ``r_end`` of ``samples``: how many rows it kept."""
-    m = tunit(tcross(n0, w))
-    _keep(samples, r, 0.0, 0.0, 0.0, X0, e1, n0)
-    n = 1
-    room = r_end - r
-    # The first crossing: the edge opposite the handle that the half-plane cuts (the
-    # most nearly straight ahead where the fan folds over in the tangent plane).
+def first_crossing(P, face_vertices, next_corner, vertex_offsets, vertex_corners, handle, X0, m, w):
+    """Where a fan's curve in the direction ``w`` leaves the handle: the edge opposite the
+    handle that the half-plane of the handle's normal and ``w`` (the plane of normal
+    ``m``) cuts, the most nearly straight ahead where the fan folds over in the tangent
+    plane.  Returns ``(corner, tau, point)``: the crossed edge's corner (-1 for none), its
+    parameter along the edge and the crossing point."""
     exit_h = -1
     tau = 0.0
     Y = X0
@@ -388,6 +384,20 @@ def _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
                     tau = t
                     Y = Z
             e = next_corner[e]
+    return exit_h, tau, Y
+
+
+@kernel(nrt=False)
+def _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
+               vertex_corners, handle, X0, n0, e1, w, reach, stretch, r, r_end, samples, cache_ids, cache_normals):
+    """One curve of :func:`_fan_walk`, in the direction ``w``, kept in rows ``r`` to
+    ``r_end`` of ``samples``: how many rows it kept."""
+    m = tunit(tcross(n0, w))
+    _keep(samples, r, 0.0, 0.0, 0.0, X0, e1, n0)
+    n = 1
+    room = r_end - r
+    # The first crossing (the most nearly straight ahead).
+    exit_h, tau, Y = first_crossing(P, face_vertices, next_corner, vertex_offsets, vertex_corners, handle, X0, m, w)
     if exit_h < 0 or reach == 0.0:
         return n
     f = e1
