@@ -293,9 +293,10 @@ def test_a_cold_first_run_shows_the_compile_moving_and_the_next_run_does_not(tmp
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), COLUMNS="120")
     mesh = str(__import__("pathlib").Path(__file__).parent / "data" / "spot_control_mesh.obj")
     first = _on_a_terminal(["info", mesh], env)
-    assert "compiling kernels (first run only): 1 compiled" in first
+    # The spinner redraws at its own rate, so which counts it shows depends on the machine's
+    # speed: they rise, and more than one is shown on the way.
     counts = [int(x) for x in __import__("re").findall(r"first run only\): (\d+) compiled", first)]
-    assert counts == sorted(counts) and counts[-1] > 5
+    assert counts == sorted(counts) and len(set(counts)) >= 2 and counts[-1] > 5, first
     assert f"compiled {counts[-1]} kernels in" in first
     assert str(tmp_path / "cache") in first.replace("\r", "").replace("\n", "")
     second = _on_a_terminal(["info", mesh], env)
