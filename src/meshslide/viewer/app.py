@@ -120,16 +120,19 @@ class BrushApp:
 
     def _watch_warm_up(self) -> None:
         """Say "compiling kernels..." on the page until the warm-up ends."""
-        while not self.warm.wait(0.5):
+        while True:
+            warm = self.warm  # read once a pass: the app's warm-up may be replaced meanwhile
+            if warm.wait(0.5):
+                break
             if self._stopped:
                 return
-            self._set_status(f"{self.warm.message}... the brush takes strokes when they are ready")
+            self._set_status(f"{warm.message}... the brush takes strokes when they are ready")
         if self._stopped:
             return
-        if self.warm.error is not None:
-            self._set_status(f"the warm-up stopped ({self.warm.error}); the kernels compile on first use")
+        if warm.error is not None:
+            self._set_status(f"the warm-up stopped ({warm.error}); the kernels compile on first use")
         else:
-            self._set_status(f"kernels ready in {self.warm.seconds:.1f} s: drag on the mesh to slide")
+            self._set_status(f"kernels ready in {warm.seconds:.1f} s: drag on the mesh to slide")
 
     # ------------------------------------------------------------------ set-up
     @property
