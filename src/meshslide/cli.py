@@ -380,10 +380,11 @@ def _slid_mesh(mesh, res, carry_uv, out):
     raise MeshslideError("--carry-uv: the input mesh has no UVs (no 'vt' in the OBJ, 'st' primvar, or u/v in the PLY)")
 
 
-def _summary(res, mesh, seconds) -> list[tuple[str, str]]:
+def _summary(res, mesh, seconds, q=None) -> list[tuple[str, str]]:
+    """The summary's rows; ``q`` is ``res.quality()`` when the caller has it already."""
     moved = np.linalg.norm(res.positions[res.active] - mesh.vertices[res.active], axis=1)
     st = np.bincount(res.status, minlength=3)
-    q = res.quality()
+    q = res.quality() if q is None else q
     rows = [
         ("active vertices", f"{res.active.size:,} of {mesh.n_vertices:,}"),
         ("largest move", f"{moved.max(initial=0):.6g} ({moved.max(initial=0) / mesh.mean_edge_length:.2f} mean edges)"),
@@ -576,9 +577,10 @@ def cmd_slide(args, out: _Out) -> int:
             res = displace_in_parts(space, args.displacement, steps)
         seconds = time.perf_counter() - t0
     _write_outputs(args, res, _slid_mesh(mesh, res, args.carry_uv, out))
+    q = res.quality()
     out.table(f"slid {args.input} -> {args.output} (handles {', '.join(map(str, space.handles))})",
-              _summary(res, mesh, seconds))
-    folded = res.quality()["flipped_faces"].size
+              _summary(res, mesh, seconds, q))
+    folded = q["flipped_faces"].size
     if args.paper and folded:
         out.print(f"{folded} faces folded; drop --paper to slide without folding")
     return 0
