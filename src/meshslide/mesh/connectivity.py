@@ -17,6 +17,7 @@ import threading
 import weakref
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
@@ -71,6 +72,24 @@ def _nbytes(item) -> int:
     return len(key) + sum(a.nbytes for a in arrays)
 
 
+class TopologyArrays(NamedTuple):
+    """The connectivity arrays that kernels read, passed to a kernel as one argument.
+
+    One typed bundle instead of eight positional arrays: a kernel reads ``topo.twin``,
+    so two arrays of the same type cannot be swapped at a call.  The fields are those of
+    :class:`Topology` (read-only int64 arrays), in the same order.
+    """
+
+    face_offsets: np.ndarray
+    face_vertices: np.ndarray
+    corner_face: np.ndarray
+    next_corner: np.ndarray
+    prev_corner: np.ndarray
+    twin: np.ndarray
+    vertex_offsets: np.ndarray
+    vertex_corners: np.ndarray
+
+
 @dataclass(frozen=True, eq=False)
 class Topology:
     """The connectivity of a mesh, shared by every mesh with the same faces.
@@ -121,6 +140,12 @@ class Topology:
     @property
     def face_sizes(self) -> np.ndarray:
         return np.diff(self.face_offsets)
+
+    @cached_property
+    def arrays(self) -> TopologyArrays:
+        """The connectivity arrays as the one bundle kernels take."""
+        return TopologyArrays(self.face_offsets, self.face_vertices, self.corner_face, self.next_corner,
+                              self.prev_corner, self.twin, self.vertex_offsets, self.vertex_corners)
 
     @cached_property
     def max_face_size(self) -> int:
