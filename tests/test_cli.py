@@ -195,12 +195,12 @@ def test_slide_is_fold_free_and_the_papers_slide_says_when_it_folds(tmp_path, ca
     ("[]", "non-empty list"),
     ("{", "not valid JSON"),
     ('[{"vertex": 1}]', "handle 0: 'displacement' must be 3 numbers"),
-    ('[{"vertex": 1, "displacement": [0, 0, 0]}]', "handle 0: give 'radius' or 'weights'"),
+    ('[{"vertex": 1, "displacement": [0, 0, 0]}]', "handle 0: give 'radius' (or 'weights', which set the region themselves)"),
     ('[{"vertex": 1, "displacement": [0, 0, 0], "radius": 1}, {"vertex": "x", "displacement": [0, 0, 0]}]',
      "handle 1: 'vertex' must be an integer"),
     ('[{"vertex": 1, "near": [0, 0, 0], "displacement": [0, 0, 0], "radius": 1}]', "exactly one of 'vertex' or 'near'"),
     ('[{"vertex": 1, "displacement": [0, 0, 0], "radius": 1, "size": 3}]', "unknown field(s) ['size']"),
-    ('[{"vertex": 1, "displacement": [0, 0, 0], "radius": 1, "falloff": "quartic"}]', "'falloff' must be one of"),
+    ('[{"vertex": 1, "displacement": [0, 0, 0], "radius": 1, "falloff": "quartic"}]', "handle 0: unknown falloff 'quartic'; expected one of"),
 ])
 def test_bad_handles_files_name_the_field(spec, words, grid, tmp_path, capsys):
     (tmp_path / "h.json").write_text(spec)

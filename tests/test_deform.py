@@ -27,7 +27,7 @@ from meshslide.deform import (  # noqa: E402
     BakeError, Deformer, RigError, bake, load_rig, make_sample, parse_frames, parse_rig,
 )
 from meshslide.deform import baker as bake_module  # noqa: E402
-from meshslide.deform.command import main as bake_main  # noqa: E402
+from meshslide.cli import main as bake_main  # noqa: E402
 from meshslide.deform.sample import SAMPLE_HANDLES, SAMPLE_RIG  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -152,7 +152,7 @@ def test_rig_errors_more():
     s = data["slider"][0]
     del s["weights"]
     s["radius"], s["falloff"] = 4.5, "wobbly"
-    with pytest.raises(RigError, match=r"slider\[0\].falloff: expected one of"):
+    with pytest.raises(RigError, match=r"slider\[0\].falloff: unknown falloff 'wobbly'; expected one of"):
         parse_rig(data)
     s["radius"] = -1
     with pytest.raises(RigError, match=r"slider\[0\].radius: expected a number > 0"):
@@ -207,7 +207,7 @@ def test_weights_from_a_file_equal_the_primvar(shot, deformer, tmp_path):
     w[5] = 1.5
     np.save(tmp_path / "brow.npy", w)
     data["slider"][0]["weights"] = {"file": "brow.npy"}
-    with pytest.raises(RigError, match=r"slider\[0\].weights: weights must be in \[0, 1\]; vertex 5"):
+    with pytest.raises(RigError, match=r"slider\[0\].weights: weights must be finite and in \[0, 1\]; vertices 5 \(1 in all\)"):
         Deformer(parse_rig(data, tmp_path / "r.toml"), str(shot[0]))
 
 

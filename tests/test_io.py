@@ -777,6 +777,53 @@ def test_options_that_do_not_fit_the_format(tmp_path, spot):
     assert not os.listdir(tmp_path)
 
 
+def test_a_registered_format_is_one_format_object_and_load_save_and_the_cli_use_it(tmp_path, spot, capsys):
+    from meshslide.cli import main
+    from meshslide.io.atomic import atomic_write
+    from meshslide.io.registry import Format, format_for, register_format, suffixes, unregister_format
+
+    def read_xyzf(path, *, time=None):  # a text format of its own: "v x y z" and "f i j k ..." lines, 0-based
+        rows = [line.split() for line in open(path).read().splitlines()]
+        V = np.array([[float(x) for x in r[1:]] for r in rows if r[0] == "v"], dtype=np.float64).reshape(-1, 3)
+        faces = [[int(i) for i in r[1:]] for r in rows if r[0] == "f"]
+        return ms.Mesh(V * (1.0 if time is None else time), faces)
+
+    def write_xyzf(path, mesh):
+        with atomic_write(path) as f:
+            for p in mesh.vertices:
+                f.write(("v %r %r %r\n" % tuple(p.tolist())).encode())
+            for k in range(mesh.n_faces):
+                ids = mesh.face_vertices[mesh.face_offsets[k]:mesh.face_offsets[k + 1]]
+                f.write(("f " + " ".join(map(str, ids.tolist())) + "\n").encode())
+
+    fmt = Format("xyzf", (".xyzf",), read_xyzf, write_xyzf, read_options=("time",))
+    assert fmt.title == "XYZF"
+    register_format(fmt)
+    try:
+        assert format_for("a/b.XYZF") is fmt and format_for("x", "xyzf") is fmt and ".xyzf" in suffixes()
+        save(tmp_path / "m.xyzf", spot)
+        back = load(tmp_path / "m.xyzf")
+        assert np.array_equal(back.vertices, spot.vertices) and np.array_equal(back.face_vertices, spot.face_vertices)
+        assert np.array_equal(load(tmp_path / "m.xyzf", time=2.0).vertices, 2.0 * spot.vertices)
+        with pytest.raises(FormatError, match="prim_path applies to USD files only"):
+            load(tmp_path / "m.xyzf", prim_path="/mesh")
+        with pytest.raises(FormatError, match="XYZF is a text format"):
+            save(tmp_path / "n.xyzf", spot, ascii=False)
+        with pytest.raises(FormatError, match="already"):
+            register_format(Format("other", (".xyzf",), read_xyzf, write_xyzf))
+        # the command line reads the same registry: it slides into the new format
+        code = main(["-q", "slide", str(tmp_path / "m.xyzf"), str(tmp_path / "s.xyzf"), "--handle", "0",
+                     "-d", "0.01", "0", "0", "--radius", "0.2"])
+        assert code == 0 and load(tmp_path / "s.xyzf").n_vertices == spot.n_vertices
+    finally:
+        assert unregister_format("xyzf") is fmt
+    assert ".xyzf" not in suffixes()
+    with pytest.raises(FormatError, match="unknown mesh format"):
+        load(tmp_path / "m.xyzf")
+    with pytest.raises(FormatError, match="built-in"):
+        unregister_format("obj")
+
+
 def test_save_into_a_missing_folder(tmp_path, spot):
     with pytest.raises(FormatError, match="cannot write"):
         save(tmp_path / "no" / "such" / "m.obj", spot)
@@ -793,7 +840,7 @@ def test_a_failed_rename_leaves_the_old_file_and_no_temporary(tmp_path, monkeypa
         pytest.importorskip("pxr")
     path = tmp_path / name
     path.write_bytes(b"the old content")
-    import meshslide.io._atomic as atomic
+    import meshslide.io.atomic as atomic
 
     def refuse(src, dst):
         raise PermissionError(13, "Permission denied")

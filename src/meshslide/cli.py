@@ -5,7 +5,7 @@ with no traceback, and the command exits with status 2.  An output path that is 
 input (or another output) of the command is refused before any work; a command's
 outputs are written to temporary files beside them and renamed together once all are
 whole, so a failure, Ctrl+C or SIGTERM leaves every target as it was and no temporary
-file behind (:mod:`meshslide.io._atomic`); an input file is never modified.
+file behind (:mod:`meshslide.io.atomic`); an input file is never modified.
 """
 
 from __future__ import annotations
@@ -159,7 +159,7 @@ def _signals():
 
 def _interrupted(args, what: str, replaced_before: int) -> str:
     """The line for an interrupted command: what happened to its outputs."""
-    from .io._atomic import replaced
+    from .io.atomic import replaced
 
     command = getattr(args, "command", None)
     if command == "bake":
@@ -302,13 +302,13 @@ class _Out:
 
 def _load(path, time=None):
     """The mesh at ``path`` (at the USD time code ``time``, when given)."""
-    from .io import load
+    from .io import format_for, load
 
     if not Path(path).exists():
         raise MeshslideError(f"{path}: no such file")
     if Path(path).is_dir():
         raise MeshslideError(f"{path}: is a folder, not a mesh file")
-    if time is not None and Path(path).suffix.lower() not in (".usd", ".usda", ".usdc"):
+    if time is not None and "time" not in format_for(path).read_options:
         raise MeshslideError(f"--time {time:g}: {path} is not a USD file; --time picks a time code of a USD stage")
     return load(path, time=time)
 
@@ -332,29 +332,13 @@ def _handle(mesh, args) -> int:
 def _weights(path, mesh):
     if path is None:
         return None
-    p = Path(path)
-    if not p.exists():
-        raise MeshslideError(f"{path}: no such weights file")
-    try:
-        with warnings.catch_warnings():  # an empty file is an error below, not a warning too
-            warnings.simplefilter("ignore")
-            if p.suffix == ".npy":
-                w = np.load(p, allow_pickle=False)
-            else:
-                w = np.loadtxt(p, dtype=np.float64, ndmin=1, delimiter="," if p.suffix == ".csv" else None)
-    except (ValueError, OSError, EOFError, UnicodeDecodeError) as exc:
-        raise MeshslideError(f"{path}: cannot read weights ({exc}); expected a .npy array or a text file of one number per vertex") from None
-    try:
-        w = np.asarray(w, dtype=np.float64).ravel()
-    except (TypeError, ValueError):
-        raise MeshslideError(f"{path}: the weights are not numbers (dtype {w.dtype})") from None
-    if w.size != mesh.n_vertices:
-        raise MeshslideError(f"{path}: {w.size} weights for a mesh of {mesh.n_vertices} vertices")
-    return w
+    from .io.weights import read_weights
+
+    return read_weights(path, mesh.n_vertices)
 
 
 def _save_npz_atomic(path, **arrays):
-    from .io._atomic import atomic_write
+    from .io.atomic import atomic_write
 
     with atomic_write(path) as fh:
         np.savez_compressed(fh, **arrays)
@@ -452,7 +436,9 @@ def _read_handles(path, mesh, need_displacement=True):
     """The --handles file: a JSON list (or {"handles": [...]}) of objects with ``vertex``
     (or ``near``: [x, y, z]), ``displacement`` [dx, dy, dz], and ``radius``, ``falloff``
     or ``weights`` (a file path) each."""
-    from . import FALLOFFS, Handle
+    from . import Handle
+    from .core.checks import check_radius
+    from .core.falloff import check_falloff
 
     p = Path(path)
     if not p.exists():
@@ -494,35 +480,36 @@ def _read_handles(path, mesh, need_displacement=True):
                 raise MeshslideError(f"{where}: 'amount' must be a number; got {amount!r}")
             ds.append(amount)
         falloff = it.get("falloff", "cubic")
-        if falloff not in FALLOFFS:
-            raise MeshslideError(f"{where}: 'falloff' must be one of {sorted(FALLOFFS)}; got {falloff!r}")
         radius = it.get("radius")
         if radius is not None and (isinstance(radius, bool) or not isinstance(radius, (int, float))):
             raise MeshslideError(f"{where}: 'radius' must be a number; got {radius!r}")
         weights = _weights(it["weights"], mesh) if "weights" in it else None
-        if weights is None and radius is None:
-            raise MeshslideError(f"{where}: give 'radius' or 'weights'")
+        try:
+            check_falloff(falloff, callable_ok=False)
+            check_radius(radius, weights, names=("'radius'", "'weights'"))
+        except MeshslideError as exc:
+            raise MeshslideError(f"{where}: {exc}") from None
         handles.append(Handle(vertex, radius, falloff, weights))
     return handles, ds
 
 
 def _space(mesh, args, handles=None):
     from . import DeformationSpace
+    from .core.checks import check_radius
 
     opts = dict(chart=args.chart, transport=args.transport, region=args.region, boundary=args.boundary)
     if handles is not None:
         return DeformationSpace.from_handles(mesh, handles, **opts)
     handle = _handle(mesh, args)
     weights = _weights(args.weights, mesh)
-    if weights is None and args.radius is None:
-        raise MeshslideError("give --radius (or --weights, which set the region themselves)")
+    check_radius(args.radius, weights, names=("--radius", "--weights"))
     return DeformationSpace(mesh, handle, args.radius, args.falloff, weights, **opts)
 
 
 def _write_outputs(args, res, slid) -> None:
     """The slid mesh and (``--sliding-map``) the sliding map: both, or neither."""
     from .io import save
-    from .io._atomic import committed_together
+    from .io.atomic import committed_together
 
     with committed_together():
         save(args.output, slid)
@@ -531,11 +518,11 @@ def _write_outputs(args, res, slid) -> None:
 
 
 def _check_slide_paths(args) -> None:
-    from .io import _format
+    from .io import format_for
 
     _check_paths({"input": args.input, "--handles file": args.handles, "--weights file": args.weights},
                  {"output": args.output, "--sliding-map": args.sliding_map})
-    _format(os.fspath(args.output), None)  # an unknown suffix is refused before the slide, not after it
+    format_for(args.output)  # an unknown suffix is refused before the slide, not after it
     if args.sliding_map is not None and Path(args.sliding_map).suffix.lower() != ".npz":
         raise MeshslideError(f"--sliding-map {args.sliding_map}: the sliding map is written as a numpy .npz archive; "
                              "give a path ending in .npz")
@@ -668,7 +655,7 @@ def _demo(folder: Path, out: _Out) -> int:
     from . import DeformationSpace
     from .data import ict_face
     from .io import save
-    from .io._atomic import committed_together
+    from .io.atomic import committed_together
 
     with out.status("load the ICT face"):
         mesh = ict_face()
@@ -723,6 +710,11 @@ def _demo(folder: Path, out: _Out) -> int:
 
 def _parser() -> argparse.ArgumentParser:
     from . import FALLOFFS, __version__
+    from .core.charts import CHARTS
+    from .core.region import REGIONS
+    from .core.space import BOUNDARY_MODES
+    from .core.transport import TRANSPORTS
+    from .io.registry import suffixes
 
     p = _Parser(prog="meshslide", description="Slide mesh vertices over their own surface without changing its shape "
                                               "(Pinskiy, Sliding Deformation, EG 2010).")
@@ -732,7 +724,7 @@ def _parser() -> argparse.ArgumentParser:
     sub.required = True
 
     s = sub.add_parser("info", help="counts, face kinds, components, boundary loops, manifold check")
-    s.add_argument("mesh", help="a mesh file (.obj .ply .off .usd .usda .usdc)")
+    s.add_argument("mesh", help=f"a mesh file ({' '.join(suffixes())})")
     s.add_argument("--json", action="store_true", help="print the facts as one JSON object (numbers as numbers)")
     s.add_argument("--time", type=_number(), metavar="T", help="USD input: the time code to read (default: the stage's)")
     s.set_defaults(run=cmd_info)
@@ -748,12 +740,12 @@ def _parser() -> argparse.ArgumentParser:
                        help="region radius (may be omitted with --weights)")
         s.add_argument("--falloff", default="cubic", choices=sorted(FALLOFFS), help="default: cubic")
         s.add_argument("--weights", metavar="FILE", help="per-vertex weights in [0, 1] (.npy, or text: one per vertex)")
-        s.add_argument("--region", default="ball", choices=["ball", "surface"],
+        s.add_argument("--region", default="ball", choices=list(REGIONS),
                        help="ball: within the radius in 3D (the paper's; default); surface: over the surface")
-        s.add_argument("--boundary", default="stop", choices=["stop", "slide"],
+        s.add_argument("--boundary", default="stop", choices=list(BOUNDARY_MODES),
                        help="at an open boundary: stop on it (default) or slide along it")
-        s.add_argument("--chart", default="geodesic", choices=["geodesic", "paper"], help="default: geodesic")
-        s.add_argument("--transport", default="geodesic", choices=["geodesic", "fan", "normal-curve", "upwind", "paper"],
+        s.add_argument("--chart", default="geodesic", choices=list(CHARTS), help="default: geodesic")
+        s.add_argument("--transport", default="geodesic", choices=list(TRANSPORTS),
                        help="default: geodesic")
         s.add_argument("--sliding-map", metavar="OUT.npz", help="also write the sliding map (active, face, face_coords)")
         s.add_argument("--carry-uv", action="store_true",
@@ -804,7 +796,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--host", default="127.0.0.1", help="listen address (default 127.0.0.1: this machine only)")
     s.add_argument("--radius", type=_number(0.0, above=True), help="first brush size (default: 8 mean edge lengths)")
     s.add_argument("--falloff", default="cubic", choices=sorted(FALLOFFS))
-    s.add_argument("--region", default="ball", choices=["ball", "surface"],
+    s.add_argument("--region", default="ball", choices=list(REGIONS),
                    help="the brush's first region: within the radius in 3D (default) or over the surface")
     s.add_argument("--paper", action="store_true",
                    help="start with the paper's map instead of the fold-free slide (the page has a toggle)")
@@ -824,7 +816,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Run the command line; returns the exit status (0, 2 for bad input, 130 on Ctrl+C, 143 on SIGTERM)."""
-    from .io._atomic import replaced
+    from .io.atomic import replaced
 
     args = None
     written = replaced()

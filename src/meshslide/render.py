@@ -37,6 +37,7 @@ import numpy as np
 
 from ._jit import kernel
 from .errors import MeshError, MeshslideError
+from .triangulate import fan_edge_flags, fan_triangles
 
 __all__ = ["render_image", "render_png", "render_before_after"]
 
@@ -293,28 +294,6 @@ def _mesh_arrays(mesh, what="mesh"):
     if fv.size and (fv.min() < 0 or fv.max() >= P.shape[0]):
         raise MeshError(f"{what} face indices must lie in [0, {P.shape[0]})")
     return P, fo, fv
-
-
-def _fan_triangles(fo, fv):
-    """Fan triangles ``(v0, vi, vi+1)`` of every polygon and their polygon-edge flags.
-
-    Bit k of the flag: the triangle's edge opposite corner k is an edge of the
-    polygon (not a fan diagonal).
-    """
-    sizes = np.diff(fo)
-    ntri = np.maximum(sizes - 2, 0)
-    T = int(ntri.sum())
-    if T == 0:
-        return np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
-    face = np.repeat(np.arange(sizes.size), ntri)
-    start = np.cumsum(ntri) - ntri
-    i = np.arange(T) - np.repeat(start, ntri) + 1  # 1 .. n-2
-    base = fo[:-1][face]
-    tris = np.stack([fv[base], fv[base + i], fv[base + i + 1]], axis=1)
-    flags = np.ones(T, np.int64)  # edge (vi, vi+1), opposite v0, is always a polygon edge
-    flags |= np.where(i + 1 == sizes[face] - 1, 2, 0)  # edge (vi+1, v0)
-    flags |= np.where(i == 1, 4, 0)  # edge (v0, vi)
-    return np.ascontiguousarray(tris), flags
 
 
 def _vertex_normals(P, tris):
@@ -870,7 +849,8 @@ def _render_panels(panels, *, panel_titles, frame_points, focus, colour, view, s
     cam = _make_camera(frame_points, focus, view, projection, layout.panel_w, layout.view_h)
     views = []
     for P, fo, fv, col in panels:
-        tris, flags = _fan_triangles(fo, fv)
+        tris, _ = fan_triangles(fo, fv)
+        flags = fan_edge_flags(fo)
         if col is None:
             scene = _Scene(P, tris, flags)
         else:
@@ -900,8 +880,8 @@ def picture_format(path) -> str:
 
 def _write_picture_atomic(path, array):
     """Write an (H, W, 3) uint8 array in the format its suffix names, atomically
-    (:mod:`meshslide.io._atomic`: whole or not at all, nothing left behind)."""
-    from .io._atomic import atomic_write
+    (:mod:`meshslide.io.atomic`: whole or not at all, nothing left behind)."""
+    from .io.atomic import atomic_write
 
     fmt = picture_format(path)
     Image, _, _ = _pil()

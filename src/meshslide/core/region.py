@@ -7,12 +7,13 @@ import heapq
 import numpy as np
 
 from .._jit import kernel
-from ..errors import SlideError, first_ids
+from ..errors import SlideError
 from ..mesh.mesh import check_finite
+from .checks import check_handle, check_radius, check_weights
 from .falloff import Falloff, evaluate_falloff
 from .geometry import characteristic, norm3
 
-__all__ = ["check_handle", "support_region", "surface_distances", "REGIONS"]
+__all__ = ["check_handle", "check_weights", "support_region", "surface_distances", "REGIONS"]
 
 REGIONS = ("ball", "surface")
 
@@ -188,34 +189,6 @@ def ball_region(P, referenced, handle, radius):
     return ids[:n].copy(), dist[:n].copy(), bad
 
 
-def check_handle(mesh, handle) -> int:
-    """The handle as a vertex id, checked: an integer in range on a vertex with faces."""
-    integral = isinstance(handle, (int, np.integer)) or (isinstance(handle, (float, np.floating)) and float(handle).is_integer())
-    if isinstance(handle, (bool, np.bool_)) or not integral:
-        raise SlideError(f"handle must be a vertex index (an integer); got {handle!r}")
-    h = int(handle)
-    if not 0 <= h < mesh.n_vertices:
-        raise SlideError(f"handle {h} is out of range: the mesh has {mesh.n_vertices} vertices (0 to {mesh.n_vertices - 1})")
-    t = mesh.topology
-    if t.vertex_offsets[h + 1] == t.vertex_offsets[h]:
-        raise SlideError(f"handle {h} is an unreferenced vertex: no face uses it, so it has no surface to slide on")
-    return h
-
-
-def check_weights(weights, n_vertices: int) -> np.ndarray:
-    """A painted weight map as (V,) float64, checked: one finite value in [0, 1] a vertex."""
-    try:
-        w = np.asarray(weights, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise SlideError(f"weights must be an array of numbers, one per vertex; got {weights!r:.60}") from None
-    if w.shape != (n_vertices,):
-        raise SlideError(f"weights must have one value per vertex, shape ({n_vertices},); got {w.shape}")
-    bad = np.flatnonzero(~np.isfinite(w) | (w < 0) | (w > 1))
-    if bad.size:
-        raise SlideError(f"weights must be finite and in [0, 1]; vertices {first_ids(bad)} are not (first: {w[bad[0]]!r})")
-    return w
-
-
 def support_region(mesh, handle: int, radius, falloff: Falloff, weights, region: str = "ball"):
     """Active vertex ids (A,) sorted, and their falloff values (A,).
 
@@ -236,14 +209,7 @@ def support_region(mesh, handle: int, radius, falloff: Falloff, weights, region:
         w = check_weights(weights, V)
         active = np.flatnonzero((w > 0) & referenced)
         return active.astype(np.int64), w[active]
-    if radius is None:
-        raise SlideError("give a radius (or per-vertex weights, which set the region themselves)")
-    try:
-        r = float(radius)
-    except (TypeError, ValueError):
-        raise SlideError(f"radius must be a number > 0; got {radius!r}") from None
-    if not np.isfinite(r) or r <= 0:
-        raise SlideError(f"radius must be a finite number > 0; got {radius!r}")
+    r = check_radius(radius)
     if region == "surface":
         P = mesh.vertices
         ids, dist = surface_distances(P, t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets,

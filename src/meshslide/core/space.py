@@ -31,8 +31,8 @@ from ..mesh.normals import local_normals, rows_without_normal
 from .charts import CHARTS, build_ring_charts, in_chart, ring_layout, toward
 from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, locate_targets, vertex_displacements
 from .falloff import Falloff
-from .geometry import tangent_basis
-from .region import REGIONS, check_handle, support_region
+from .checks import check_handle, handle_basis
+from .region import REGIONS, support_region
 from .transport import DEFAULT_TRANSPORT, TRANSPORTS, carry_region_basis
 
 __all__ = ["DeformationSpace", "Handle", "SlideResult", "slide", "STATUS_OK", "STATUS_BOUNDARY", "STATUS_STALLED",
@@ -407,8 +407,7 @@ class DeformationSpace:
         self.region_bases = np.zeros((H, 2, 3))
         carried = []
         for k, (v, act, f) in enumerate(regions):
-            h0 = t.vertex_corners[t.vertex_offsets[v]]
-            a1, a2 = tangent_basis(N[v], P[t.face_vertices[t.next_corner[h0]]] - P[v])
+            a1, a2 = handle_basis(P, N[v], t, v)
             self.region_bases[k] = (a1, a2)
             carried.append((act, f) + carry_region_basis(mesh, N, v, a1, a2, act, TRANSPORTS[transport]))
         if H == 1:

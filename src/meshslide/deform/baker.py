@@ -47,7 +47,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import FormatError, MeshslideError
-from ..io._atomic import atomic_path
+from ..io.atomic import atomic_path, atomic_write
 from .deformer import Deformer
 from .rig import Rig, load_rig
 from .stage import Animation, file_digest
@@ -206,13 +206,6 @@ class BakeReport:
     fold_free: bool = False
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-    os.replace(tmp, path)
-
-
 @dataclass
 class _Plan:
     job: BakeJob
@@ -233,7 +226,8 @@ class _Plan:
 
     def store(self, index, t, ids, points) -> None:
         buf = _npz_bytes(time=np.float64(t), ids=ids, points=points)
-        _write_atomic(self.frame_file(index), buf)
+        with atomic_write(self.frame_file(index)) as f:
+            f.write(buf)
         self.done.add(index)
 
 
@@ -317,8 +311,9 @@ def _make_plan(job: BakeJob, restart: bool) -> _Plan:
             shutil.rmtree(partial)
     if not partial.exists():
         partial.mkdir()
-        _write_atomic(manifest, json.dumps({**keyed, "key": key, "input": src, "output": str(output)}, indent=1,
-                                           sort_keys=True).encode())
+        with atomic_write(manifest) as f:
+            f.write(json.dumps({**keyed, "key": key, "input": src, "output": str(output)}, indent=1,
+                               sort_keys=True).encode())
     V = deformer.mesh.n_vertices
     plan = _Plan(job, deformer, output, partial, frames, key,
                  {"key": key, "deformer": deformer_key, "rig": rig_json, "input": src})
@@ -328,7 +323,7 @@ def _make_plan(job: BakeJob, restart: bool) -> _Plan:
                 done.add(i)
             else:
                 plan.frame_file(i).unlink()
-    for stray in partial.glob(".*.tmp"):
+    for stray in partial.glob(".*.tmp*"):
         stray.unlink()
     plan.done = done
     plan.report = BakeReport(str(output), frames, resumed=len(done))
@@ -373,12 +368,12 @@ def _assemble(plan: _Plan, flatten: bool = False) -> float:
     Opening it shows the input's animation with the skin slid.  ``flatten``: the whole
     input stage flattened into the one layer, with the same samples set.
     """
-    from ..io.usd import _pxr
+    from ..io.usd import pxr_modules
 
     from .. import __version__
 
     t0 = _time.perf_counter()
-    pxr = _pxr()
+    pxr = pxr_modules()
     Sdf, Vt = pxr.Sdf, pxr.Vt
     a = plan.deformer.animation
     stage = a.stage

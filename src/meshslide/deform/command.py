@@ -1,7 +1,7 @@
 """``meshslide bake``: the command line of the deformer.
 
-``meshslide.cli`` hooks it in with :func:`add_bake_command`; until then (and for
-tests) ``python -m meshslide.deform bake ...`` runs the same command.
+``meshslide.cli`` hooks it in with :func:`add_bake_command`, so this module never
+imports the command line (``python -m meshslide.deform bake ...`` runs ``meshslide bake``).
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import time
 
-__all__ = ["add_bake_command", "cmd_bake", "main"]
+__all__ = ["add_bake_command", "cmd_bake"]
 
 _HELP = "bake a sliding rig over an animated USD stage into a USD layer"
 _EPILOG = """\
@@ -146,10 +146,3 @@ def cmd_bake(args, out) -> int:
                       + ("" if r.fold_free else "; set fold_free = true in the rig to slide without folding")
                       if r.worst_flipped else "  folds: no face turned over on any frame baked now")
     return 0
-
-
-def main(argv=None) -> int:
-    """``python -m meshslide.deform bake ...``: the same as ``meshslide bake ...``."""
-    from ..cli import main as cli_main
-
-    return cli_main(argv)

@@ -25,14 +25,14 @@ process.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from time import perf_counter
 
 import numpy as np
 
-from ..core.geometry import tangent_basis
+from ..core.checks import check_handle, check_weights, handle_basis
 from ..core.space import DeformationSpace, Handle, SlideResult
-from ..errors import MeshslideError
+from ..errors import FormatError, MeshslideError, SlideError
+from ..io.weights import read_weights
 from ..mesh.normals import vertex_normal_at
 from .rig import Rig, RigError
 from .stage import Animation
@@ -80,40 +80,23 @@ class FrameResult:
 
 
 def read_weights_file(path, n_vertices: int, field: str = "weights.file") -> np.ndarray:
-    """(V,) float64 weights from a ``.npy`` array or a text file of one number per vertex (``.csv``: commas)."""
-    p = Path(path)
-    if not p.exists():
-        raise RigError(field, f"{path}: no such weights file")
+    """(V,) float64 weights from a ``.npy`` array or a text file of one number per vertex
+    (:func:`meshslide.io.weights.read_weights`), its errors naming the rig's ``field``."""
     try:
-        if p.suffix.lower() == ".npy":
-            w = np.load(p, allow_pickle=False)
-        else:
-            w = np.loadtxt(p, dtype=np.float64, ndmin=1, delimiter="," if p.suffix.lower() == ".csv" else None)
-        w = np.asarray(w, dtype=np.float64).ravel()
-    except (ValueError, OSError, TypeError) as exc:
-        raise RigError(field, f"{path}: cannot read weights ({exc}); expected a .npy array or a text file of one number "
-                              "per vertex") from None
-    if w.size != n_vertices:
-        raise RigError(field, f"{path}: {w.size} weights for a mesh of {n_vertices} vertices")
-    return w
-
-
-def _handle_normal(P, mesh, v) -> np.ndarray:
-    """(3,): the unit vertex normal at ``v`` on the points ``P`` from its own faces, bit for
-    bit the row :mod:`meshslide.mesh.normals` computes for the whole mesh, in O(valence)."""
-    t = mesh.topology
-    return np.array(vertex_normal_at(np.ascontiguousarray(P, dtype=np.float64), t.face_offsets, t.face_vertices,
-                                     t.corner_face, t.next_corner, t.prev_corner, t.vertex_offsets,
-                                     t.vertex_corners, int(v)))
+        return read_weights(path, n_vertices)
+    except FormatError as exc:
+        raise RigError(field, str(exc)) from None
 
 
 def _handle_basis(P, mesh, v) -> np.ndarray:
-    """(2, 3): the handle's tangent basis on the points ``P``, built as :class:`DeformationSpace`
-    builds its region basis (the normal, and the first ring edge projected)."""
+    """(2, 3): the handle's region basis on the points ``P``, as :class:`DeformationSpace`
+    builds it, with the handle's normal computed from its own faces in O(valence) (bit for
+    bit the row :mod:`meshslide.mesh.normals` computes for the whole mesh)."""
     t = mesh.topology
-    h0 = t.vertex_corners[t.vertex_offsets[v]]
-    a1, a2 = tangent_basis(_handle_normal(P, mesh, v), P[t.face_vertices[t.next_corner[h0]]] - P[v])
-    return np.array([a1, a2])
+    P = np.ascontiguousarray(P, dtype=np.float64)
+    normal = np.array(vertex_normal_at(P, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
+                                       t.prev_corner, t.vertex_offsets, t.vertex_corners, int(v)))
+    return np.array(handle_basis(P, normal, t, int(v)))
 
 
 def handle_bases(mesh, handles) -> np.ndarray:
@@ -184,20 +167,20 @@ class Deformer:
             handles = []
             for k, s in enumerate(rig.sliders):
                 where = f"slider[{k}]"
-                if s.handle >= V:
-                    raise RigError(f"{where}.handle", f"{s.handle} is out of range: the mesh has {V} vertices (0 to {V - 1})")
-                if mesh.topology.vertex_offsets[s.handle + 1] == mesh.topology.vertex_offsets[s.handle]:
-                    raise RigError(f"{where}.handle", f"vertex {s.handle} is used by no face, so it has no surface to slide on")
+                try:
+                    check_handle(mesh, s.handle, name="")
+                except SlideError as exc:
+                    raise RigError(f"{where}.handle", str(exc)) from None
                 w = None
                 if s.weights_primvar is not None:
                     w = self.animation.primvar(s.weights_primvar, f"{where}.weights.primvar")
                 elif s.weights_file is not None:
                     w = read_weights_file(s.weights_file, V, f"{where}.weights.file")
                 if w is not None:
-                    bad = np.flatnonzero(~np.isfinite(w) | (w < 0) | (w > 1))
-                    if bad.size:
-                        raise RigError(f"{where}.weights", f"weights must be in [0, 1]; vertex {int(bad[0])} has {w[bad[0]]!r} "
-                                                           f"({bad.size} outside in all)")
+                    try:
+                        w = check_weights(w, V)
+                    except SlideError as exc:
+                        raise RigError(f"{where}.weights", str(exc)) from None
                     if not np.any(w > 0):
                         raise RigError(f"{where}.weights", "every weight is 0: the slider would move nothing")
                 for end in ("start", "end"):

@@ -41,11 +41,12 @@ from typing import Any
 import numpy as np
 
 from ..core.charts import CHARTS
-from ..core.falloff import FALLOFFS
+from ..core.checks import check_radius
+from ..core.falloff import check_falloff
 from ..core.region import REGIONS
 from ..core.space import BOUNDARY_MODES
 from ..core.transport import TRANSPORTS
-from ..errors import FormatError
+from ..errors import FormatError, SlideError
 
 __all__ = ["Rig", "Slider", "Locator", "RigError", "load_rig", "parse_rig", "MODES"]
 
@@ -269,10 +270,15 @@ def _slider(value, k, base) -> Slider:
     elif "radius" in value:
         radius = _number(value["radius"], f"{where}.radius", positive=True)
     else:
-        raise RigError(f"{where}.weights", "missing: give weights ({primvar = NAME} or {file = PATH}) or a radius")
+        try:
+            check_radius(None, None, names=("a radius", "weights ({primvar = NAME} or {file = PATH})"))
+        except SlideError as exc:
+            raise RigError(f"{where}.weights", f"missing: {exc}") from None
     falloff = value.get("falloff", "cubic")
-    if not isinstance(falloff, str) or falloff not in FALLOFFS:
-        raise RigError(f"{where}.falloff", f"expected one of {', '.join(sorted(FALLOFFS))}; got {_kind(falloff)}")
+    try:
+        check_falloff(falloff, callable_ok=False)
+    except SlideError as exc:
+        raise RigError(f"{where}.falloff", str(exc)) from None
     return Slider(name, int(handle), start, stop, primvar, wfile, radius, falloff)
 
 

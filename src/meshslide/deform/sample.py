@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io._atomic import atomic_path
-from ..io.usd import _pxr
+from ..io.atomic import atomic_path
+from ..io.usd import pxr_modules
 
 __all__ = ["make_sample", "SAMPLE_HANDLES", "SAMPLE_RIG"]
 
@@ -118,7 +118,7 @@ def make_sample(folder, n_frames: int = 48, *, name: str = "face_anim.usdc", rig
 
     if n_frames < 2:
         raise ValueError(f"n_frames must be at least 2; got {n_frames}")
-    pxr = _pxr()
+    pxr = pxr_modules()
     from pxr import Gf
 
     Usd, UsdGeom, Sdf, Vt = pxr.Usd, pxr.UsdGeom, pxr.Sdf, pxr.Vt

@@ -16,7 +16,7 @@ import os
 import numpy as np
 
 from ..errors import FormatError
-from ..io.usd import _pxr, read_usd
+from ..io.usd import pxr_modules, read_usd
 from .rig import RigError
 
 __all__ = ["Animation", "file_digest"]
@@ -52,7 +52,7 @@ class Animation:
     """
 
     def __init__(self, path, mesh: str | None = None):
-        pxr = _pxr()
+        pxr = pxr_modules()
         self._Usd, self._UsdGeom = pxr.Usd, pxr.UsdGeom
         self.path = os.fspath(path)
         if not os.path.exists(self.path):

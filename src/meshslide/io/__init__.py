@@ -14,8 +14,6 @@ format's module docstring says which attributes it reads into ``corner_data``,
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
 from ..errors import FormatError
@@ -24,12 +22,17 @@ from ._common import as_path
 from .obj import read_obj, write_obj
 from .off import read_off, write_off
 from .ply import read_ply, write_ply
+from .registry import Format, format_for, formats, register_format
 from .usd import read_usd, write_usd  # imports pxr only when called
 
 __all__ = [
     "load",
     "save",
     "SUFFIXES",
+    "Format",
+    "format_for",
+    "formats",
+    "register_format",
     "read_obj",
     "write_obj",
     "read_ply",
@@ -41,23 +44,14 @@ __all__ = [
     "warmup",
 ]
 
-#: The suffixes :func:`load` and :func:`save` understand, and the format each means.
-SUFFIXES = {".obj": "obj", ".ply": "ply", ".off": "off", ".usd": "usd", ".usda": "usd", ".usdc": "usd"}
+#: The built-in suffixes :func:`load` and :func:`save` understand, and the format each means
+#: (:mod:`meshslide.io.registry` holds every format, a program's own too).
+SUFFIXES = {suffix: f.name for f in formats() for suffix in f.suffixes}
 
 
-def _format(path: str, format: str | None) -> str:
-    if format is not None:
-        key = str(format).lower().lstrip(".")
-        if key in SUFFIXES.values():
-            return key
-        if "." + key in SUFFIXES:
-            return SUFFIXES["." + key]
-        raise FormatError(f"unknown format {format!r}; supported: {', '.join(sorted(set(SUFFIXES.values())))}")
-    suffix = os.path.splitext(path)[1].lower()
-    if suffix not in SUFFIXES:
-        got = f"suffix {suffix!r}" if suffix else "no suffix"
-        raise FormatError(f"{path}: unknown mesh format ({got}); supported suffixes: {', '.join(SUFFIXES)}")
-    return SUFFIXES[suffix]
+def _takers(option: str, which: str) -> str:
+    """The titles of the formats whose reader (``which="read"``) or writer takes ``option``."""
+    return "/".join(f.title for f in formats() if option in getattr(f, f"{which}_options")) or "no format's"
 
 
 def load(path, *, format: str | None = None, prim_path: str | None = None, time: float | None = None) -> Mesh:
@@ -88,16 +82,13 @@ def load(path, *, format: str | None = None, prim_path: str | None = None, time:
         edge, ...).
     """
     path = as_path(path)
-    fmt = _format(path, format)
-    if fmt != "usd" and (prim_path is not None or time is not None):
-        raise FormatError(f"{path}: prim_path and time apply to USD files only")
-    if fmt == "obj":
-        return read_obj(path)
-    if fmt == "ply":
-        return read_ply(path)
-    if fmt == "off":
-        return read_off(path)
-    return read_usd(path, prim_path=prim_path, time=time)
+    fmt = format_for(path, format)
+    given = {"prim_path": prim_path, "time": time}
+    bad = [k for k, v in given.items() if v is not None and k not in fmt.read_options]
+    if bad:
+        raise FormatError(f"{path}: {' and '.join(bad)} appl{'ies' if len(bad) == 1 else 'y'} to "
+                          f"{_takers(bad[0], 'read')} files only")
+    return fmt.read(path, **{k: v for k, v in given.items() if v is not None})
 
 
 def save(path, mesh: Mesh, *, format: str | None = None, ascii: bool | None = None, byte_order: str = "little") -> None:
@@ -125,19 +116,13 @@ def save(path, mesh: Mesh, *, format: str | None = None, ascii: bool | None = No
     path = as_path(path)
     if not isinstance(mesh, Mesh):
         raise FormatError(f"save needs a meshslide Mesh; got {type(mesh).__name__}")
-    fmt = _format(path, format)
-    if fmt in ("obj", "off") and ascii is False:
-        raise FormatError(f"{path}: {fmt.upper()} is a text format; there is no binary {fmt.upper()}")
-    if fmt != "ply" and byte_order != "little":
-        raise FormatError(f"{path}: byte_order applies to binary PLY only")
-    if fmt == "obj":
-        write_obj(path, mesh)
-    elif fmt == "off":
-        write_off(path, mesh)
-    elif fmt == "ply":
-        write_ply(path, mesh, ascii=bool(ascii), byte_order=byte_order)
-    else:
-        write_usd(path, mesh, ascii=ascii)
+    fmt = format_for(path, format)
+    if ascii is False and not fmt.binary:
+        raise FormatError(f"{path}: {fmt.title} is a text format; there is no binary {fmt.title}")
+    if byte_order != "little" and "byte_order" not in fmt.write_options:
+        raise FormatError(f"{path}: byte_order applies to binary {_takers('byte_order', 'write')} only")
+    given = {"ascii": ascii, "byte_order": byte_order}
+    fmt.write(path, mesh, **{k: v for k, v in given.items() if k in fmt.write_options})
 
 
 def warmup() -> None:

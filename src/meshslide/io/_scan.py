@@ -51,46 +51,47 @@ def _is_space(ch):
 
 
 @kernel
-def count_line_tokens(b, counts):
-    """Add the number of tokens on each newline-separated line of ``b`` to ``counts``."""
-    line = 0
-    inside = False
-    for i in range(b.size):
+def next_token(b, i, line):
+    """The token at or after ``b[i]``: (start, end, line), ``line`` counting the newlines
+    skipped on the way; ``start == b.size`` when there is none."""
+    n = b.size
+    while i < n:
         ch = b[i]
         if ch == 10:
             line += 1
-            inside = False
-        elif _is_space(ch):
-            inside = False
-        elif not inside:
-            inside = True
-            if line < counts.size:
-                counts[line] += 1
+        elif not _is_space(ch):
+            break
+        i += 1
+    j = i
+    while j < n and not _is_space(b[j]):
+        j += 1
+    return i, j, line
+
+
+@kernel
+def count_line_tokens(b, counts):
+    """Add the number of tokens on each newline-separated line of ``b`` to ``counts``."""
+    i, line = 0, 0
+    while True:
+        s, i, line = next_token(b, i, line)
+        if s >= b.size:
+            break
+        if line < counts.size:
+            counts[line] += 1
 
 
 @kernel
 def token_spans(b, start, length, line):
     """Start, length and line number (0-based) of the first ``start.size`` tokens of ``b``."""
-    n = b.size
-    i = 0
-    t = 0
-    ln = 0
-    while i < n and t < start.size:
-        ch = b[i]
-        if ch == 10:
-            ln += 1
-            i += 1
-        elif _is_space(ch):
-            i += 1
-        else:
-            j = i
-            while j < n and not _is_space(b[j]):
-                j += 1
-            start[t] = i
-            length[t] = j - i
-            line[t] = ln
-            t += 1
-            i = j
+    i, ln, t = 0, 0, 0
+    while t < start.size:
+        s, i, ln = next_token(b, i, ln)
+        if s >= b.size:
+            break
+        start[t] = s
+        length[t] = i - s
+        line[t] = ln
+        t += 1
 
 
 @kernel
@@ -110,28 +111,18 @@ def copy_lines(src, s, e, offsets, out):
 @kernel
 def first_tokens(b, take, start, length):
     """Start and length of the first ``take`` tokens of each line (length 0 where a line has fewer)."""
-    line = 0
-    k = 0
-    i = 0
-    n = b.size
-    while i < n:
-        ch = b[i]
-        if ch == 10:
-            line += 1
-            k = 0
-            i += 1
-        elif _is_space(ch):
-            i += 1
-        else:
-            j = i
-            while j < n and not _is_space(b[j]):
-                j += 1
-            r = line * take + k
-            if k < take and r < start.size:
-                start[r] = i
-                length[r] = j - i
-            k += 1
-            i = j
+    i, line, k = 0, 0, 0
+    while True:
+        s, i, ln = next_token(b, i, line)
+        if s >= b.size:
+            break
+        if ln != line:
+            line, k = ln, 0
+        r = line * take + k
+        if k < take and r < start.size:
+            start[r] = s
+            length[r] = i - s
+        k += 1
 
 
 @kernel

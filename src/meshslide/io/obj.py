@@ -35,9 +35,10 @@ import numpy as np
 
 from ..errors import FormatError, MeshError
 from ..mesh import Mesh
-from ._atomic import atomic_write
 from ._common import WS, as_path, build_mesh, decode, header_lines, read_bytes
 from ._scan import FACE_ERRORS, copy_lines, count_line_tokens, first_tokens, floats_at, parse_face_tokens
+from .atomic import atomic_write
+from .registry import Format
 
 __all__ = ["read_obj", "parse_obj", "write_obj", "format_obj"]
 
@@ -435,3 +436,6 @@ def format_obj(mesh: Mesh):
         if vt is not None:
             idx = np.stack([idx, vt[fo[s] : fo[e]] + 1], axis=1)
         yield ("".join(fmt) % tuple(idx.ravel().tolist())).encode("utf-8")
+
+
+FORMAT = Format("obj", (".obj",), read_obj, write_obj, title="OBJ")

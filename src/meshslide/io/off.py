@@ -24,9 +24,10 @@ import numpy as np
 
 from ..errors import FormatError
 from ..mesh import Mesh
-from ._atomic import atomic_write
 from ._common import as_path, build_mesh, decode, header_lines, read_bytes
 from ._scan import count_line_tokens, floats_at, ints_at, spans
+from .atomic import atomic_write
+from .registry import Format
 
 __all__ = ["read_off", "parse_off", "write_off"]
 
@@ -200,3 +201,6 @@ def write_off(path, mesh: Mesh) -> None:
             out[mask] = idx
             values = out.tolist()
             f.write(("".join(fmt) % tuple(values)).encode())
+
+
+FORMAT = Format("off", (".off",), read_off, write_off, title="OFF")

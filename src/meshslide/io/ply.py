@@ -35,9 +35,10 @@ import numpy as np
 from .._jit import kernel
 from ..errors import FormatError
 from ..mesh import Mesh
-from ._atomic import atomic_write
 from ._common import WS, as_path, build_mesh, decode, header_lines, read_bytes
 from ._scan import floats_at, spans, walk_tokens
+from .atomic import atomic_write
+from .registry import Format
 
 __all__ = ["read_ply", "parse_ply", "write_ply"]
 
@@ -681,3 +682,11 @@ def _binary_faces(mesh: Mesh, fv, tc, fcols, cdt, tcdt, endian) -> bytes:
         put(dt, at, a)
         at = at + dt.itemsize
     return out.tobytes()
+
+
+def _save_ply(path, mesh: Mesh, *, ascii: bool | None = None, byte_order: str = "little") -> None:
+    """:func:`write_ply` as :func:`meshslide.save` calls it (``ascii=None``: binary)."""
+    write_ply(path, mesh, ascii=bool(ascii), byte_order=byte_order)
+
+
+FORMAT = Format("ply", (".ply",), read_ply, _save_ply, write_options=("ascii", "byte_order"), binary=True, title="PLY")

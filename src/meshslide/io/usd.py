@@ -44,13 +44,14 @@ import numpy as np
 
 from ..errors import FormatError
 from ..mesh import Mesh
-from ._atomic import atomic_path
 from ._common import as_path, build_mesh, header_lines
+from .atomic import atomic_path
+from .registry import Format
 
-__all__ = ["read_usd", "write_usd"]
+__all__ = ["read_usd", "write_usd", "pxr_modules"]
 
 
-def _pxr() -> SimpleNamespace:
+def pxr_modules() -> SimpleNamespace:
     """The ``pxr`` modules used here, imported on first use."""
     try:
         from pxr import Sdf, Tf, Usd, UsdGeom, Vt
@@ -105,7 +106,7 @@ def read_usd(path, *, prim_path: str | None = None, time: float | None = None) -
         The faces do not make a valid mesh.
     """
     path = as_path(path)
-    pxr = _pxr()
+    pxr = pxr_modules()
     Usd, UsdGeom, Sdf, Tf = pxr.Usd, pxr.UsdGeom, pxr.Sdf, pxr.Tf
     if not os.path.exists(path):
         raise FormatError(f"cannot read {path!r}: no such file")
@@ -217,7 +218,7 @@ def write_usd(path, mesh: Mesh, *, ascii: bool | None = None) -> None:
         and an existing one is untouched).
     """
     path = as_path(path)
-    pxr = _pxr()
+    pxr = pxr_modules()
     Usd, UsdGeom, Sdf, Vt, Tf = pxr.Usd, pxr.UsdGeom, pxr.Sdf, pxr.Vt, pxr.Tf
     suffix = os.path.splitext(path)[1].lower()
     args = {}
@@ -279,3 +280,7 @@ def write_usd(path, mesh: Mesh, *, ascii: bool | None = None) -> None:
             raise FormatError(f"cannot write {path!r} as USD: {_usd_message(exc)}") from None
         if not ok:
             raise FormatError(f"cannot write {path!r} as USD")
+
+
+FORMAT = Format("usd", (".usd", ".usda", ".usdc"), read_usd, write_usd, read_options=("prim_path", "time"),
+                write_options=("ascii",), binary=True, title="USD")

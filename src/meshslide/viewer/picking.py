@@ -18,36 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import MeshslideError
+from ..triangulate import fan_triangles
 
 __all__ = ["Pick", "fan_triangles", "cast_ray", "pick_handle"]
-
-
-def fan_triangles(face_offsets: np.ndarray, face_vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Triangulate every face as the fan from its first corner.
-
-    Parameters
-    ----------
-    face_offsets : (F + 1,) int
-    face_vertices : (C,) int
-
-    Returns
-    -------
-    triangles : (T, 3) int64
-        ``(c0, c_i, c_{i+1})`` for ``i = 1 .. n-2`` of each face, in face order.
-    triangle_face : (T,) int64
-        The face each triangle came from.
-    """
-    fo = np.asarray(face_offsets, dtype=np.int64)
-    fv = np.asarray(face_vertices, dtype=np.int64)
-    sizes = np.diff(fo)
-    per_face = np.maximum(sizes - 2, 0)
-    tri_face = np.repeat(np.arange(sizes.size, dtype=np.int64), per_face)
-    first = np.zeros(sizes.size + 1, dtype=np.int64)
-    np.cumsum(per_face, out=first[1:])
-    local = np.arange(tri_face.size, dtype=np.int64) - first[tri_face] + 1
-    base = fo[tri_face]
-    tris = np.stack([fv[base], fv[base + local], fv[base + local + 1]], axis=1)
-    return tris, tri_face
 
 
 def _check_ray(origin, direction) -> tuple[np.ndarray, np.ndarray]:
