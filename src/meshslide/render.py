@@ -145,6 +145,80 @@ def _rasterize(sx, sy, key, tris, tri_ok, zbuf, tri_id, bary0, bary1):
                     bary1[y, x] = l1
 
 
+@kernel(nrt=False)
+def _lighting(nx, ny, nz, back, light, halfway):
+    """(shade, specular) of a pixel with the interpolated normal ``n``: Lambert + ambient
+    under ``light``, a highlight from ``halfway`` on front faces, back faces dimmed."""
+    nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if nn > 0.0:
+        lam = (nx * light[0] + ny * light[1] + nz * light[2]) / nn
+        hl = (nx * halfway[0] + ny * halfway[1] + nz * halfway[2]) / nn
+    else:
+        lam = 0.5
+        hl = 0.0
+    if lam < 0.0:
+        lam = 0.0
+    spec = 0.0
+    if hl > 0.0 and not back:
+        spec = _SPECULAR * hl**_SHININESS
+    shade = _AMBIENT + _DIFFUSE * lam
+    if back:
+        shade *= _BACK_DIM
+    return shade, spec
+
+
+@kernel(nrt=False)
+def _wire_cover(flags, l0, l1, l2, ax, ay, bx, by, cx, cy, area, wire_half, wire_fade, ss):
+    """How much of a pixel the nearest polygon edge of its triangle covers, in [0, 1]:
+    ``l0, l1, l2`` are its barycentric coordinates, ``a, b, c`` the corners on screen."""
+    cover = 0.0
+    aa = abs(area)
+    for k in range(3):
+        if (flags >> k) & 1 == 0:
+            continue
+        if k == 0:
+            lk = l0
+            ex = cx - bx
+            ey = cy - by
+        elif k == 1:
+            lk = l1
+            ex = ax - cx
+            ey = ay - cy
+        else:
+            lk = l2
+            ex = bx - ax
+            ey = by - ay
+        length = math.sqrt(ex * ex + ey * ey)
+        if length <= 0.0:
+            continue
+        d = lk * aa / length
+        cv = wire_half + 0.5 - d
+        if cv <= 0.0:
+            continue
+        if cv > 1.0:
+            cv = 1.0
+        if length < wire_fade:  # dense wire: fainter, down to 15 %
+            cv *= max(0.15, (length - ss) / (wire_fade - ss))
+        if cv > cover:
+            cover = cv
+    return cover
+
+
+@kernel(nrt=False)
+def _wire_blend(r, g, bl, cover):
+    """The colour under a wire line covering ``cover`` of the pixel: dark lines on light
+    surfaces, light lines on dark ones (viridis' low end), blended smoothly in between so
+    no line switches abruptly."""
+    lum = 0.299 * r + 0.587 * g + 0.114 * bl
+    u = min(max((lum - _WIRE_FLIP[0]) / (_WIRE_FLIP[1] - _WIRE_FLIP[0]), 0.0), 1.0)
+    keep = 1.0 - _WIRE_DARKEN * cover
+    lift = _WIRE_LIGHTEN * cover
+    r = u * r * keep + (1.0 - u) * (r + (1.0 - r) * lift)
+    g = u * g * keep + (1.0 - u) * (g + (1.0 - g) * lift)
+    bl = u * bl * keep + (1.0 - u) * (bl + (1.0 - bl) * lift)
+    return r, g, bl
+
+
 @kernel(parallel=False)
 def _shade(
     tri_id, bary0, bary1, tris, tri_flags, sx, sy, persp_w, normals, tval, tmask,
@@ -201,21 +275,7 @@ def _shade(
                 nx = -nx
                 ny = -ny
                 nz = -nz
-            nn = math.sqrt(nx * nx + ny * ny + nz * nz)
-            if nn > 0.0:
-                lam = (nx * light[0] + ny * light[1] + nz * light[2]) / nn
-                hl = (nx * halfway[0] + ny * halfway[1] + nz * halfway[2]) / nn
-            else:
-                lam = 0.5
-                hl = 0.0
-            if lam < 0.0:
-                lam = 0.0
-            spec = 0.0
-            if hl > 0.0 and not back:
-                spec = _SPECULAR * hl**_SHININESS
-            shade = _AMBIENT + _DIFFUSE * lam
-            if back:
-                shade *= _BACK_DIM
+            shade, spec = _lighting(nx, ny, nz, back, light, halfway)
             # colour: per-pixel colormap lookup of the interpolated value
             m = q0 * tmask[a] + q1 * tmask[b] + q2 * tmask[c]
             v = q0 * tval[a] + q1 * tval[b] + q2 * tval[c]
@@ -225,49 +285,12 @@ def _shade(
             # wireframe: screen distance to the nearest polygon edge of this triangle
             cover = 0.0
             if wire_half > 0.0:
-                flags = tri_flags[t]
-                aa = abs(area)
-                for k in range(3):
-                    if (flags >> k) & 1 == 0:
-                        continue
-                    if k == 0:
-                        lk = l0
-                        ex = cx - bx
-                        ey = cy - by
-                    elif k == 1:
-                        lk = l1
-                        ex = ax - cx
-                        ey = ay - cy
-                    else:
-                        lk = l2
-                        ex = bx - ax
-                        ey = by - ay
-                    length = math.sqrt(ex * ex + ey * ey)
-                    if length <= 0.0:
-                        continue
-                    d = lk * aa / length
-                    cv = wire_half + 0.5 - d
-                    if cv <= 0.0:
-                        continue
-                    if cv > 1.0:
-                        cv = 1.0
-                    if length < wire_fade:  # dense wire: fainter, down to 15 %
-                        cv *= max(0.15, (length - ss) / (wire_fade - ss))
-                    if cv > cover:
-                        cover = cv
+                cover = _wire_cover(tri_flags[t], l0, l1, l2, ax, ay, bx, by, cx, cy, area, wire_half, wire_fade, ss)
             r = (neutral[0] * (1.0 - m) + ((1.0 - f) * lut[i0, 0] + f * lut[i0 + 1, 0]) * m) * shade + spec
             g = (neutral[1] * (1.0 - m) + ((1.0 - f) * lut[i0, 1] + f * lut[i0 + 1, 1]) * m) * shade + spec
             bl = (neutral[2] * (1.0 - m) + ((1.0 - f) * lut[i0, 2] + f * lut[i0 + 1, 2]) * m) * shade + spec
             if cover > 0.0:
-                # Dark lines on light surfaces, light lines on dark ones (viridis' low
-                # end), blended smoothly in between so no line switches abruptly.
-                lum = 0.299 * r + 0.587 * g + 0.114 * bl
-                u = min(max((lum - _WIRE_FLIP[0]) / (_WIRE_FLIP[1] - _WIRE_FLIP[0]), 0.0), 1.0)
-                keep = 1.0 - _WIRE_DARKEN * cover
-                lift = _WIRE_LIGHTEN * cover
-                r = u * r * keep + (1.0 - u) * (r + (1.0 - r) * lift)
-                g = u * g * keep + (1.0 - u) * (g + (1.0 - g) * lift)
-                bl = u * bl * keep + (1.0 - u) * (bl + (1.0 - bl) * lift)
+                r, g, bl = _wire_blend(r, g, bl, cover)
             out[oy, ox, 0] += min(r, 1.0) * weight
             out[oy, ox, 1] += min(g, 1.0) * weight
             out[oy, ox, 2] += min(bl, 1.0) * weight

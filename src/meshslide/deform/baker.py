@@ -484,13 +484,10 @@ def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler
     outs = [p.output for p in plans]
     if len(set(outs)) != len(outs):
         raise BakeError("two shots write the same --out file")
-    total = sum(len(p.frames) for p in plans)
-    done = sum(len(p.done) for p in plans)
     for p in plans:
         if p.done:
             say(f"{p.output.name}: resuming, {len(p.done)} of {len(p.frames)} frames already baked")
-    if progress:
-        progress(done, total)
+    tally = _Tally(plans, progress)
     work = [(k, item) for k, p in enumerate(plans) for item in p.pending()]
     dd = None
     if serial is None:
@@ -500,21 +497,6 @@ def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler
             say('dask is not installed: baking in this process (pip install "meshslide[dask]" for parallel bakes)')
     elif not serial:
         dd = _dask()
-
-    def take(k, results):
-        nonlocal done
-        p = plans[k]
-        for index, t, ids, pts, rs, ss, flipped in results:
-            p.store(index, t, ids, pts)
-            if flipped > p.report.worst_flipped:
-                p.report.worst_flipped, p.report.worst_frame = flipped, t
-            p.report.computed += 1
-            p.report.read_seconds += rs
-            p.report.slide_seconds += ss
-            done += 1
-        if progress:
-            progress(done, total)
-
     runner = "in this process"
     t_compute = _time.perf_counter()
     if work and serial:
@@ -523,54 +505,12 @@ def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler
             items = p.pending()
             size = chunk_frames or 1
             for c in _chunks(items, max(1, math.ceil(len(items) / size))):
-                take(k, compute_frames(p.spec, c, frame_delay))
+                tally.take(k, compute_frames(p.spec, c, frame_delay))
     elif work:
         if dd is None:
             raise BakeError('a Dask bake needs dask and distributed: pip install "meshslide[dask]"')
-        own_cluster = own_client = None
-        try:
-            if client is None:
-                if scheduler is not None:
-                    try:
-                        client = own_client = dd.Client(scheduler, timeout="30s")
-                    except OSError as exc:
-                        raise BakeError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
-                    runner = f"on the Dask scheduler at {scheduler}"
-                else:
-                    n = workers or os.cpu_count() or 1
-                    # The cluster's own log lines (a worker killed on shutdown, a task cancelled by
-                    # Ctrl+C) are not the bake's to print: the command says in one line what happened.
-                    own_cluster = dd.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                  dashboard_address=":0", env={"NUMBA_NUM_THREADS": "1"},
-                                                  silence_logs=logging.CRITICAL)
-                    client = own_client = dd.Client(own_cluster)
-                    runner = f"on a local Dask cluster of {n} worker{'s' if n != 1 else ''}"
-            else:
-                runner = "on a Dask client's cluster"
-            n_workers = max(1, len(client.scheduler_info().get("workers", {})) or (workers or 1))
-            futures = {}
-            t_compute = _time.perf_counter()
-            for k, p in enumerate(plans):
-                items = p.pending()
-                n_chunks = math.ceil(len(items) / chunk_frames) if chunk_frames else 4 * n_workers
-                for c in _chunks(items, n_chunks):
-                    fut = client.submit(compute_frames, p.spec, c, frame_delay, pure=False)
-                    futures[fut] = k
-            say(f"{len(futures)} tasks for {len(work)} frames {runner}")
-            for fut in dd.as_completed(list(futures)):
-                try:
-                    results = fut.result()
-                except MeshslideError:
-                    raise
-                except Exception as exc:  # noqa: BLE001 - a worker's failure, told in one line
-                    raise BakeError(f"a task failed on the Dask cluster ({type(exc).__name__}: {exc}); the frames "
-                                    "finished so far are kept, so the same command continues the bake") from None
-                take(futures[fut], results)
-        finally:
-            if own_client is not None:
-                own_client.close()
-            if own_cluster is not None:
-                own_cluster.close()
+        runner, t_compute = _bake_on_dask(dd, plans, tally, len(work), client=client, scheduler=scheduler,
+                                          workers=workers, chunk_frames=chunk_frames, frame_delay=frame_delay, say=say)
     t_compute = _time.perf_counter() - t_compute
     for p in plans:
         p.report.compute_seconds = t_compute if work else 0.0
@@ -579,6 +519,82 @@ def bake_shots(jobs: Sequence[BakeJob], *, workers: int | None = None, scheduler
         p.report.fold_free = p.deformer.rig.fold_free
         p.report.seconds = _time.perf_counter() - t_start
     return [p.report for p in plans]
+
+
+class _Tally:
+    """Stores each finished frame in its shot's work folder and counts it in the reports."""
+
+    def __init__(self, plans: list[_Plan], progress: Callable[[int, int], None] | None):
+        self.plans, self.progress = plans, progress
+        self.total = sum(len(p.frames) for p in plans)
+        self.done = sum(len(p.done) for p in plans)
+        if progress:
+            progress(self.done, self.total)
+
+    def take(self, k: int, results) -> None:
+        p = self.plans[k]
+        for index, t, ids, pts, rs, ss, flipped in results:
+            p.store(index, t, ids, pts)
+            if flipped > p.report.worst_flipped:
+                p.report.worst_flipped, p.report.worst_frame = flipped, t
+            p.report.computed += 1
+            p.report.read_seconds += rs
+            p.report.slide_seconds += ss
+            self.done += 1
+        if self.progress:
+            self.progress(self.done, self.total)
+
+
+def _bake_on_dask(dd, plans: list[_Plan], tally: _Tally, n_frames: int, *, client, scheduler, workers, chunk_frames,
+                  frame_delay, say) -> tuple[str, float]:
+    """Send the pending frames out as tasks on a Dask cluster (the client's, the scheduler's
+    or a local one started here and closed after); returns (where it ran, when the tasks
+    started)."""
+    own_cluster = own_client = None
+    try:
+        if client is None:
+            if scheduler is not None:
+                try:
+                    client = own_client = dd.Client(scheduler, timeout="30s")
+                except OSError as exc:
+                    raise BakeError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+                runner = f"on the Dask scheduler at {scheduler}"
+            else:
+                n = workers or os.cpu_count() or 1
+                # The cluster's own log lines (a worker killed on shutdown, a task cancelled by
+                # Ctrl+C) are not the bake's to print: the command says in one line what happened.
+                own_cluster = dd.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                              dashboard_address=":0", env={"NUMBA_NUM_THREADS": "1"},
+                                              silence_logs=logging.CRITICAL)
+                client = own_client = dd.Client(own_cluster)
+                runner = f"on a local Dask cluster of {n} worker{'s' if n != 1 else ''}"
+        else:
+            runner = "on a Dask client's cluster"
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})) or (workers or 1))
+        futures = {}
+        t_compute = _time.perf_counter()
+        for k, p in enumerate(plans):
+            items = p.pending()
+            n_chunks = math.ceil(len(items) / chunk_frames) if chunk_frames else 4 * n_workers
+            for c in _chunks(items, n_chunks):
+                fut = client.submit(compute_frames, p.spec, c, frame_delay, pure=False)
+                futures[fut] = k
+        say(f"{len(futures)} tasks for {n_frames} frames {runner}")
+        for fut in dd.as_completed(list(futures)):
+            try:
+                results = fut.result()
+            except MeshslideError:
+                raise
+            except Exception as exc:  # noqa: BLE001 - a worker's failure, told in one line
+                raise BakeError(f"a task failed on the Dask cluster ({type(exc).__name__}: {exc}); the frames "
+                                "finished so far are kept, so the same command continues the bake") from None
+            tally.take(futures[fut], results)
+    finally:
+        if own_client is not None:
+            own_client.close()
+        if own_cluster is not None:
+            own_cluster.close()
+    return runner, t_compute
 
 
 def bake(rig, input, output, *, frames: Sequence[float] | str | None = None, **options) -> BakeReport:

@@ -30,6 +30,7 @@ bit-exact), ``vt`` (one per distinct uv, in order of first use), then the faces 
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -102,6 +103,56 @@ def _join_continuations(data: bytes) -> tuple[bytes, np.ndarray]:
 
 def parse_obj(data: bytes, *, name: str = "<obj>") -> Mesh:
     """Parse the bytes of an OBJ file; ``name`` is used in error messages.  See :func:`read_obj`."""
+    lines = _classify(data, name)
+    meta: dict = {}
+    head = _header(lines)
+    if head:
+        meta["header"] = "\n".join(head)
+    buf = _without_trailing_comments(lines)
+    v_lines, vblock = _block(buf, lines, _V, 1)
+    vertices = _rows(vblock, v_lines, 3, 3, "a 'v' line needs x y z", name, lines.line_of)
+    vt_lines, vtblock = _block(buf, lines, _VT, 2)
+    uvs = _rows(vtblock, vt_lines, 1, 2, "a 'vt' line needs u [v]", name, lines.line_of)
+    f_lines, fblock = _block(buf, lines, _F, 1)
+    counts, offsets, v_raw, vt_raw = _faces(fblock, f_lines, name, lines.line_of)
+
+    def corner_line(c) -> int:
+        return lines.line_of(f_lines[np.searchsorted(offsets, c, side="right") - 1])
+
+    v_idx = _resolve(v_raw, v_lines, f_lines, counts, vertices.shape[0], "vertex", name, corner_line)
+    corner_data = {}
+    if vt_raw is not None:
+        vt_idx = _resolve(vt_raw, vt_lines, f_lines, counts, uvs.shape[0], "texture", name, corner_line)
+        corner_data["uv"] = uvs[vt_idx]
+    face_data = _statements(buf, lines, f_lines, meta)
+    return build_mesh(name, vertices, counts, v_idx, corner_data=corner_data, face_data=face_data, meta=meta)
+
+
+@dataclass
+class _Lines:
+    """The logical lines of an OBJ file: bounds, kinds and physical line numbers."""
+
+    data: bytes
+    arr: np.ndarray
+    starts: np.ndarray
+    ends: np.ndarray
+    kind: np.ndarray
+    lineno: np.ndarray | None  # the physical line of each logical one, where continuations joined lines
+
+    def line_of(self, i) -> int:
+        """The 1-based physical line number of logical line ``i``."""
+        return int(self.lineno[i]) if self.lineno is not None else int(i) + 1
+
+
+def _char(arr: np.ndarray, starts: np.ndarray, ends: np.ndarray, k: int) -> np.ndarray:
+    """Byte ``k`` of every line, or a newline past its end."""
+    at = starts + k
+    inside = at < ends
+    return np.where(inside, arr[np.minimum(at, max(arr.size - 1, 0))] if arr.size else 10, 10)
+
+
+def _classify(data: bytes, name: str) -> _Lines:
+    """Split ``data`` into lines and tell each line's statement by its first bytes."""
     nul = data.find(b"\0")
     if nul >= 0:
         line = data.count(b"\n", 0, nul) + 1
@@ -111,32 +162,18 @@ def parse_obj(data: bytes, *, name: str = "<obj>") -> Mesh:
     lineno = None
     if _CONTINUATION.search(data):
         data, lineno = _join_continuations(data)
-
     arr = np.frombuffer(data, dtype=np.uint8)
     starts, ends = _line_bounds(arr)
-
-    def char(k):
-        """Byte ``k`` of every line, or a newline past its end."""
-        at = starts + k
-        inside = at < ends
-        return np.where(inside, arr[np.minimum(at, max(arr.size - 1, 0))] if arr.size else 10, 10)
-
-    c0, c1 = char(0), char(1)
+    c0, c1 = _char(arr, starts, ends, 0), _char(arr, starts, ends, 1)
     blank = (c0 == 10) | ((c0 == 13) & (c1 == 10))
     if np.any(_WS_NOT_NL[c0] & ~blank):  # indented lines: strip them (lines keep their numbers)
         data = b"\n".join(line.lstrip() for line in data.split(b"\n"))
         arr = np.frombuffer(data, dtype=np.uint8)
         starts, ends = _line_bounds(arr)
-        c0, c1 = char(0), char(1)
+        c0, c1 = _char(arr, starts, ends, 0), _char(arr, starts, ends, 1)
         blank = c0 == 10
-    c2 = char(2)
-    n_lines = starts.size
-
-    def line_of(i) -> int:
-        """The 1-based physical line number of logical line ``i``."""
-        return int(lineno[i]) if lineno is not None else int(i) + 1
-
-    kind = np.full(n_lines, _OTHER, dtype=np.uint8)
+    c2 = _char(arr, starts, ends, 2)
+    kind = np.full(starts.size, _OTHER, dtype=np.uint8)
     is_v = c0 == ord("v")
     kind[is_v & WS[c1]] = _V
     kind[is_v & (c1 == ord("t")) & WS[c2]] = _VT
@@ -144,46 +181,48 @@ def parse_obj(data: bytes, *, name: str = "<obj>") -> Mesh:
     kind[(c0 == ord("f")) & WS[c1]] = _F
     kind[c0 == ord("#")] = _COMMENT
     kind[blank] = _BLANK
+    return _Lines(data, arr, starts, ends, kind, lineno)
 
-    meta: dict = {}
-    # ---- the header: the comment lines before the first statement
+
+def _header(lines: _Lines) -> list[str]:
+    """The comment lines before the first statement (``meta["header"]``), without their ``#``."""
+    kind, starts, ends = lines.kind, lines.starts, lines.ends
     statements = np.flatnonzero((kind != _COMMENT) & (kind != _BLANK))
-    head_end = int(statements[0]) if statements.size else n_lines
-    head = [decode(data[starts[i] + 1 : ends[i]].rstrip(b"\r")) for i in range(head_end) if kind[i] == _COMMENT]
-    if head:
-        meta["header"] = "\n".join(head)
+    head_end = int(statements[0]) if statements.size else starts.size
+    return [decode(lines.data[starts[i] + 1 : ends[i]].rstrip(b"\r")) for i in range(head_end) if kind[i] == _COMMENT]
 
-    buf = arr
-    # ---- comments after a statement ("f 1 2 3 # a triangle") are blanked out
+
+def _without_trailing_comments(lines: _Lines) -> np.ndarray:
+    """The file's bytes with the comments after a statement ("f 1 2 3 # a triangle") blanked
+    out (the input's own array when there are none)."""
+    arr, buf = lines.arr, lines.arr
     hashes = np.flatnonzero(arr == ord("#"))
     if hashes.size:
-        hash_line = np.searchsorted(starts, hashes, side="right") - 1
-        keep = kind[hash_line] != _COMMENT
+        hash_line = np.searchsorted(lines.starts, hashes, side="right") - 1
+        keep = lines.kind[hash_line] != _COMMENT
         if keep.any():
             buf = arr.copy()
             lines_with, first_hash = np.unique(hash_line[keep], return_index=True)
             for li, h in zip(lines_with.tolist(), hashes[keep][first_hash].tolist()):
-                buf[h : ends[li]] = 32
+                buf[h : lines.ends[li]] = 32
+    return buf
 
-    def block(k, keyword):
-        """The lines of kind ``k`` without their keyword, each ended by a newline, as one array."""
-        lines = np.flatnonzero(kind == k)
-        s = starts[lines] + keyword
-        e = np.maximum(ends[lines], s)
-        offsets = np.zeros(lines.size + 1, dtype=np.int64)
-        np.cumsum(e - s + 1, out=offsets[1:])
-        out = np.empty(int(offsets[-1]), dtype=np.uint8)
-        copy_lines(buf, s, e, offsets, out)
-        return lines, out
 
-    # ---- v
-    v_lines, vblock = block(_V, 1)
-    vertices = _rows(vblock, v_lines, 3, 3, "a 'v' line needs x y z", name, line_of)
-    # ---- vt
-    vt_lines, vtblock = block(_VT, 2)
-    uvs = _rows(vtblock, vt_lines, 1, 2, "a 'vt' line needs u [v]", name, line_of)
-    # ---- f: one pass of a compiled scanner over the face block
-    f_lines, fblock = block(_F, 1)
+def _block(buf: np.ndarray, lines: _Lines, k: int, keyword: int) -> tuple[np.ndarray, np.ndarray]:
+    """The lines of kind ``k`` without their keyword, each ended by a newline, as one array."""
+    ids = np.flatnonzero(lines.kind == k)
+    s = lines.starts[ids] + keyword
+    e = np.maximum(lines.ends[ids], s)
+    offsets = np.zeros(ids.size + 1, dtype=np.int64)
+    np.cumsum(e - s + 1, out=offsets[1:])
+    out = np.empty(int(offsets[-1]), dtype=np.uint8)
+    copy_lines(buf, s, e, offsets, out)
+    return ids, out
+
+
+def _faces(fblock: np.ndarray, f_lines: np.ndarray, name: str, line_of):
+    """The face block read in one pass of a compiled scanner: (counts, offsets, v, vt or None),
+    the indices still as the file wrote them (1-based or negative)."""
     counts = np.zeros(f_lines.size, dtype=np.int64)
     count_line_tokens(fblock, counts)
     small = np.flatnonzero(counts < 3)
@@ -198,32 +237,25 @@ def parse_obj(data: bytes, *, name: str = "<obj>") -> Mesh:
     has_vt = np.empty(n_corners, dtype=np.bool_)
     error = np.zeros(3, dtype=np.int64)
     parse_face_tokens(fblock, v_raw, vt_raw, has_vt, error)
-
-    def corner_line(c) -> int:
-        return line_of(f_lines[np.searchsorted(offsets, c, side="right") - 1])
-
     if error[0]:
         at = int(error[1])
         end = at
         while end < fblock.size and not WS[fblock[end]]:
             end += 1
         tok = fblock[at:end].tobytes().decode("latin-1")
+        line = line_of(f_lines[np.searchsorted(offsets, int(error[2]), side="right") - 1])
         raise FormatError(
-            f"{name}, line {corner_line(int(error[2]))}: cannot read face vertex {tok!r}: {FACE_ERRORS[int(error[0])]} "
+            f"{name}, line {line}: cannot read face vertex {tok!r}: {FACE_ERRORS[int(error[0])]} "
             "(expected v, v/vt, v/vt/vn or v//vn with whole-number indices)"
         )
     if has_vt.any() and not has_vt.all():
         _mixed_vt(has_vt, offsets, f_lines, name, line_of)
-    if not has_vt.any():
-        vt_raw = None
+    return counts, offsets, v_raw, (vt_raw if has_vt.any() else None)
 
-    v_idx = _resolve(v_raw, v_lines, f_lines, counts, vertices.shape[0], "vertex", name, corner_line)
-    corner_data = {}
-    if vt_raw is not None:
-        vt_idx = _resolve(vt_raw, vt_lines, f_lines, counts, uvs.shape[0], "texture", name, corner_line)
-        corner_data["uv"] = uvs[vt_idx]
 
-    # ---- the few other statements: groups, materials, mtllib
+def _statements(buf: np.ndarray, lines: _Lines, f_lines: np.ndarray, meta: dict) -> dict:
+    """The few other statements: groups and materials as ``face_data`` (returned), their
+    names and ``mtllib`` into ``meta``."""
     face_data = {}
     groups = {"g": [], "o": []}
     group_at: list[tuple[int, int]] = []
@@ -231,8 +263,8 @@ def parse_obj(data: bytes, *, name: str = "<obj>") -> Mesh:
     group_names: dict[str, int] = {}
     mat_names: dict[str, int] = {}
     mtllib: list[str] = []
-    for li in np.flatnonzero(kind == _OTHER).tolist():
-        text = buf[starts[li] : ends[li]].tobytes().strip()
+    for li in np.flatnonzero(lines.kind == _OTHER).tolist():
+        text = buf[lines.starts[li] : lines.ends[li]].tobytes().strip()
         if not text:
             continue
         parts = text.split(None, 1)
@@ -259,7 +291,7 @@ def parse_obj(data: bytes, *, name: str = "<obj>") -> Mesh:
         meta["materials"] = list(mat_names)
     if mtllib:
         meta["mtllib"] = " ".join(mtllib)
-    return build_mesh(name, vertices, counts, v_idx, corner_data=corner_data, face_data=face_data, meta=meta)
+    return face_data
 
 
 def _line_bounds(arr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

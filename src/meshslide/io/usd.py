@@ -107,37 +107,9 @@ def read_usd(path, *, prim_path: str | None = None, time: float | None = None) -
     """
     path = as_path(path)
     pxr = pxr_modules()
-    Usd, UsdGeom, Sdf, Tf = pxr.Usd, pxr.UsdGeom, pxr.Sdf, pxr.Tf
-    if not os.path.exists(path):
-        raise FormatError(f"cannot read {path!r}: no such file")
-    if os.path.isdir(path):
-        raise FormatError(f"cannot read {path!r}: it is a directory")
-    try:
-        layer = Sdf.Layer.Find(path)
-        if layer is not None:  # the registry may hold a stale copy of a file we replaced
-            layer.Reload(force=True)
-        stage = Usd.Stage.Open(path)
-    except Tf.ErrorException as exc:
-        raise FormatError(f"{path}: cannot open as USD: {_usd_message(exc)}") from None
-    if stage is None:
-        raise FormatError(f"{path}: cannot open as USD")
-
-    if prim_path is not None:
-        try:
-            sdf_path = Sdf.Path(str(prim_path))
-        except Tf.ErrorException:
-            sdf_path = Sdf.Path()
-        if sdf_path.isEmpty or not sdf_path.IsAbsolutePath() or not sdf_path.IsPrimPath():
-            raise FormatError(f"{path}: prim_path must be an absolute prim path like '/World/mesh'; got {prim_path!r}")
-        prim = stage.GetPrimAtPath(sdf_path)
-        if not prim or not prim.IsValid():
-            raise FormatError(f"{path}: no prim at {prim_path!r}")
-        if not prim.IsA(UsdGeom.Mesh):
-            raise FormatError(f"{path}: the prim at {prim_path!r} is a {prim.GetTypeName() or 'typeless prim'}, not a Mesh")
-    else:
-        prim = next((p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)), None)
-        if prim is None:
-            raise FormatError(f"{path}: the stage has no Mesh prim")
+    stage = _open_stage(pxr, path)
+    prim = _mesh_prim(pxr, stage, path, prim_path)
+    Usd, UsdGeom = pxr.Usd, pxr.UsdGeom
     mesh = UsdGeom.Mesh(prim)
     where = f"{path}, prim {prim.GetPath()}"
     tc = Usd.TimeCode.Default() if time is None else Usd.TimeCode(float(time))
@@ -168,25 +140,82 @@ def read_usd(path, *, prim_path: str | None = None, time: float | None = None) -
     perm = _reversed_corners(offsets) if left else None
     if perm is not None:
         indices = indices[perm]
+    corner_data, vertex_data = _st_primvar(pxr, mesh, where, tc, time, perm, indices.size, vertices.shape[0])
+    return build_mesh(str(where), vertices, counts, indices, corner_data=corner_data, vertex_data=vertex_data,
+                      meta=_stage_meta(pxr, stage, prim))
 
+
+def _open_stage(pxr, path: str):
+    """The stage of the file at ``path``, read afresh from disk."""
+    Usd, Sdf, Tf = pxr.Usd, pxr.Sdf, pxr.Tf
+    if not os.path.exists(path):
+        raise FormatError(f"cannot read {path!r}: no such file")
+    if os.path.isdir(path):
+        raise FormatError(f"cannot read {path!r}: it is a directory")
+    try:
+        layer = Sdf.Layer.Find(path)
+        if layer is not None:  # the registry may hold a stale copy of a file we replaced
+            layer.Reload(force=True)
+        stage = Usd.Stage.Open(path)
+    except Tf.ErrorException as exc:
+        raise FormatError(f"{path}: cannot open as USD: {_usd_message(exc)}") from None
+    if stage is None:
+        raise FormatError(f"{path}: cannot open as USD")
+    return stage
+
+
+def _mesh_prim(pxr, stage, path: str, prim_path: str | None):
+    """The ``Mesh`` prim at ``prim_path``, or the stage's first one."""
+    UsdGeom, Sdf, Tf = pxr.UsdGeom, pxr.Sdf, pxr.Tf
+    if prim_path is None:
+        prim = next((p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)), None)
+        if prim is None:
+            raise FormatError(f"{path}: the stage has no Mesh prim")
+        return prim
+    try:
+        sdf_path = Sdf.Path(str(prim_path))
+    except Tf.ErrorException:
+        sdf_path = Sdf.Path()
+    if sdf_path.isEmpty or not sdf_path.IsAbsolutePath() or not sdf_path.IsPrimPath():
+        raise FormatError(f"{path}: prim_path must be an absolute prim path like '/World/mesh'; got {prim_path!r}")
+    prim = stage.GetPrimAtPath(sdf_path)
+    if not prim or not prim.IsValid():
+        raise FormatError(f"{path}: no prim at {prim_path!r}")
+    if not prim.IsA(UsdGeom.Mesh):
+        raise FormatError(f"{path}: the prim at {prim_path!r} is a {prim.GetTypeName() or 'typeless prim'}, not a Mesh")
+    return prim
+
+
+def _st_primvar(pxr, mesh, where: str, tc, time, perm, n_corners: int, n_points: int) -> tuple[dict, dict]:
+    """(corner_data, vertex_data): the ``st`` primvar as ``"uv"`` by its interpolation, its
+    face-varying values moved with their corners by ``perm`` (a rewound left-handed prim)."""
+    Usd, UsdGeom = pxr.Usd, pxr.UsdGeom
     corner_data, vertex_data = {}, {}
     primvar = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st")
-    if primvar and primvar.HasValue():
-        value = primvar.ComputeFlattened(tc)
-        if value is None and time is None and primvar.GetAttr().GetNumTimeSamples() > 0:
-            value = primvar.ComputeFlattened(Usd.TimeCode.EarliestTime())
-        if value is not None:
-            uv = np.asarray(value, dtype=np.float64)
-            uv = uv.reshape(uv.shape[0], -1)[:, :2] if uv.size else np.zeros((0, 2))
-            interp = primvar.GetInterpolation()
-            if interp == UsdGeom.Tokens.faceVarying:
-                if uv.shape[0] != indices.size:
-                    raise FormatError(f"{where}: the faceVarying 'st' primvar has {uv.shape[0]} values for {indices.size} face corners")
-                corner_data["uv"] = uv[perm] if perm is not None else uv
-            elif interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
-                if uv.shape[0] != vertices.shape[0]:
-                    raise FormatError(f"{where}: the {interp} 'st' primvar has {uv.shape[0]} values for {vertices.shape[0]} points")
-                vertex_data["uv"] = uv
+    if not (primvar and primvar.HasValue()):
+        return corner_data, vertex_data
+    value = primvar.ComputeFlattened(tc)
+    if value is None and time is None and primvar.GetAttr().GetNumTimeSamples() > 0:
+        value = primvar.ComputeFlattened(Usd.TimeCode.EarliestTime())
+    if value is None:
+        return corner_data, vertex_data
+    uv = np.asarray(value, dtype=np.float64)
+    uv = uv.reshape(uv.shape[0], -1)[:, :2] if uv.size else np.zeros((0, 2))
+    interp = primvar.GetInterpolation()
+    if interp == UsdGeom.Tokens.faceVarying:
+        if uv.shape[0] != n_corners:
+            raise FormatError(f"{where}: the faceVarying 'st' primvar has {uv.shape[0]} values for {n_corners} face corners")
+        corner_data["uv"] = uv[perm] if perm is not None else uv
+    elif interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
+        if uv.shape[0] != n_points:
+            raise FormatError(f"{where}: the {interp} 'st' primvar has {uv.shape[0]} values for {n_points} points")
+        vertex_data["uv"] = uv
+    return corner_data, vertex_data
+
+
+def _stage_meta(pxr, stage, prim) -> dict:
+    """``meta``: the prim's path, the stage's up axis and units where authored, the root layer's comment."""
+    UsdGeom = pxr.UsdGeom
     meta = {"usd_prim_path": str(prim.GetPath())}
     if stage.HasAuthoredMetadata("upAxis"):
         meta["up_axis"] = str(UsdGeom.GetStageUpAxis(stage))
@@ -195,7 +224,7 @@ def read_usd(path, *, prim_path: str | None = None, time: float | None = None) -
     comment = stage.GetRootLayer().comment
     if comment:
         meta["header"] = comment
-    return build_mesh(str(where), vertices, counts, indices, corner_data=corner_data, vertex_data=vertex_data, meta=meta)
+    return meta
 
 
 def write_usd(path, mesh: Mesh, *, ascii: bool | None = None) -> None:
