@@ -260,7 +260,7 @@ def test_per_frame_mode_is_the_slide_on_that_frame(shot, deformer):
         assert np.array_equal(res.face[i], alone[0].face[j])
         # The points that are written keep the others bit for bit.
         P32 = fr.points32()
-        keep = np.setdiff1d(np.arange(mesh.n_vertices), fr.moved)
+        keep = np.setdiff1d(np.arange(mesh.n_vertices), fr.active)
         assert np.array_equal(P32[keep], np.asarray(points.Get(t), dtype=np.float32)[keep])
 
 

@@ -139,7 +139,7 @@ def compute_frames(spec: dict, items: Sequence[tuple[int, float]], delay: float 
         t0 = _time.perf_counter()
         r = d.frame(t)
         t1 = _time.perf_counter()
-        ids = r.moved
+        ids = r.active
         out.append((int(index), float(t), ids.astype(np.int32), r.positions[ids].astype(np.float32), r.read_seconds,
                     t1 - t0 - r.read_seconds, int(r.slide.quality()["flipped_faces"].size)))
         if delay:

@@ -68,14 +68,14 @@ class FrameResult:
     read_seconds: float = 0.0
 
     @property
-    def moved(self) -> np.ndarray:
-        """(A,) int64: the vertex ids whose points the slide sets (the active set)."""
+    def active(self) -> np.ndarray:
+        """(A,) int64: the vertex ids whose points the slide sets (the slide's active set)."""
         return self.slide.active
 
     def points32(self) -> np.ndarray:
         """(V, 3) float32: what a bake writes for this frame (inactive vertices bit-identical to the base)."""
         out = self.base.copy()
-        out[self.moved] = self.positions[self.moved].astype(np.float32)
+        out[self.active] = self.positions[self.active].astype(np.float32)
         return out
 
 

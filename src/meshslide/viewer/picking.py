@@ -34,12 +34,12 @@ def _check_ray(origin, direction) -> tuple[np.ndarray, np.ndarray]:
     return o, d / n
 
 
-def cast_ray(vertices: np.ndarray, triangles: np.ndarray, origin, direction) -> tuple[int, float, float, float] | None:
+def cast_ray(positions: np.ndarray, triangles: np.ndarray, origin, direction) -> tuple[int, float, float, float] | None:
     """The nearest triangle a ray meets (either side), by Möller–Trumbore.
 
     Parameters
     ----------
-    vertices : (V, 3) float
+    positions : (V, 3) float
     triangles : (T, 3) int
     origin, direction : (3,) float
         The ray; ``direction`` need not be unit length.
@@ -52,7 +52,7 @@ def cast_ray(vertices: np.ndarray, triangles: np.ndarray, origin, direction) -> 
         nothing in front of its origin.
     """
     o, d = _check_ray(origin, direction)
-    P = np.asarray(vertices, dtype=np.float64)
+    P = np.asarray(positions, dtype=np.float64)
     a = P[triangles[:, 0]]
     e1 = P[triangles[:, 1]] - a
     e2 = P[triangles[:, 2]] - a
