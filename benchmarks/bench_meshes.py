@@ -188,8 +188,8 @@ def stroke_frames(P) -> list:
     Each stroke hands over positions that differ from the last, so nothing can be reused
     on the grounds that the positions did not change.  They are read-only, as a brush
     hands over its last result's positions and a deformer a frame it has read:
-    ``with_positions`` then shares them instead of copying (a copy made inside the timed
-    stroke was 0.4 ms of serial work on the 221k sphere)."""
+    ``with_positions`` then shares them instead of copying (a copy inside the timed
+    stroke would be serial work that neither tool does)."""
     frames = [np.array(P, dtype=np.float64), np.asarray(P, dtype=np.float64) * (1.0 + 1e-12)]
     for f in frames:
         f.setflags(write=False)

@@ -79,12 +79,9 @@ class Config:
     repeats: int = 7  # strokes (and the peers' per-mesh preparation, within the budget)
     drag_repeats: int = 15
     # Timed runs of a region (meshslide's and the peers' alike) start after this many
-    # untimed ones, and not before ``warmup_seconds`` of them.  After a peer's seconds of
-    # work on one core, the first strokes on this shared virtual machine ran up to three
-    # times as long and came down over about ten (the 500-vertex stroke on the 221k
-    # sphere after 5 s of sorting: 6.3, 3.7, 3.6, 3.2, 2.9, 2.9, 2.7, 2.7, 2.5, 2.7 ms,
-    # 1.7 before), on one thread as on two and with no page faults: the machine's state,
-    # not the work.  A brush stroke is dozens of drags a second; so is a playback.
+    # untimed ones, and not before ``warmup_seconds`` of them: after a peer's long run the
+    # first strokes on a shared machine are slower for the machine's state, not the work
+    # (docs/benchmarks.md), and a brush or a playback runs dozens of drags a second.
     warmup: int = 3
     warmup_seconds: float = 0.25
     peer_budget: float = 20.0  # seconds of repeats per peer step before stopping
@@ -111,9 +108,9 @@ def repeat(fn, n: int, *, warmup: int = 1, warmup_seconds: float = 0.0, budget: 
     ``warmup_seconds`` of them; stops early past ``budget`` s.
 
     The garbage is collected before the untimed runs, not after them: in a process
-    holding as many objects as this one, the ten strokes after a ``gc.collect()`` ran
-    up to twice as long (500 vertices on the 221k sphere: 2.5, 2.2, 1.9 ... 1.3 ms), and
-    that was the first half of every small region's timed runs."""
+    holding as many objects as this one, the strokes right after a ``gc.collect()`` are
+    slower (docs/benchmarks.md), and they would be the first of every small region's
+    timed runs."""
     if n >= 3:
         gc.collect()
     t_end = time.perf_counter() + warmup_seconds
@@ -402,8 +399,8 @@ def measure_threads(cfg: Config, tmp: pathlib.Path, log) -> dict:
             "radius": BM.radius_for_count(w.V, w.handle, int(round(frac * w.n_vertices))),
             "d": drag_vector(mesh, w.handle).tolist(), "repeats": max(cfg.repeats, 3)}
     # Two processes at each count, taking turns (1, 2, 1, 2), their runs pooled: the shared
-    # machine's second core comes and goes over seconds, and one process after the other
-    # measured the same code at x1.06 to x1.78.
+    # machine's second core comes and goes over seconds, so one process after the other
+    # would measure the machine's load rather than the threads (docs/benchmarks.md).
     runs = {1: {"stroke": [], "drag": []}, 2: {"stroke": [], "drag": []}}
     for n in (1, 2, 1, 2):
         a = dict(args, out=str(tmp / f"threads{n}.npz"))

@@ -30,7 +30,7 @@ import meshes as Z
 import meshslide as ms
 from meshslide.cli import main
 from meshslide.errors import FormatError, MeshError, MeshslideError, SlideError
-from meshslide.io._atomic import committed_together, remove_stale, temp_pattern
+from meshslide.io.atomic import committed_together, remove_stale, temp_pattern
 
 MESHSLIDE = [sys.executable, "-m", "meshslide.cli"]
 
@@ -175,7 +175,7 @@ def test_a_huge_displacement_is_refused_at_once(torus, tmp_path, capsys):
     code, _, err = run(["slide", torus, tmp_path / "out.obj", "--handle", 5, "--radius", 2, "-d", "1.14891e+07", 0, 0],
                        capsys)
     one_line_error(code, err, "MAX_SLIDE_EDGES = 4096 edge lengths")
-    assert time.perf_counter() - t0 < 60  # it ran past 120 s; refused, it takes the load and a build
+    assert time.perf_counter() - t0 < 60  # a refused slide returns without walking the huge displacement
     assert names(tmp_path) == {"torus.obj"}
 
 

@@ -85,7 +85,7 @@ def test_picking_takes_the_vertex_nearest_the_hit_and_is_fast_on_50k_faces():
     t0 = time.perf_counter()
     for _ in range(5):
         s.cast([0.2, 0.1, 1.0], [0.05, 0.0, -1.0])
-    assert (time.perf_counter() - t0) / 5 < 0.5  # generous: a click must feel instant (~20 ms here)
+    assert (time.perf_counter() - t0) / 5 < 0.5  # generous, against a cast that walks faces one by one
 
 
 # --------------------------------------------------------------------------- the session

@@ -4,7 +4,7 @@ viser reports a click as a ray in world coordinates (and a drag by the point its
 renderer hit); the brush casts that ray itself against the server's exact geometry,
 so the handle never depends on what the browser drew.  The faces are fan-triangulated
 once per topology (:func:`fan_triangles`) and the ray is tested against every triangle
-at once (Möller–Trumbore, vectorised numpy: about 10 ms for 100k triangles), both
+at once (Möller–Trumbore, vectorised numpy), both
 sides, nearest hit first.  The handle is then the vertex nearest the hit point — the
 paper's "vertex that is closest to the brush's center" (§4) — among the hit face's
 corners and their neighbours, so a vertex across a gap (a lip, an eyelid) is never
