@@ -7,6 +7,8 @@ import meshes as Z
 import meshslide as ms
 from meshslide.errors import MeshError
 
+pytestmark = pytest.mark.fast
+
 
 # --------------------------------------------------------------------------- validation
 

@@ -27,6 +27,8 @@ import naive  # noqa: E402
 
 import meshslide as ms  # noqa: E402
 
+pytestmark = pytest.mark.fast
+
 SPOT = pathlib.Path(__file__).parent / "data" / "spot_quadrangulated.obj"
 
 POS_TOL = 1e-9  # times the mean edge length

@@ -11,6 +11,8 @@ import meshes as Z
 import meshslide as ms
 from meshslide.errors import SlideError
 
+pytestmark = pytest.mark.fast
+
 
 def _rotation(seed):
     q, _ = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
