@@ -61,6 +61,7 @@ import bench_meshes as BM  # noqa: E402
 import bench_peers as BP  # noqa: E402
 
 import meshslide as ms  # noqa: E402
+from meshslide.io.atomic import atomic_write  # noqa: E402
 
 RESULTS = HERE / "results"
 SPHERE_POINT = np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)  # the spheres' handle: off the cube's edges
@@ -756,10 +757,10 @@ def write_markdown(results: dict, cfg: Config, path: pathlib.Path) -> str:
 
 
 def _atomic_write(path: pathlib.Path, data: bytes) -> None:
+    """Write ``data`` whole or not at all (meshslide's own atomic writes), making the folder first."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+    with atomic_write(path) as f:
+        f.write(data)
 
 
 def _ascii(text: str) -> str:
@@ -833,10 +834,9 @@ def write_plot(results: dict, path: pathlib.Path) -> bool:
 
     draw(strokes, 30, "Stroke: positions changed, then slid (log scale; lower is better)")
     draw(per_vertex, 30 + panel, "Drag per active vertex (geodesic: one trace; log scale)")
-    buf = path.with_name(path.name + ".tmp")
     path.parent.mkdir(parents=True, exist_ok=True)
-    img.save(buf, format="PNG")
-    os.replace(buf, path)
+    with atomic_write(path) as f:
+        img.save(f, format="PNG")
     return True
 
 

@@ -75,7 +75,7 @@ def cost(tmp: pathlib.Path, n_frames: int = 24, radius: float = 2.55):
         # The deformer's slide on this frame (its frame() less the reading it does itself):
         fr = timed("slide", lambda: per_frame.frame(t))
         rows["slide"][-1] = tuple(x - y for x, y in zip(rows["slide"][-1], rows["read"][-1]))
-        active.append(fr.moved.size)
+        active.append(fr.active.size)
         # The engine's part alone: the space and displacement on the frame's mesh (normals
         # round the region only), without the deformer's bookkeeping.
         P64 = P.astype(np.float64)
