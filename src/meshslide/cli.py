@@ -709,12 +709,8 @@ def _demo(folder: Path, out: _Out) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from . import FALLOFFS, __version__
-    from .core.charts import CHARTS
-    from .core.region import REGIONS
-    from .core.space import BOUNDARY_MODES
-    from .core.transport import TRANSPORTS
-    from .io.registry import suffixes
+    from . import __version__
+    from .deform import add_bake_command
 
     p = _Parser(prog="meshslide", description="Slide mesh vertices over their own surface without changing its shape "
                                               "(Pinskiy, Sliding Deformation, EG 2010).")
@@ -722,6 +718,17 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
+    _add_slide_commands(sub)
+    _add_other_commands(sub)
+    add_bake_command(sub)
+    for s in sub.choices.values():
+        _add_quiet(s)
+    return p
+
+
+def _add_slide_commands(sub) -> None:
+    """``info``, ``slide``, ``gather`` and ``spread``."""
+    from .io.registry import suffixes
 
     s = sub.add_parser("info", help="counts, face kinds, components, boundary loops, manifold check")
     s.add_argument("mesh", help=f"a mesh file ({' '.join(suffixes())})")
@@ -729,35 +736,12 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--time", type=_number(), metavar="T", help="USD input: the time code to read (default: the stage's)")
     s.set_defaults(run=cmd_info)
 
-    def region_options(s, displacement=True):
-        g = s.add_mutually_exclusive_group()
-        g.add_argument("--handle", type=_whole(), metavar="ID", help="the handle vertex")
-        g.add_argument("--near", type=_number(), nargs=3, metavar=("X", "Y", "Z"), help="take the vertex nearest this point")
-        g.add_argument("--handles", metavar="FILE.json",
-                       help="several handles: a JSON list of {vertex|near, " + ("displacement, " if displacement else "amount, ")
-                       + "radius|weights, falloff}")
-        s.add_argument("--radius", "-r", type=_number(0.0, above=True),
-                       help="region radius (may be omitted with --weights)")
-        s.add_argument("--falloff", default="cubic", choices=sorted(FALLOFFS), help="default: cubic")
-        s.add_argument("--weights", metavar="FILE", help="per-vertex weights in [0, 1] (.npy, or text: one per vertex)")
-        s.add_argument("--region", default="ball", choices=list(REGIONS),
-                       help="ball: within the radius in 3D (the paper's; default); surface: over the surface")
-        s.add_argument("--boundary", default="stop", choices=list(BOUNDARY_MODES),
-                       help="at an open boundary: stop on it (default) or slide along it")
-        s.add_argument("--chart", default="geodesic", choices=list(CHARTS), help="default: geodesic")
-        s.add_argument("--transport", default="geodesic", choices=list(TRANSPORTS),
-                       help="default: geodesic")
-        s.add_argument("--sliding-map", metavar="OUT.npz", help="also write the sliding map (active, face, face_coords)")
-        s.add_argument("--carry-uv", action="store_true",
-                       help="re-sample the UVs where each vertex lands, so the texture stays on the surface "
-                            "(without it the UVs move with the vertices: the texture slides)")
-
     s = sub.add_parser("slide", help="slide the vertices around a handle by a displacement")
     s.add_argument("input", help="the mesh to slide")
     s.add_argument("output", help="where to write the slid mesh (any supported format)")
     s.add_argument("--displacement", "-d", type=_number(), nargs=3, metavar=("DX", "DY", "DZ"),
                    help="the handle's displacement (its part along the normal is dropped)")
-    region_options(s)
+    _region_options(s)
     s.add_argument("--paper", action="store_true",
                    help="the paper's map, one jump per vertex (folds once |d| > r / 1.5 with the cubic falloff); "
                         "default: the fold-free flow")
@@ -774,8 +758,14 @@ def _parser() -> argparse.ArgumentParser:
         s.add_argument("output")
         s.add_argument("--amount", "-a", type=_number(hi=1.0, below=True), default=0.5,
                        help="the fraction of each vertex's distance to the handle it moves, times the falloff (default 0.5)")
-        region_options(s, displacement=False)
+        _region_options(s, displacement=False)
         s.set_defaults(run=cmd_radial)
+
+
+def _add_other_commands(sub) -> None:
+    """``render``, ``view`` and ``demo``."""
+    from . import FALLOFFS
+    from .core.region import REGIONS
 
     s = sub.add_parser("render", help="a picture of a mesh; with --before, moved vertices coloured by distance")
     s.add_argument("input")
@@ -806,12 +796,36 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("folder", nargs="?", help="where to write (default: a new folder meshslide-demo here)")
     s.set_defaults(run=cmd_demo)
 
-    from .deform import add_bake_command
 
-    add_bake_command(sub)
-    for s in sub.choices.values():
-        _add_quiet(s)
-    return p
+def _region_options(s, displacement=True) -> None:
+    """The options of the commands that slide a region: the handle, the region, the engine's modes."""
+    from . import FALLOFFS
+    from .core.charts import CHARTS
+    from .core.region import REGIONS
+    from .core.space import BOUNDARY_MODES
+    from .core.transport import TRANSPORTS
+
+    g = s.add_mutually_exclusive_group()
+    g.add_argument("--handle", type=_whole(), metavar="ID", help="the handle vertex")
+    g.add_argument("--near", type=_number(), nargs=3, metavar=("X", "Y", "Z"), help="take the vertex nearest this point")
+    g.add_argument("--handles", metavar="FILE.json",
+                   help="several handles: a JSON list of {vertex|near, " + ("displacement, " if displacement else "amount, ")
+                   + "radius|weights, falloff}")
+    s.add_argument("--radius", "-r", type=_number(0.0, above=True),
+                   help="region radius (may be omitted with --weights)")
+    s.add_argument("--falloff", default="cubic", choices=sorted(FALLOFFS), help="default: cubic")
+    s.add_argument("--weights", metavar="FILE", help="per-vertex weights in [0, 1] (.npy, or text: one per vertex)")
+    s.add_argument("--region", default="ball", choices=list(REGIONS),
+                   help="ball: within the radius in 3D (the paper's; default); surface: over the surface")
+    s.add_argument("--boundary", default="stop", choices=list(BOUNDARY_MODES),
+                   help="at an open boundary: stop on it (default) or slide along it")
+    s.add_argument("--chart", default="geodesic", choices=list(CHARTS), help="default: geodesic")
+    s.add_argument("--transport", default="geodesic", choices=list(TRANSPORTS),
+                   help="default: geodesic")
+    s.add_argument("--sliding-map", metavar="OUT.npz", help="also write the sliding map (active, face, face_coords)")
+    s.add_argument("--carry-uv", action="store_true",
+                   help="re-sample the UVs where each vertex lands, so the texture stays on the surface "
+                        "(without it the UVs move with the vertices: the texture slides)")
 
 
 def main(argv=None) -> int:
