@@ -6,7 +6,7 @@ which lists every array that differs (``np.array_equal``, NaNs equal) and exits 
 
 The slides: on the real meshes (``/work/shared/meshes`` or ``tests/data``) and a quad
 sphere from ``bench_meshes``, at two region sizes each, the default slide, the surface
-region, each transport, the paper's chart, ``boundary="slide"``, gather and spread, a slide
+region, each transport, the paper's chart (with its transport and alone), a fold-free slide, ``boundary="slide"``, gather and spread, a slide
 in parts, two handles, a long displacement (charts grown, boundaries met), and the
 brush's take-back onto the original surface; positions, active, face, face_coords,
 status where there is one.
@@ -60,6 +60,11 @@ def results() -> dict:
                 "normal-curve": lambda: ms.DeformationSpace(mesh, h, r, transport="normal-curve").displace(d),
                 "upwind": lambda: ms.DeformationSpace(mesh, h, r, transport="upwind").displace(d),
                 "paper": lambda: ms.DeformationSpace(mesh, h, r, transport="paper", chart="paper").displace(d),
+                "fan": lambda: ms.DeformationSpace(mesh, h, r, transport="fan").displace(d),
+                "paper-chart": lambda: ms.DeformationSpace(mesh, h, r, chart="paper").displace(d),
+                "fold-free": lambda: ms.DeformationSpace(mesh, h, r).displace(6.0 * e * t, fold_free=True),
+                "fold-free-surface": lambda: ms.DeformationSpace(mesh, h, r, region="surface").displace(
+                    3.0 * e * t, fold_free=True),
                 "boundary-slide": lambda: ms.DeformationSpace(mesh, h, r, boundary="slide").displace(6.0 * e * t),
                 "gather": lambda: ms.DeformationSpace(mesh, h, r).displace_radial(0.5),
                 "spread": lambda: ms.DeformationSpace(mesh, h, r).displace_radial(-0.5),
@@ -72,7 +77,7 @@ def results() -> dict:
                 res = fn()
                 key = f"{name}/{count}/{what}"
                 out[f"{key}/positions"] = res.positions
-                for attr in ("active", "face", "face_coords", "status", "walked", "displacement", "falloff"):
+                for attr in ("active", "face", "face_coords", "status", "walked", "displacement", "falloff", "held"):
                     if getattr(res, attr, None) is not None:
                         out[f"{key}/{attr}"] = np.asarray(getattr(res, attr))
     return out

@@ -47,17 +47,17 @@ CREASE_COS = 0.6427876096865394  # cos 50 degrees
 
 
 @kernel(nrt=False)
-def is_sharp(N, face_normals, vertex_offsets, vertex_corners, corner_face, p):
+def is_sharp(N, face_normals, topo, p):
     """Whether vertex ``p`` sits on a crease (see ``SHARP_COS``)."""
-    for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
-        n = face_normals[corner_face[vertex_corners[k]]]
+    for k in range(topo.vertex_offsets[p], topo.vertex_offsets[p + 1]):
+        n = face_normals[topo.corner_face[topo.vertex_corners[k]]]
         if n[0] * N[p, 0] + n[1] * N[p, 1] + n[2] * N[p, 2] < SHARP_COS:
             return True
     return False
 
 
 @kernel(nrt=False)
-def _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offsets, vertex_corners, p,
+def _polar_ring(P, topo, p,
                 chart_vertex, chart_uv, chart_ok, s, s_end):
     """The 1-ring of a crease vertex unfolded by its corner angles, into its chart's slots
     ``s`` to ``s_end`` (the layout's, :func:`ring_layout`).
@@ -70,21 +70,21 @@ def _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offset
     exponential map of Schmidt et al. at a cone point).  Angle 0 is the first fan edge,
     the direction the tangent basis ``b1`` takes.
     """
-    k0 = vertex_offsets[p]
-    k1 = vertex_offsets[p + 1]
+    k0 = topo.vertex_offsets[p]
+    k1 = topo.vertex_offsets[p + 1]
     total = 0.0
     for k in range(k0, k1):
-        h = vertex_corners[k]
-        f = corner_face[h]
-        st = face_offsets[f]
-        n = face_offsets[f + 1] - st
-        a = face_vertices[st + (h - st + 1) % n]
-        b = face_vertices[st + (h - st + n - 1) % n]
+        h = topo.vertex_corners[k]
+        f = topo.corner_face[h]
+        st = topo.face_offsets[f]
+        n = topo.face_offsets[f + 1] - st
+        a = topo.face_vertices[st + (h - st + 1) % n]
+        b = topo.face_vertices[st + (h - st + n - 1) % n]
         ea = tsub(row(P, a), row(P, p))
         eb = tsub(row(P, b), row(P, p))
         total += np.arctan2(norm3(tcross(ea, eb)), dot3(ea, eb))
     scale = 1.0
-    if twin[vertex_corners[k0]] >= 0 and total > 0.0:
+    if topo.twin[topo.vertex_corners[k0]] >= 0 and total > 0.0:
         scale = 2.0 * np.pi / total
     chart_uv[s, 0] = 0.0
     chart_uv[s, 1] = 0.0
@@ -93,15 +93,15 @@ def _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offset
         chart_ok[j] = False  # not placed yet: a corner shared by two faces takes its first place
     phi = 0.0
     for k in range(k0, k1):
-        h = vertex_corners[k]
-        f = corner_face[h]
-        st = face_offsets[f]
-        n = face_offsets[f + 1] - st
-        a = face_vertices[st + (h - st + 1) % n]
+        h = topo.vertex_corners[k]
+        f = topo.corner_face[h]
+        st = topo.face_offsets[f]
+        n = topo.face_offsets[f + 1] - st
+        a = topo.face_vertices[st + (h - st + 1) % n]
         ea = tsub(row(P, a), row(P, p))
         theta = 0.0
         for jj in range(1, n):
-            q = face_vertices[st + (h - st + jj) % n]
+            q = topo.face_vertices[st + (h - st + jj) % n]
             eq = tsub(row(P, q), row(P, p))
             alpha = np.arctan2(norm3(tcross(ea, eq)), dot3(ea, eq))
             if jj == n - 1:
@@ -134,8 +134,7 @@ def chart_direction(n, Nq, d, mode):
 
 
 @kernel(nrt=False)
-def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                vertex_offsets, vertex_corners, p, q, b1, b2, mode, in_ring, cache_ids, cache_normals):
+def chart_point(P, N, topo, p, q, b1, b2, mode, in_ring, cache_ids, cache_normals):
     """Chart coordinates ``(x, y, ok)`` of vertex ``q`` in the chart of vertex ``p``.
 
     ``ok`` is False where the normal curve did not reach ``q`` (an open boundary or a
@@ -147,10 +146,8 @@ def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
     """
     if q == p:
         return 0.0, 0.0, True
-    n = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                vertex_corners, p)
-    Nq = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                 vertex_corners, q)
+    n = vnormal(P, N, topo, p)
+    Nq = vnormal(P, N, topo, q)
     d = tsub(row(P, q), row(P, p))
     dirv = chart_direction(n, Nq, d, mode)
     chord = norm3(d)
@@ -161,8 +158,7 @@ def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
         ok = not (Lm <= 1e-14 * chord or norm3(n) == 0.0)
         L = chord
     else:
-        L, status, _, _ = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                       twin, vertex_offsets, vertex_corners, p, q, mode == CHART_GEODESIC, d, d, 0,
+        L, status, _, _ = normal_curve(P, N, topo, p, q, mode == CHART_GEODESIC, d, d, 0,
                                        MAX_CURVE_STEPS, MAX_CURVE_STRETCH * chord, cache_ids, cache_normals)
         ok = status == WALK_OK
         if not ok:
@@ -176,7 +172,7 @@ def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
 
 
 @kernel(parallel=True)
-def ring_layout(face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners, active):
+def ring_layout(topo, active):
     """Which vertices the 1-ring chart of each active vertex holds, and where: what the
     charts' shape is, from the connectivity alone (so a space can keep it for the next
     stroke or frame on the same region, :func:`meshslide.core.space._ring_layout`).
@@ -193,6 +189,8 @@ def ring_layout(face_offsets, face_vertices, corner_face, vertex_offsets, vertex
         For active vertex ``i``, the chart slot of every corner of every face round it, in
         fan order and each face's corner order.
     """
+    (face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners) = (
+        topo.face_offsets, topo.face_vertices, topo.corner_face, topo.vertex_offsets, topo.vertex_corners)
     A = active.size
     counts = np.empty(A, np.int64)
     for i in prange(A):
@@ -244,8 +242,7 @@ def ring_layout(face_offsets, face_vertices, corner_face, vertex_offsets, vertex
 
 
 @kernel(parallel=True)
-def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                      vertex_offsets, vertex_corners, active, mode, chart_offsets, chart_vertex):
+def build_ring_charts(P, N, face_normals, topo, active, mode, chart_offsets, chart_vertex):
     """The 1-ring charts of the active vertices, in the layout :func:`ring_layout` made.
 
     Returns
@@ -258,6 +255,8 @@ def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_fa
     chart_ok : (K,) bool
         False where the normal curve failed and the chord stood in.
     """
+    (face_vertices, next_corner, vertex_offsets, vertex_corners) = (
+        topo.face_vertices, topo.next_corner, topo.vertex_offsets, topo.vertex_corners)
     A = active.size
     K = chart_vertex.size
     chart_uv = np.zeros((K, 2))
@@ -273,13 +272,12 @@ def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_fa
         b1, b2 = tangent_basis_t(row(N, p), tsub(row(P, face_vertices[next_corner[h0]]), row(P, p)))
         basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2] = b1
         basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2] = b2
-        if is_sharp(N, face_normals, vertex_offsets, vertex_corners, corner_face, p):
-            _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offsets, vertex_corners, p,
+        if is_sharp(N, face_normals, topo, p):
+            _polar_ring(P, topo, p,
                         chart_vertex, chart_uv, chart_ok, s, chart_offsets[i + 1])
             continue
         for j in range(s + 1, chart_offsets[i + 1]):
-            x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                   twin, vertex_offsets, vertex_corners, p, chart_vertex[j], b1, b2, mode, True,
+            x, y, ok = chart_point(P, N, topo, p, chart_vertex[j], b1, b2, mode, True,
                                    no_ids, no_normals)
             chart_uv[j, 0] = x
             chart_uv[j, 1] = y
@@ -288,8 +286,7 @@ def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_fa
 
 
 @kernel(parallel=True)
-def toward(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
-           vertex_corners, active, basis, target, mode):
+def toward(P, N, topo, active, basis, target, mode):
     """For each active vertex, the unit direction to vertex ``target`` in its chart (A, 2),
     the chart distance to it (A,), and that direction in 3D (A, 3) — zero for the target
     itself.  What gather and spread slide along."""
@@ -303,8 +300,7 @@ def toward(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_cor
         p = active[i]
         if p == target:
             continue
-        x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                               vertex_offsets, vertex_corners, p, target, basis[i, 0], basis[i, 1], mode, False,
+        x, y, ok = chart_point(P, N, topo, p, target, basis[i, 0], basis[i, 1], mode, False,
                                no_ids, no_normals)
         L = np.sqrt(x * x + y * y)
         if L == 0.0:

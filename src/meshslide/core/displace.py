@@ -238,8 +238,7 @@ def _near_face(n, cx, cy, tx, ty):
 
 
 @kernel(nrt=False)
-def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-               vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, chart_vertex, chart_uv, c0, c1,
+def _fill_face(P, N, topo, p, b1, b2, mode, f, entry, chart_vertex, chart_uv, c0, c1,
                grow_v, grow_uv, n_grow, cx, cy, fresh, failed, unfold, keep_v, keep_xy, keep_ok, keep_n, i,
                cache_ids, cache_normals):
     """Chart coordinates of the corners of face ``f`` into ``cx, cy``; returns the new ``n_grow``.
@@ -253,13 +252,13 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
     unfolded across that edge instead: the corner keeps its 3D distances to the edge's
     ends, scaled to the chart's edge length.
     """
-    s = face_offsets[f]
-    n = face_offsets[f + 1] - s
+    s = topo.face_offsets[f]
+    n = topo.face_offsets[f + 1] - s
     # Corners computed here: their grow-table slot (-2 when the table is full), -1 otherwise.
     fresh[:n] = -1
     failed[:n] = False
     for j in range(n):
-        q = face_vertices[s + j]
+        q = topo.face_vertices[s + j]
         found = False
         for k in range(c0, c1):
             if chart_vertex[k] == q:
@@ -290,8 +289,7 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
                     hit = True
                     break
             if not hit:
-                x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                       twin, vertex_offsets, vertex_corners, p, q, b1, b2, mode, False,
+                x, y, ok = chart_point(P, N, topo, p, q, b1, b2, mode, False,
                                        cache_ids, cache_normals)
                 kn = keep_n[i]
                 if kn < keep_v.shape[1]:
@@ -319,8 +317,8 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
     ex = cx[jb] - ax
     ey = cy[jb] - ay
     L2 = np.sqrt(ex * ex + ey * ey)
-    a = face_vertices[s + ja]
-    b = face_vertices[s + jb]
+    a = topo.face_vertices[s + ja]
+    b = topo.face_vertices[s + jb]
     e3 = (P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2])
     L3 = np.sqrt(e3[0] * e3[0] + e3[1] * e3[1] + e3[2] * e3[2])
     if L2 == 0.0 or L3 == 0.0:
@@ -330,7 +328,7 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
             continue
         if not unfold and not failed[j] and cross2(ex, ey, cx[j] - ax, cy[j] - ay) > 0.0:
             continue
-        cx[j], cy[j] = unfold_corner(P, a, e3, L3, face_vertices[s + j], ax, ay, ex, ey, L2)
+        cx[j], cy[j] = unfold_corner(P, a, e3, L3, topo.face_vertices[s + j], ax, ay, ex, ey, L2)
         if fresh[j] >= 0:
             grow_uv[fresh[j], 0] = cx[j]
             grow_uv[fresh[j], 1] = cy[j]
@@ -338,8 +336,7 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
 
 
 @kernel(nrt=False)
-def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                    vertex_offsets, vertex_corners, p, b1, b2, mode, chart_vertex, chart_uv, c0, c1, grow_v,
+def _along_boundary(P, N, topo, p, b1, b2, mode, chart_vertex, chart_uv, c0, c1, grow_v,
                     grow_uv, n_grow, cx, cy, fresh, failed, e, xx, xy, rem, max_faces, keep_v, keep_xy, keep_ok,
                     keep_n, i, cache_ids, cache_normals):
     """Slide along the open boundary from the chart point ``(xx, xy)`` on boundary halfedge
@@ -350,11 +347,10 @@ def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
     """
     steps = 0
     while True:
-        f = corner_face[e]
-        s = face_offsets[f]
-        n = face_offsets[f + 1] - s
-        n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                            vertex_offsets, vertex_corners, p, b1, b2, mode, f, -1, chart_vertex, chart_uv, c0, c1,
+        f = topo.corner_face[e]
+        s = topo.face_offsets[f]
+        n = topo.face_offsets[f + 1] - s
+        n_grow = _fill_face(P, N, topo, p, b1, b2, mode, f, -1, chart_vertex, chart_uv, c0, c1,
                             grow_v, grow_uv, n_grow, cx, cy, fresh, failed, False, keep_v, keep_xy, keep_ok,
                             keep_n, i, cache_ids, cache_normals)
         ja = e - s
@@ -379,8 +375,8 @@ def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
             rem -= left
             xx = bx
             xy = by
-            b = face_vertices[s + jb]
-            e = vertex_corners[vertex_offsets[b]]  # the boundary halfedge leaving b
+            b = topo.face_vertices[s + jb]
+            e = topo.vertex_corners[topo.vertex_offsets[b]]  # the boundary halfedge leaving b
         else:
             left = np.sqrt((xx - ax) ** 2 + (xy - ay) ** 2)
             if -rem <= left or steps >= max_faces:
@@ -390,11 +386,11 @@ def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
             rem += left
             xx = ax
             xy = ay
-            a = face_vertices[s + ja]
-            e = prev_corner[vertex_corners[vertex_offsets[a + 1] - 1]]  # the boundary halfedge into a
+            a = topo.face_vertices[s + ja]
+            e = topo.prev_corner[topo.vertex_corners[topo.vertex_offsets[a + 1] - 1]]  # the boundary halfedge into a
         steps += 1
-    f = corner_face[e]
-    n = face_offsets[f + 1] - face_offsets[f]
+    f = topo.corner_face[e]
+    n = topo.face_offsets[f + 1] - topo.face_offsets[f]
     u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
     return f, u, v, n_grow
 
@@ -422,8 +418,7 @@ def vertex_displacements(d, region_bases, falloffs, frames2d, frames3d):
 
 
 @kernel(parallel=True)
-def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                   vertex_offsets, vertex_corners, max_face_size, active, basis,
+def locate_targets(P, N, face_normals, topo, max_face_size, active, basis,
                    chart_offsets, chart_vertex, chart_uv, ring_offsets, ring_slots, targets, mode, max_faces,
                    boundary_slide, keep_v, keep_xy, keep_ok, keep_n, n_threads):
     """Locate every active vertex's target ``targets[i]`` (chart coordinates) on the mesh,
@@ -444,6 +439,8 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
     moved : (A, 3) float64
         The points on the mesh (``face``, ``coords`` evaluated).
     """
+    (face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets, vertex_corners) = (
+        topo.face_offsets, topo.face_vertices, topo.corner_face, topo.next_corner, topo.prev_corner, topo.twin, topo.vertex_offsets, topo.vertex_corners)
     A = active.size
     face_out = np.empty(A, np.int64)
     coords_out = np.empty((A, 2))
@@ -507,8 +504,7 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                     lg = np.sqrt(gx * gx + gy * gy)
                     rem = (tx * gx + ty * gy) / lg if lg > 0.0 else 0.0
                     e0 = h0 if rem >= 0.0 else h_in
-                    f, u, v, n_grow = _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
-                                                      prev_corner, twin, vertex_offsets, vertex_corners, p, b1, b2,
+                    f, u, v, n_grow = _along_boundary(P, N, topo, p, b1, b2,
                                                       mode, chart_vertex, chart_uv, c0, c1, grow_v, grow_uv, n_grow,
                                                       cx, cy, fresh, failed, e0, 0.0, 0.0, rem, max_faces, keep_v,
                                                       keep_xy, keep_ok, keep_n, i, cache_ids, cache_normals)
@@ -582,8 +578,7 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                 while True:
                     s = face_offsets[f]
                     n = face_offsets[f + 1] - s
-                    n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                        vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, chart_vertex,
+                    n_grow = _fill_face(P, N, topo, p, b1, b2, mode, f, entry, chart_vertex,
                                         chart_uv, c0, c1, grow_v, grow_uv, n_grow, cx, cy, fresh, failed, creased,
                                         keep_v, keep_xy, keep_ok, keep_n, i, cache_ids, cache_normals)
                     if entry >= 0:
@@ -619,9 +614,7 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                             ey = cy[j2] - cy[j]
                             le = np.sqrt(ex * ex + ey * ey)
                             rem = ((tx - xx) * ex + (ty - xy) * ey) / le if le > 0.0 else 0.0
-                            f, u, v, n_grow = _along_boundary(P, N, face_offsets, face_vertices, corner_face,
-                                                              next_corner, prev_corner, twin, vertex_offsets,
-                                                              vertex_corners, p, b1, b2, mode, chart_vertex,
+                            f, u, v, n_grow = _along_boundary(P, N, topo, p, b1, b2, mode, chart_vertex,
                                                               chart_uv, c0, c1, grow_v, grow_uv, n_grow, cx, cy,
                                                               fresh, failed, best_e, xx, xy, rem, max_faces,
                                                               keep_v, keep_xy, keep_ok, keep_n, i, cache_ids,

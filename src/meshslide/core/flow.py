@@ -344,8 +344,7 @@ def _step(reference, state, space, targets, dp, t, prev=None, redo=None):
     ids = act[idx]
     with threads_for(idx.size, 1e-6, 1):
         f_i, c_i, s_i, w_i = trace_steps(
-            reference.vertices, reference.vertex_normals, tp.face_offsets, tp.face_vertices, tp.corner_face,
-            tp.next_corner, tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, tp.max_face_size,
+            reference.vertices, reference.vertex_normals, tp.arrays, tp.max_face_size,
             np.ascontiguousarray(home_f[ids]), np.ascontiguousarray(home_c[ids]), np.ascontiguousarray(space._N[ids]),
             np.ascontiguousarray(step[idx]), 1, CHARTS[space.chart], MAX_WALK_FACES)
     edge = tp.boundary_vertex[ids] | (s_i != STATUS_OK)

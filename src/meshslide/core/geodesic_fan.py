@@ -61,16 +61,14 @@ GEODESIC_REACH = 8
 
 
 @kernel(parallel=True)
-def _geodesic_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
-                   vertex_corners, handle, a1, angles, reach, stretch, offsets, samples, n_threads):
+def _geodesic_walk(P, N, topo, handle, a1, angles, reach, stretch, offsets, samples, n_threads):
     """The fan's geodesics from the handle, each walked once with the frame carried:
     :func:`meshslide.core.transport._fan_walk` with :func:`_geodesic_curve` for its
     curves (the same rows, the same columns)."""
     K = reach.size
     count = np.zeros(K, np.int64)
     start = np.zeros(K, np.int64)
-    X0, n0, e1, e2 = _handle_frame(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                   vertex_offsets, vertex_corners, handle, a1)
+    X0, n0, e1, e2 = _handle_frame(P, N, topo, handle, a1)
     n_workers, n_slices = worker_slices(K, n_threads)
     for worker in prange(n_workers):
         cache_ids, cache_normals = normals_cache()
@@ -80,8 +78,7 @@ def _geodesic_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, 
             for k in range(k0, k1):
                 w = tadd(tscale(math.cos(angles[k]), e1), tscale(math.sin(angles[k]), e2))
                 start[k] = r
-                count[k] = _geodesic_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
-                                           prev_corner, twin, vertex_offsets, vertex_corners, handle, X0, n0, e1, w,
+                count[k] = _geodesic_curve(P, N, topo, handle, X0, n0, e1, w,
                                            reach[k], stretch, r, r + offsets[k + 1] - offsets[k], samples,
                                            cache_ids, cache_normals)
                 r += count[k]
@@ -89,8 +86,7 @@ def _geodesic_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, 
 
 
 @kernel(nrt=False)
-def _geodesic_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
-                    vertex_corners, handle, X0, n0, e1, w, reach, stretch, r, r_end, samples, cache_ids,
+def _geodesic_curve(P, N, topo, handle, X0, n0, e1, w, reach, stretch, r, r_end, samples, cache_ids,
                     cache_normals):
     """One geodesic of :func:`_geodesic_walk`, leaving the handle in the direction ``w``
     (unit, in the handle's tangent plane), kept in rows ``r`` to ``r_end`` of ``samples``:
@@ -100,7 +96,7 @@ def _geodesic_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
     n = 1
     room = r_end - r
     # The first crossing, as the fan's.
-    exit_h, tau, Y = first_crossing(P, face_vertices, next_corner, vertex_offsets, vertex_corners, handle, X0, m, w)
+    exit_h, tau, Y = first_crossing(P, topo, handle, X0, m, w)
     if exit_h < 0 or reach == 0.0:
         return n
     f = e1
@@ -111,10 +107,8 @@ def _geodesic_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
     Xc = X0
     reached = 0.0
     while True:
-        na = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                            vertex_offsets, vertex_corners, face_vertices[exit_h], cache_ids, cache_normals)
-        nb = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                            vertex_offsets, vertex_corners, face_vertices[next_corner[exit_h]], cache_ids,
+        na = vnormal_cached(P, N, topo, topo.face_vertices[exit_h], cache_ids, cache_normals)
+        nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[exit_h]], cache_ids,
                             cache_normals)
         nY = tunit(tlerp(na, nb, tau))
         length += norm3(tsub(Y, Xc))
@@ -128,7 +122,7 @@ def _geodesic_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
         n += 1
         if c >= reach or length > budget or n == room:
             return n
-        tw = twin[exit_h]
+        tw = topo.twin[exit_h]
         if tw < 0:
             return n
         # The next face is cut by the plane through the crossing spanned by its normal
@@ -139,7 +133,7 @@ def _geodesic_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
         if Lm == 0.0:
             return n
         mc = tscale(1.0 / Lm, mc)
-        has_s, _, best, tau, Y = cross_face(P, face_vertices, next_corner, tw, mc, Xc, Xc, T, handle, -1)
+        has_s, _, best, tau, Y = cross_face(P, topo, tw, mc, Xc, Xc, T, handle, -1)
         if has_s or best < 0:
             return n
         exit_h = best
@@ -163,8 +157,7 @@ def _wrap(a):
 
 
 @kernel(parallel=True)
-def _geodesic_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                     vertex_corners, handle, a1, active, sector, chord, start, samples, count, stretch, tol, min_cos,
+def _geodesic_frames(P, N, topo, handle, a1, active, sector, chord, start, samples, count, stretch, tol, min_cos,
                      min_frame_cos, search):
     """Each active vertex's frame from the two geodesics of the fan on either side of it.
 
@@ -182,8 +175,7 @@ def _geodesic_frames(P, N, face_offsets, face_vertices, corner_face, next_corner
     out = np.zeros((A, 3))
     ok = np.zeros(A, np.bool_)
     t1 = (a1[0], a1[1], a1[2])
-    X0, _, e1, e2 = _handle_frame(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                  vertex_offsets, vertex_corners, handle, a1)
+    X0, _, e1, e2 = _handle_frame(P, N, topo, handle, a1)
     for i in prange(A):
         p = active[i]
         if p == handle:
@@ -193,8 +185,7 @@ def _geodesic_frames(P, N, face_offsets, face_vertices, corner_face, next_corner
         c = chord[i]
         Xp = row(P, p)
         theta = _angle_at(Xp, X0, e1, e2)
-        n = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                    vertex_corners, p)
+        n = vnormal(P, N, topo, p)
         k0 = sector[i]
         found0, Y0, G0, L0, cos0 = _fan_at(samples, start[k0], count[k0], c, n)
         if not found0:
@@ -260,8 +251,7 @@ def geodesic_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, tol
     search = GEODESIC_SEARCH if search is None else search
     t = mesh.topology
     P = mesh.vertices
-    angles, sector, _, chord, reach, e = _fan_plan(P, N, t.face_offsets, t.face_vertices, t.corner_face,
-                                                   t.next_corner, t.prev_corner, t.vertex_offsets, t.vertex_corners,
+    angles, sector, _, chord, reach, e = _fan_plan(P, N, t.arrays,
                                                    handle, a1, active, spacing)
     # A vertex may lie a few curves from the sector its chord names: the curves round a
     # sector reach as far as its neighbours' vertices (a curve's cost is its length).
@@ -276,9 +266,7 @@ def geodesic_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, tol
     offsets = np.zeros(K + 1, np.int64)
     np.cumsum(room, out=offsets[1:])
     with fan_buffer(int(offsets[-1])) as samples:
-        start, count = _geodesic_walk(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
-                                      t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, handle, a1, angles,
+        start, count = _geodesic_walk(P, N, t.arrays, handle, a1, angles,
                                       reach, stretch, offsets, samples, get_num_threads())
-        return _geodesic_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
-                                t.vertex_offsets, t.vertex_corners, handle, a1, active, sector, chord, start, samples,
+        return _geodesic_frames(P, N, t.arrays, handle, a1, active, sector, chord, start, samples,
                                 count, stretch, tolerance * spacing * e, min_cos, min_frame_cos, search)

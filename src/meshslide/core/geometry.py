@@ -105,8 +105,7 @@ def row(A, i):
 
 
 @kernel(nrt=False)
-def vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-            vertex_corners, v):
+def vnormal(P, N, topo, v):
     """Vertex ``v``'s normal as a tuple: its row of ``N``, or, where the row is zero (a
     space fills the normals round its region only, :func:`meshslide.mesh.normals.local_normals`),
     computed on the spot from the positions, to the same bits."""
@@ -114,14 +113,12 @@ def vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_co
     y = N[v, 1]
     z = N[v, 2]
     if x == 0.0 and y == 0.0 and z == 0.0:
-        return vertex_normal_at(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                vertex_offsets, vertex_corners, v)
+        return vertex_normal_at(P, topo, v)
     return (x, y, z)
 
 
 @kernel(nrt=False)
-def vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                   vertex_corners, v, cache_ids, cache_normals):
+def vnormal_cached(P, N, topo, v, cache_ids, cache_normals):
     """:func:`vnormal`, keeping the normals it computes in a small direct-mapped cache
     (``cache_ids`` (C,), -1 where empty, C a power of two; ``cache_normals`` (C, 3)) that
     one thread owns; C = 0 keeps none.  Normal curves that stray beyond the filled normals
@@ -129,13 +126,11 @@ def vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, 
     normals each time was half their cost on the ICT brow."""
     C = cache_ids.size
     if C == 0 or not (N[v, 0] == 0.0 and N[v, 1] == 0.0 and N[v, 2] == 0.0):
-        return vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                       vertex_corners, v)
+        return vnormal(P, N, topo, v)
     slot = v & (C - 1)
     if cache_ids[slot] == v:
         return (cache_normals[slot, 0], cache_normals[slot, 1], cache_normals[slot, 2])
-    n = vertex_normal_at(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                         vertex_corners, v)
+    n = vertex_normal_at(P, topo, v)
     cache_ids[slot] = v
     cache_normals[slot, 0] = n[0]
     cache_normals[slot, 1] = n[1]
@@ -258,8 +253,7 @@ def min_rotate_t(v, n1, n2):
 
 
 @kernel(nrt=False)
-def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                 vertex_offsets, vertex_corners, s, t, arc, f0, f1, nf, max_steps, max_length, cache_ids,
+def normal_curve(P, N, topo, s, t, arc, f0, f1, nf, max_steps, max_length, cache_ids,
                  cache_normals):
     """Walk the normal curve from vertex ``s`` to vertex ``t`` (§3.1, Figure 3).
 
@@ -292,8 +286,7 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
         are those of the curve that arrived (unchanged if none did).
     """
     X0 = row(P, s)
-    n0 = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                        vertex_offsets, vertex_corners, s, cache_ids, cache_normals)
+    n0 = vnormal_cached(P, N, topo, s, cache_ids, cache_normals)
     d = tsub(row(P, t), X0)
     m = tcross(n0, d)
     Lm = norm3(m)
@@ -302,12 +295,11 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
     m = tscale(1.0 / Lm, m)
     w = tsub(d, tscale(dot3(d, n0), n0))
     # The target in a face around s: the curve is the straight cut from s to t.
-    for k in range(vertex_offsets[s], vertex_offsets[s + 1]):
-        f = corner_face[vertex_corners[k]]
-        if face_has_vertex(face_offsets, face_vertices, f, t):
+    for k in range(topo.vertex_offsets[s], topo.vertex_offsets[s + 1]):
+        f = topo.corner_face[topo.vertex_corners[k]]
+        if face_has_vertex(topo.face_offsets, topo.face_vertices, f, t):
             L = norm3(d)
-            Nt = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                vertex_offsets, vertex_corners, t, cache_ids, cache_normals)
+            Nt = vnormal_cached(P, N, topo, t, cache_ids, cache_normals)
             if arc:
                 L *= tarc_factor(n0, Nt, m, d)
             g0, g1 = _turn(f0, f1, nf, n0, Nt)
@@ -320,12 +312,12 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
     b1 = f1
     fail_len = 0.0
     fail_status = WALK_LOST
-    for k in range(vertex_offsets[s], vertex_offsets[s + 1]):
-        h = vertex_corners[k]
-        e = next_corner[h]
-        while next_corner[e] != h:
-            a = face_vertices[e]
-            b = face_vertices[next_corner[e]]
+    for k in range(topo.vertex_offsets[s], topo.vertex_offsets[s + 1]):
+        h = topo.vertex_corners[k]
+        e = topo.next_corner[h]
+        while topo.next_corner[e] != h:
+            a = topo.face_vertices[e]
+            b = topo.face_vertices[topo.next_corner[e]]
             Pa = row(P, a)
             Pb = row(P, b)
             sa = dot3(m, tsub(Pa, X0))
@@ -334,9 +326,7 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
                 tau = sa / (sa - sb)
                 Y = tlerp(Pa, Pb, tau)
                 if dot3(tsub(Y, X0), w) > 0.0:
-                    L, status, g0, g1 = _walk_branch(P, N, face_offsets, face_vertices, corner_face,
-                                                     next_corner, prev_corner, twin, vertex_offsets,
-                                                     vertex_corners, s, t, arc, f0, f1, nf, max_steps,
+                    L, status, g0, g1 = _walk_branch(P, N, topo, s, t, arc, f0, f1, nf, max_steps,
                                                      min(max_length, best_len), X0, n0, m, w, e, Y, tau,
                                                      cache_ids, cache_normals)
                     if status == WALK_OK and L < best_len:
@@ -346,14 +336,14 @@ def normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
                     elif status != WALK_OK and best_len == np.inf and fail_status == WALK_LOST:
                         fail_len = L
                         fail_status = status
-            e = next_corner[e]
+            e = topo.next_corner[e]
     if best_len < np.inf:
         return best_len, WALK_OK, b0, b1
     return fail_len, fail_status, f0, f1
 
 
 @kernel(nrt=False)
-def cross_face(P, face_vertices, next_corner, tw, m, X0, X, u, s, t):
+def cross_face(P, topo, tw, m, X0, X, u, s, t):
     """One pass round the face entered by halfedge ``tw`` of a normal curve (the plane
     through ``X0`` with unit normal ``m``) at ``X``, travelling along ``u``.
 
@@ -371,13 +361,13 @@ def cross_face(P, face_vertices, next_corner, tw, m, X0, X, u, s, t):
     best_ahead = np.inf
     best_tau = 0.0
     bestY = X
-    e = next_corner[tw]
-    a = face_vertices[e]
+    e = topo.next_corner[tw]
+    a = topo.face_vertices[e]
     Pa = row(P, a)
     sa = dot3(m, tsub(Pa, X0))
     while e != tw:
-        en = next_corner[e]
-        b = face_vertices[en]
+        en = topo.next_corner[e]
+        b = topo.face_vertices[en]
         Pb = row(P, b)
         sb = dot3(m, tsub(Pb, X0))
         if en != tw:
@@ -401,27 +391,24 @@ def cross_face(P, face_vertices, next_corner, tw, m, X0, X, u, s, t):
 
 
 @kernel(nrt=False)
-def _faces_reach(P, face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners, t):
+def _faces_reach(P, topo, t):
     """The farthest any point of t's faces lies from t (a corner, faces being polygons)."""
     Pt = row(P, t)
     r2 = 0.0
-    for k in range(vertex_offsets[t], vertex_offsets[t + 1]):
-        f = corner_face[vertex_corners[k]]
-        for c in range(face_offsets[f], face_offsets[f + 1]):
-            dq = tsub(row(P, face_vertices[c]), Pt)
+    for k in range(topo.vertex_offsets[t], topo.vertex_offsets[t + 1]):
+        f = topo.corner_face[topo.vertex_corners[k]]
+        for c in range(topo.face_offsets[f], topo.face_offsets[f + 1]):
+            dq = tsub(row(P, topo.face_vertices[c]), Pt)
             r2 = max(r2, dot3(dq, dq))
     return math.sqrt(r2)
 
 
 @kernel(nrt=False)
-def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
-                 vertex_corners, s, t, arc, f0, f1, nf,
+def _walk_branch(P, N, topo, s, t, arc, f0, f1, nf,
                  max_steps, max_length, X0, n0, m, w, exit_h, X, tau_x, cache_ids, cache_normals):
     """The rest of :func:`normal_curve` from its first crossing ``X`` of edge ``exit_h``."""
-    na = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                        vertex_offsets, vertex_corners, face_vertices[exit_h], cache_ids, cache_normals)
-    nb = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                        vertex_offsets, vertex_corners, face_vertices[next_corner[exit_h]], cache_ids, cache_normals)
+    na = vnormal_cached(P, N, topo, topo.face_vertices[exit_h], cache_ids, cache_normals)
+    nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[exit_h]], cache_ids, cache_normals)
     nX = tunit(tlerp(na, nb, tau_x))
     seg = norm3(tsub(X, X0))
     if arc:
@@ -434,17 +421,16 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
     Pt = row(P, t)
     t_reach = -1.0  # how far t's faces reach from t: worked out when first needed
     for step in range(max_steps):
-        tw = twin[exit_h]
+        tw = topo.twin[exit_h]
         if tw < 0:
             return length, WALK_BOUNDARY, f0, f1
-        has_s, has_t, best, best_tau, bestY = cross_face(P, face_vertices, next_corner, tw, m, X0, X, u, s, t)
+        has_s, has_t, best, best_tau, bestY = cross_face(P, topo, tw, m, X0, X, u, s, t)
         if has_s:
             # The cut closed on itself round s (a strongly curved or coarse patch): t lies
             # on another branch of it.
             return length, WALK_LOST, f0, f1
         if has_t:
-            Nt = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                vertex_offsets, vertex_corners, t, cache_ids, cache_normals)
+            Nt = vnormal_cached(P, N, topo, t, cache_ids, cache_normals)
             seg = norm3(tsub(row(P, t), X))
             if arc:
                 seg *= tarc_factor(nX, Nt, m, tsub(row(P, t), X))
@@ -453,10 +439,8 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
             return length, WALK_OK, f0, f1
         if best < 0:
             return length, WALK_LOST, f0, f1
-        na = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                            vertex_offsets, vertex_corners, face_vertices[best], cache_ids, cache_normals)
-        nb = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                            vertex_offsets, vertex_corners, face_vertices[next_corner[best]], cache_ids, cache_normals)
+        na = vnormal_cached(P, N, topo, topo.face_vertices[best], cache_ids, cache_normals)
+        nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[best]], cache_ids, cache_normals)
         n_new = tunit(tlerp(na, nb, best_tau))
         step_v = tsub(bestY, X)
         seg = norm3(step_v)
@@ -482,8 +466,7 @@ def _walk_branch(P, N, face_offsets, face_vertices, corner_face, next_corner, pr
             # reach, so their reach is worked out only beyond it (for the short curves of
             # the charts, never: it was a sixth of such a curve's cost).
             if t_reach < 0.0:
-                t_reach = _faces_reach(P, face_offsets, face_vertices, corner_face, vertex_offsets,
-                                       vertex_corners, t)
+                t_reach = _faces_reach(P, topo, t)
             reach = gap + t_reach
             if dot3(dt, dt) > reach * reach:
                 return length, WALK_LOST, f0, f1

@@ -56,7 +56,7 @@ def _rehash(keys, slots):
 
 
 @kernel
-def surface_distances(P, face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners, handle, radius):
+def surface_distances(P, topo, handle, radius):
     """Distances over the surface from the handle to every vertex closer than ``radius``.
 
     A fast-marching front (triangle updates across each face's fan from the updated
@@ -65,6 +65,8 @@ def surface_distances(P, face_offsets, face_vertices, corner_face, vertex_offset
     order the front settled them.
     """
     # Vertices met so far get a slot; slots grow by doubling, the table before it is half full.
+    (face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners) = (
+        topo.face_offsets, topo.face_vertices, topo.corner_face, topo.vertex_offsets, topo.vertex_corners)
     cap = 1024
     ids = np.empty(cap, np.int64)
     dist = np.empty(cap)
@@ -246,8 +248,7 @@ def support_region(mesh, handle: int, radius, falloff: Falloff, weights, region:
         raise SlideError(f"radius must be a finite number > 0; got {radius!r}")
     if region == "surface":
         P = mesh.vertices
-        ids, dist = surface_distances(P, t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets,
-                                      t.vertex_corners, handle, r)
+        ids, dist = surface_distances(P, t.arrays, handle, r)
         order = np.argsort(ids)
         active = ids[order]
         return active, evaluate_falloff(falloff, dist[order] / r)

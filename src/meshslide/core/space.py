@@ -56,8 +56,7 @@ GROWN_KEPT = 16
 # connectivity and the region only: the last few are kept per topology, so that a frame
 # of the deformer, or a stroke over the same region, builds only the charts'
 # coordinates (a 512-vertex region of the ICT head: 0.15 ms of 0.53).
-_ring_layout = PerRegion(lambda t, active: ring_layout(t.face_offsets, t.face_vertices, t.corner_face,
-                                                       t.vertex_offsets, t.vertex_corners, active))
+_ring_layout = PerRegion(lambda t, active: ring_layout(t.arrays, active))
 
 
 class Handle(NamedTuple):
@@ -402,8 +401,7 @@ class DeformationSpace:
         self._max_face = t.max_face_size
         self.chart_offsets, self.chart_vertex, self._ring_offsets, self._ring_slots = _ring_layout(t, self.active)
         self.basis, self.chart_uv, self.chart_ok = build_ring_charts(
-            P, N, FN, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner, t.twin,
-            t.vertex_offsets, t.vertex_corners, self.active, self._mode, self.chart_offsets, self.chart_vertex)
+            P, N, FN, t.arrays, self.active, self._mode, self.chart_offsets, self.chart_vertex)
         self.region_bases = np.zeros((H, 2, 3))
         carried = []
         for k, (v, act, f) in enumerate(regions):
@@ -602,8 +600,7 @@ class DeformationSpace:
         t = m.topology
         # A normal curve a vertex and handle (about 2 us), one parallel loop a handle.
         with threads_for(self.active.size * len(self.handles), 2e-6, len(self.handles)):
-            out = [toward(m.vertices, self._N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
-                          t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, self.active, self.basis, h,
+            out = [toward(m.vertices, self._N, t.arrays, self.active, self.basis, h,
                           self._mode) for h in self.handles]
         return tuple(np.stack([o[k] for o in out]) for k in range(3))
 
@@ -617,8 +614,7 @@ class DeformationSpace:
 
     def _locate_kernel(self, m, tp, targets, n_threads):
         return locate_targets(
-            m.vertices, self._N, self._FN, tp.face_offsets, tp.face_vertices, tp.corner_face, tp.next_corner,
-            tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, self._max_face, self.active,
+            m.vertices, self._N, self._FN, tp.arrays, self._max_face, self.active,
             self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self._ring_offsets, self._ring_slots,
             np.ascontiguousarray(targets),
             self._mode, MAX_WALK_FACES, self.boundary == "slide", *self._grown, n_threads)

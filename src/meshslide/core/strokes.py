@@ -393,8 +393,7 @@ def _stepped(reference, state, space, d, steps):
     N = reference.vertex_normals  # the reference's, once for all its strokes
     with threads_for(act.size * (steps - 1), 1e-6, 1):  # a traced step a vertex, one loop
         face, coords, status, crossed = trace_steps(
-            reference.vertices, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
-            t.twin, t.vertex_offsets, t.vertex_corners, t.max_face_size, first.face, first.face_coords,
+            reference.vertices, N, t.arrays, t.max_face_size, first.face, first.face_coords,
             np.ascontiguousarray(space._N[act]), np.ascontiguousarray(remaining), steps - 1, CHARTS[space.chart],
             MAX_WALK_FACES)
     status = np.maximum(first.status, status)

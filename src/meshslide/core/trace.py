@@ -52,10 +52,10 @@ def _corner_weights(n, u, v, w):
 
 
 @kernel
-def _point_and_normal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                      vertex_corners, f, u, v, w):
+def _point_and_normal(P, N, topo, f, u, v, w):
     """The point at ``(u, v)`` on face ``f`` and the unit normal there (vertex normals
     interpolated with the same weights)."""
+    face_offsets, face_vertices = topo.face_offsets, topo.face_vertices
     s = face_offsets[f]
     n = face_offsets[f + 1] - s
     _corner_weights(n, u, v, w)
@@ -63,8 +63,7 @@ def _point_and_normal(P, N, face_offsets, face_vertices, corner_face, next_corne
     nn = np.zeros(3)
     for j in range(n):
         q = face_vertices[s + j]
-        nq = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                     vertex_corners, q)
+        nq = vnormal(P, N, topo, q)
         for k in range(3):
             X[k] += w[j] * P[q, k]
             nn[k] += w[j] * nq[k]
@@ -76,8 +75,7 @@ def _point_and_normal(P, N, face_offsets, face_vertices, corner_face, next_corne
     # the straight line on the unfolded faces, as the one-step slide makes it there.
     fx, fy, fz = face_normal_at(P, face_offsets, face_vertices, f)
     for j in range(n):
-        nq = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                     vertex_corners, face_vertices[s + j])
+        nq = vnormal(P, N, topo, face_vertices[s + j])
         if nq[0] * fx + nq[1] * fy + nq[2] * fz < SHARP_COS:
             nn[0] = fx
             nn[1] = fy
@@ -87,12 +85,10 @@ def _point_and_normal(P, N, face_offsets, face_vertices, corner_face, next_corne
 
 
 @kernel(nrt=False)
-def _place(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-           vertex_corners, X, n, b1, b2, q, mode):
+def _place(P, N, topo, X, n, b1, b2, q, mode):
     """Chart coordinates of vertex ``q`` seen from the point ``X`` with normal ``n``, as a
     ring vertex is placed in a vertex's chart (``charts.chart_point`` with ``in_ring``)."""
-    Nq = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                 vertex_corners, q)
+    Nq = vnormal(P, N, topo, q)
     nt = (n[0], n[1], n[2])
     d = (P[q, 0] - X[0], P[q, 1] - X[1], P[q, 2] - X[2])
     dirv = chart_direction(nt, Nq, d, mode)
@@ -137,15 +133,13 @@ def _unfold(P, face_offsets, face_vertices, g, entry, cx, cy, ax, ay, bx, by):
 
 
 @kernel(nrt=False)
-def _step(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
-          vertex_corners, f, u0, v0, X, n, tx, ty, b1, b2, mode, max_faces, cx, cy, w):
+def _step(P, N, topo, f, u0, v0, X, n, tx, ty, b1, b2, mode, max_faces, cx, cy, w):
     """Locate the chart point ``(tx, ty)`` of the point ``X`` (at ``(u0, v0)`` on face
     ``f``, normal ``n``): ``(face, u, v, status, faces crossed)``."""
-    s = face_offsets[f]
-    nc = face_offsets[f + 1] - s
+    s = topo.face_offsets[f]
+    nc = topo.face_offsets[f + 1] - s
     for j in range(nc):
-        cx[j], cy[j] = _place(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                              vertex_offsets, vertex_corners, X, n, b1, b2, face_vertices[s + j], mode)
+        cx[j], cy[j] = _place(P, N, topo, X, n, b1, b2, topo.face_vertices[s + j], mode)
     # The corners' places are each corrected to the surface (arc lengths, third-order
     # directions), so the face they span need not put X exactly at the chart's origin:
     # move the chart so that it does.  Otherwise every step would land off by that
@@ -162,8 +156,8 @@ def _step(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corn
     entry = -1
     t_entry = 0.0
     for steps in range(max_faces + 1):
-        s = face_offsets[f]
-        nc = face_offsets[f + 1] - s
+        s = topo.face_offsets[f]
+        nc = topo.face_offsets[f + 1] - s
         u, v, inside = locate_in_face(nc, cx, cy, tx, ty, False)
         if inside:
             return f, u, v, STATUS_OK, steps
@@ -173,31 +167,32 @@ def _step(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corn
         if best_e < 0 or best_t >= 1.0:
             u, v, inside = locate_in_face(nc, cx, cy, tx, ty, True)
             return f, u, v, STATUS_OK, steps
-        tw = twin[best_e]
+        tw = topo.twin[best_e]
         if tw < 0:
             u, v, inside = locate_in_face(nc, cx, cy, best_t * tx, best_t * ty, True)
             return f, u, v, STATUS_BOUNDARY, steps
         j = best_e - s
         j2 = (j + 1) % nc
         ax, ay, bx, by = cx[j2], cy[j2], cx[j], cy[j]  # the twin runs the other way
-        g = corner_face[tw]
-        _unfold(P, face_offsets, face_vertices, g, tw, cx, cy, ax, ay, bx, by)
+        g = topo.corner_face[tw]
+        _unfold(P, topo.face_offsets, topo.face_vertices, g, tw, cx, cy, ax, ay, bx, by)
         f = g
         entry = tw
         t_entry = best_t
-    u, v, inside = locate_in_face(face_offsets[f + 1] - face_offsets[f], cx, cy, tx, ty, True)
+    u, v, inside = locate_in_face(topo.face_offsets[f + 1] - topo.face_offsets[f], cx, cy, tx, ty, True)
     return f, u, v, STATUS_STALLED, max_faces
 
 
 @kernel(parallel=True)
-def trace_steps(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
-                vertex_corners, max_face_size, face, coords, normal, remaining, parts, mode, max_faces):
+def trace_steps(P, N, topo, max_face_size, face, coords, normal, remaining, parts, mode, max_faces):
     """Trace ``parts`` equal parts of each point's ``remaining`` displacement on the surface.
 
     Point ``i`` starts at ``coords[i]`` on ``face[i]``; ``remaining[i]`` (3D) is what is
     left of its displacement, tangent to ``normal[i]`` (the plane it was measured in).
     Returns the landing ``face``, ``coords``, a status and the faces crossed per point.
     """
+    (face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners) = (
+        topo.face_offsets, topo.face_vertices, topo.corner_face, topo.vertex_offsets, topo.vertex_corners)
     A = face.size
     face_out = face.copy()
     coords_out = coords.copy()
@@ -213,8 +208,7 @@ def trace_steps(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
         r = remaining[i].copy()
         n_prev = normal[i].copy()
         for k in range(parts):
-            X, n = _point_and_normal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                     vertex_offsets, vertex_corners, f, u, v, w)
+            X, n = _point_and_normal(P, N, topo, f, u, v, w)
             r = min_rotate(r, n_prev, n)
             r = r - dot3(r, n) * n
             step = r / (parts - k)
@@ -224,8 +218,7 @@ def trace_steps(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
             b1, b2 = tangent_basis(n, P[face_vertices[s + 1]] - P[face_vertices[s]])
             tx = dot3(step, b1)
             ty = dot3(step, b2)
-            f1, u1, v1, st, nf = _step(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                       twin, vertex_offsets, vertex_corners, f, u, v, X, n, tx, ty, b1, b2, mode,
+            f1, u1, v1, st, nf = _step(P, N, topo, f, u, v, X, n, tx, ty, b1, b2, mode,
                                        max_faces, cx, cy, w)
             if st == STATUS_STUCK:
                 # X lies on an edge or a corner of its face and the step points away from
@@ -241,8 +234,7 @@ def trace_steps(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
                         ug, vg, e2 = closest_on_face(P, face_offsets, face_vertices, g, X[0], X[1], X[2])
                         if e2 > scale2 + 1e-24 * dot3(X, X):
                             continue
-                        f1, u1, v1, st, nf = _step(P, N, face_offsets, face_vertices, corner_face, next_corner,
-                                                   prev_corner, twin, vertex_offsets, vertex_corners, g, ug, vg, X,
+                        f1, u1, v1, st, nf = _step(P, N, topo, g, ug, vg, X,
                                                    n, tx, ty, b1, b2, mode, max_faces, cx, cy, w)
                         if st != STATUS_STUCK:
                             break

@@ -131,8 +131,7 @@ def _unit_in_plane(n, a):
 
 
 @kernel(parallel=True)
-def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                         vertex_offsets, vertex_corners, handle, a1, active, max_steps, stretch, n_threads):
+def _normal_curve_frames(P, N, topo, handle, a1, active, max_steps, stretch, n_threads):
     A = active.size
     out = np.zeros((A, 3))
     ok = np.zeros(A, np.bool_)
@@ -155,8 +154,7 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
                 # Frames are carried as tuples: an array per vertex cost an allocation and its
                 # reference counting in every helper it passed through.
                 chord = norm3(tsub(row(P, p), Xh))
-                L, status, g, _ = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
-                                               prev_corner, twin, vertex_offsets, vertex_corners, handle, p, False, t1,
+                L, status, g, _ = normal_curve(P, N, topo, handle, p, False, t1,
                                                t1, 1, max_steps, stretch * chord, cache_ids, cache_normals)
                 n = row(N, p)
                 if status != WALK_OK:
@@ -167,8 +165,7 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
                     if norm3(c1) == 0.0:
                         continue
                     c2 = tcross(n, c1)
-                    L, status, e1, e2 = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner,
-                                                     prev_corner, twin, vertex_offsets, vertex_corners, p, handle,
+                    L, status, e1, e2 = normal_curve(P, N, topo, p, handle,
                                                      False, c1, c2, 2, max_steps, stretch * chord, cache_ids,
                                                      cache_normals)
                     if status != WALK_OK:
@@ -182,20 +179,17 @@ def _normal_curve_frames(P, N, face_offsets, face_vertices, corner_face, next_co
 
 
 @kernel(nrt=False)
-def _handle_frame(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                  vertex_corners, handle, a1):
+def _handle_frame(P, N, topo, handle, a1):
     """The handle's point, normal and the orthonormal pair ``e1`` (``a1`` in its plane),
     ``e2 = n × e1`` from which the fan's directions are measured."""
     X0 = row(P, handle)
-    n0 = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                 vertex_corners, handle)
+    n0 = vnormal(P, N, topo, handle)
     e1 = _unit_in_plane(n0, (a1[0], a1[1], a1[2]))
     return X0, n0, e1, tcross(n0, e1)
 
 
 @kernel(parallel=True)
-def _fan_plan(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-              vertex_corners, handle, a1, active, spacing):
+def _fan_plan(P, N, topo, handle, a1, active, spacing):
     """The fan of normal curves that serves the active vertices, and where each sits in it.
 
     The directions of the corners of the handle's faces cut the circle round the handle
@@ -214,10 +208,11 @@ def _fan_plan(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
     way, at distance ``chord[i]`` from the handle; curve ``k`` must reach the distance
     ``reach[k]``; ``e`` is the mean length of the handle's edges.
     """
+    (face_offsets, face_vertices, corner_face, next_corner, vertex_offsets, vertex_corners) = (
+        topo.face_offsets, topo.face_vertices, topo.corner_face, topo.next_corner, topo.vertex_offsets, topo.vertex_corners)
     A = active.size
     two_pi = 2.0 * math.pi
-    X0, _, e1, e2 = _handle_frame(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                  vertex_offsets, vertex_corners, handle, a1)
+    X0, _, e1, e2 = _handle_frame(P, N, topo, handle, a1)
     theta = np.empty(A)
     chord = np.empty(A)
     # The loops over the active vertices run in parallel (serial, this was 6 ms of the
@@ -313,8 +308,7 @@ def _sample(samples, r, col):
 
 
 @kernel(parallel=True)
-def _fan_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
-              vertex_corners, handle, a1, angles, reach, stretch, offsets, samples, n_threads):
+def _fan_walk(P, N, topo, handle, a1, angles, reach, stretch, offsets, samples, n_threads):
     """The fan's normal curves from the handle, each walked once with the frame carried.
 
     Curve ``k`` is the normal curve in the half-plane of the handle's normal and the
@@ -333,8 +327,7 @@ def _fan_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
     K = reach.size
     count = np.zeros(K, np.int64)
     start = np.zeros(K, np.int64)
-    X0, n0, e1, e2 = _handle_frame(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                   vertex_offsets, vertex_corners, handle, a1)
+    X0, n0, e1, e2 = _handle_frame(P, N, topo, handle, a1)
     # One worker a thread (_jit.worker_slices), with its own normals cache, taking slices
     # of consecutive curves.
     n_workers, n_slices = worker_slices(K, n_threads)
@@ -346,15 +339,14 @@ def _fan_walk(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_
             for k in range(k0, k1):
                 w = tadd(tscale(math.cos(angles[k]), e1), tscale(math.sin(angles[k]), e2))
                 start[k] = r
-                count[k] = _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                      vertex_offsets, vertex_corners, handle, X0, n0, e1, w, reach[k], stretch,
+                count[k] = _fan_curve(P, N, topo, handle, X0, n0, e1, w, reach[k], stretch,
                                       r, r + offsets[k + 1] - offsets[k], samples, cache_ids, cache_normals)
                 r += count[k]
     return start, count
 
 
 @kernel(nrt=False)
-def first_crossing(P, face_vertices, next_corner, vertex_offsets, vertex_corners, handle, X0, m, w):
+def first_crossing(P, topo, handle, X0, m, w):
     """Where a fan's curve in the direction ``w`` leaves the handle: the edge opposite the
     handle that the half-plane of the handle's normal and ``w`` (the plane of normal
     ``m``) cuts, the most nearly straight ahead where the fan folds over in the tangent
@@ -364,12 +356,12 @@ def first_crossing(P, face_vertices, next_corner, vertex_offsets, vertex_corners
     tau = 0.0
     Y = X0
     best_cos = -np.inf
-    for kk in range(vertex_offsets[handle], vertex_offsets[handle + 1]):
-        h = vertex_corners[kk]
-        e = next_corner[h]
-        while next_corner[e] != h:
-            Pa = row(P, face_vertices[e])
-            Pb = row(P, face_vertices[next_corner[e]])
+    for kk in range(topo.vertex_offsets[handle], topo.vertex_offsets[handle + 1]):
+        h = topo.vertex_corners[kk]
+        e = topo.next_corner[h]
+        while topo.next_corner[e] != h:
+            Pa = row(P, topo.face_vertices[e])
+            Pb = row(P, topo.face_vertices[topo.next_corner[e]])
             sa = dot3(m, tsub(Pa, X0))
             sb = dot3(m, tsub(Pb, X0))
             if (sa >= 0.0) != (sb >= 0.0):
@@ -383,13 +375,12 @@ def first_crossing(P, face_vertices, next_corner, vertex_offsets, vertex_corners
                     exit_h = e
                     tau = t
                     Y = Z
-            e = next_corner[e]
+            e = topo.next_corner[e]
     return exit_h, tau, Y
 
 
 @kernel(nrt=False)
-def _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
-               vertex_corners, handle, X0, n0, e1, w, reach, stretch, r, r_end, samples, cache_ids, cache_normals):
+def _fan_curve(P, N, topo, handle, X0, n0, e1, w, reach, stretch, r, r_end, samples, cache_ids, cache_normals):
     """One curve of :func:`_fan_walk`, in the direction ``w``, kept in rows ``r`` to
     ``r_end`` of ``samples``: how many rows it kept."""
     m = tunit(tcross(n0, w))
@@ -397,7 +388,7 @@ def _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
     n = 1
     room = r_end - r
     # The first crossing (the most nearly straight ahead).
-    exit_h, tau, Y = first_crossing(P, face_vertices, next_corner, vertex_offsets, vertex_corners, handle, X0, m, w)
+    exit_h, tau, Y = first_crossing(P, topo, handle, X0, m, w)
     if exit_h < 0 or reach == 0.0:
         return n
     f = e1
@@ -408,10 +399,8 @@ def _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
     u = w
     budget = stretch * reach
     while True:
-        na = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                            vertex_offsets, vertex_corners, face_vertices[exit_h], cache_ids, cache_normals)
-        nb = vnormal_cached(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                            vertex_offsets, vertex_corners, face_vertices[next_corner[exit_h]], cache_ids,
+        na = vnormal_cached(P, N, topo, topo.face_vertices[exit_h], cache_ids, cache_normals)
+        nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[exit_h]], cache_ids,
                             cache_normals)
         nY = tunit(tlerp(na, nb, tau))
         step_v = tsub(Y, Xc)
@@ -428,10 +417,10 @@ def _fan_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
         n += 1
         if c >= reach or length > budget or n == room:
             return n
-        tw = twin[exit_h]
+        tw = topo.twin[exit_h]
         if tw < 0:
             return n
-        has_s, _, best, tau, Y = cross_face(P, face_vertices, next_corner, tw, m, X0, Xc, u, handle, -1)
+        has_s, _, best, tau, Y = cross_face(P, topo, tw, m, X0, Xc, u, handle, -1)
         if has_s or best < 0:
             return n
         exit_h = best
@@ -475,8 +464,7 @@ def _fan_at(samples, start, n, c, nv):
 
 
 @kernel(parallel=True)
-def _fan_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                vertex_corners, handle, a1, active, sector, alpha, chord, start, samples, count, stretch, tol,
+def _fan_frames(P, N, topo, handle, a1, active, sector, alpha, chord, start, samples, count, stretch, tol,
                 min_cos, min_frame_cos):
     """Each active vertex's frame from the two curves of the fan on either side of it:
     each curve's frame at the vertex's distance from the handle turned into the vertex's
@@ -502,8 +490,7 @@ def _fan_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, pre
         k0 = sector[i]
         k1 = (k0 + 1) % K
         a = alpha[i]
-        n = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                    vertex_corners, p)
+        n = vnormal(P, N, topo, p)
         found0, X0, G0, L0, cos0 = _fan_at(samples, start[k0], count[k0], c, n)
         found1, X1, G1, L1, cos1 = _fan_at(samples, start[k1], count[k1], c, n)
         if not (found0 and found1) or max(L0, L1) > stretch * c or min(cos0, cos1) < min_cos:
@@ -542,19 +529,15 @@ def fan_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, toleranc
     min_frame_cos = FAN_FRAME_COS if min_frame_cos is None else min_frame_cos
     t = mesh.topology
     P = mesh.vertices
-    angles, sector, alpha, chord, reach, e = _fan_plan(P, N, t.face_offsets, t.face_vertices, t.corner_face,
-                                                       t.next_corner, t.prev_corner, t.vertex_offsets,
-                                                       t.vertex_corners, handle, a1, active, spacing)
+    angles, sector, alpha, chord, reach, e = _fan_plan(P, N, t.arrays, handle, a1, active, spacing)
     # A curve out of room stops there; the vertices beyond walk their own curves.
     room = np.ceil(FAN_ROOM * reach / e).astype(np.int64) + 8 if e > 0.0 else np.full(reach.size, 8, np.int64)
     offsets = np.zeros(reach.size + 1, np.int64)
     np.cumsum(room, out=offsets[1:])
     with fan_buffer(int(offsets[-1])) as samples:
-        start, count = _fan_walk(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
-                                 t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, handle, a1, angles, reach,
+        start, count = _fan_walk(P, N, t.arrays, handle, a1, angles, reach,
                                  stretch, offsets, samples, get_num_threads())
-        return _fan_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
-                           t.vertex_offsets, t.vertex_corners, handle, a1, active, sector, alpha, chord, start,
+        return _fan_frames(P, N, t.arrays, handle, a1, active, sector, alpha, chord, start,
                            samples, count, stretch, tolerance * spacing * e, min_cos, min_frame_cos)
 
 
@@ -589,7 +572,7 @@ def _position(sorted_ids, v):
 
 
 @kernel
-def _settle_upwind(P, N, face_vertices, next_corner, prev_corner, vertex_offsets, vertex_corners,
+def _settle_upwind(P, N, topo,
                    handle, a1, active, frames, ok):
     """Give a frame to every active vertex whose normal curve failed (see module notes).
 
@@ -600,6 +583,8 @@ def _settle_upwind(P, N, face_vertices, next_corner, prev_corner, vertex_offsets
     neighbours (active ones, by an edge) carried by the minimal rotation between the
     two normals.  Unreached ones get the handle's frame projected into their plane.
     """
+    (face_vertices, next_corner, prev_corner, vertex_offsets, vertex_corners) = (
+        topo.face_vertices, topo.next_corner, topo.prev_corner, topo.vertex_offsets, topo.vertex_corners)
     A = active.size
     Xh = row(P, handle)
     dist = np.empty(A)
@@ -633,9 +618,11 @@ def _settle_upwind(P, N, face_vertices, next_corner, prev_corner, vertex_offsets
 
 
 @kernel
-def _paper_frames(P, N, face_vertices, next_corner, prev_corner, vertex_offsets, vertex_corners,
+def _paper_frames(P, N, topo,
                   handle, a1, a2, active, local):
     """§3.2 as written: breadth-first propagation with averaged projections (equation 4)."""
+    (face_vertices, next_corner, prev_corner, vertex_offsets, vertex_corners) = (
+        topo.face_vertices, topo.next_corner, topo.prev_corner, topo.vertex_offsets, topo.vertex_corners)
     A = active.size
     V = N.shape[0]
     level = np.full(V, -1, np.int64)
@@ -710,8 +697,7 @@ def _paper_frames(P, N, face_vertices, next_corner, prev_corner, vertex_offsets,
 
 
 @kernel
-def _upwind_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                   vertex_offsets, vertex_corners, handle, a1, active, local, seed, seed_frames, seed_dist):
+def _upwind_frames(P, N, topo, handle, a1, active, local, seed, seed_frames, seed_dist):
     """Fast marching over the active vertices from the handle, carrying the frame along the
     characteristics (the discrete geodesics from the handle).
 
@@ -722,6 +708,8 @@ def _upwind_frames(P, N, face_offsets, face_vertices, corner_face, next_corner, 
     Carrying is the minimal rotation between the normals.  Vertices the front does not
     reach inside the region are left unsettled (``ok`` False).
     """
+    (face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners) = (
+        topo.face_offsets, topo.face_vertices, topo.corner_face, topo.vertex_offsets, topo.vertex_corners)
     A = active.size
     dist = np.full(A, np.inf)
     frames = np.zeros((A, 3))
@@ -830,8 +818,7 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
 
     if mode == TRANSPORT_PAPER:
         local = local_ids()
-        f1, f2 = _paper_frames(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner,
-                               t.vertex_offsets, t.vertex_corners, handle, a1, a2, active, local)
+        f1, f2 = _paper_frames(mesh.vertices, N, t.arrays, handle, a1, a2, active, local)
         return np.stack([f1, f2], axis=1), np.zeros(active.size, bool)
     if mode == TRANSPORT_UPWIND:
         local = local_ids()
@@ -842,25 +829,21 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
         fan = t.vertex_corners[t.vertex_offsets[handle]:t.vertex_offsets[handle + 1]]
         e = np.linalg.norm(P[t.face_vertices[t.next_corner[fan]]] - P[handle], axis=1).mean()
         near = np.flatnonzero(np.linalg.norm(P[active] - P[handle], axis=1) < seed_edges * e)
-        f0, ok0, L0 = _normal_curve_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face,
-                                           t.next_corner, t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners,
+        f0, ok0, L0 = _normal_curve_frames(P, N, t.arrays,
                                            handle, a1, active[near], max_steps, stretch, get_num_threads())
         seed = near[ok0]
-        frames, ok, _ = _upwind_frames(P, N, t.face_offsets, t.face_vertices, t.corner_face,
-                                       t.next_corner, t.prev_corner, t.vertex_offsets, t.vertex_corners,
+        frames, ok, _ = _upwind_frames(P, N, t.arrays,
                                        handle, a1, active, local, seed, f0[ok0], L0[ok0])
         settled = ~ok
         if settled.any():
             # Not reached over the region: the normal curve if it gets there, else the handle's frame.
             rest = active[settled]
-            f2, ok2, _ = _normal_curve_frames(mesh.vertices, N, t.face_offsets, t.face_vertices, t.corner_face,
-                                           t.next_corner, t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners,
+            f2, ok2, _ = _normal_curve_frames(mesh.vertices, N, t.arrays,
                                            handle, a1, rest, max_steps, stretch, get_num_threads())
             frames[settled] = f2
             ok[settled] = ok2
             if not ok.all():
-                _settle_upwind(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner,
-                               t.vertex_offsets, t.vertex_corners, handle, a1, active, frames, ok)
+                _settle_upwind(mesh.vertices, N, t.arrays, handle, a1, active, frames, ok)
         return _with_a2(N, active, frames), settled
     # A normal curve never leaves the handle's component: vertices on others (an eyeball
     # inside the ball round a brow) are not walked to, and are settled as their failed
@@ -882,10 +865,8 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
         walk = reached
     if walk.any():
         frames[walk], ok[walk], _ = _normal_curve_frames(
-            mesh.vertices, N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner, t.twin,
-            t.vertex_offsets, t.vertex_corners, handle, a1, active[walk], max_steps, stretch, get_num_threads())
+            mesh.vertices, N, t.arrays, handle, a1, active[walk], max_steps, stretch, get_num_threads())
     settled = ~ok
     if settled.any():
-        _settle_upwind(mesh.vertices, N, t.face_vertices, t.next_corner, t.prev_corner,
-                       t.vertex_offsets, t.vertex_corners, handle, a1, active, frames, ok)
+        _settle_upwind(mesh.vertices, N, t.arrays, handle, a1, active, frames, ok)
     return _with_a2(N, active, frames), settled

@@ -102,9 +102,7 @@ def _handle_normal(P, mesh, v) -> np.ndarray:
     """(3,): the unit vertex normal at ``v`` on the points ``P`` from its own faces, bit for
     bit the row :mod:`meshslide.mesh.normals` computes for the whole mesh, in O(valence)."""
     t = mesh.topology
-    return np.array(vertex_normal_at(np.ascontiguousarray(P, dtype=np.float64), t.face_offsets, t.face_vertices,
-                                     t.corner_face, t.next_corner, t.prev_corner, t.vertex_offsets,
-                                     t.vertex_corners, int(v)))
+    return np.array(vertex_normal_at(np.ascontiguousarray(P, dtype=np.float64), t.arrays, int(v)))
 
 
 def _handle_basis(P, mesh, v) -> np.ndarray:

@@ -65,26 +65,25 @@ def face_normal_at(P, face_offsets, face_vertices, f):
 
 
 @kernel(nrt=False)
-def _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                vertex_corners, face_normals, v, inline):
+def _fan_normal(P, topo, face_normals, v, inline):
     """Vertex ``v``'s unit normal from its fan; ``inline`` computes the face normals on the
     spot instead of reading ``face_normals`` (same arithmetic, so the same bits)."""
     x = 0.0
     y = 0.0
     z = 0.0
-    for k in range(vertex_offsets[v], vertex_offsets[v + 1]):
-        h = vertex_corners[k]
-        a = face_vertices[next_corner[h]]
-        b = face_vertices[prev_corner[h]]
+    for k in range(topo.vertex_offsets[v], topo.vertex_offsets[v + 1]):
+        h = topo.vertex_corners[k]
+        a = topo.face_vertices[topo.next_corner[h]]
+        b = topo.face_vertices[topo.prev_corner[h]]
         e1x, e1y, e1z = P[a, 0] - P[v, 0], P[a, 1] - P[v, 1], P[a, 2] - P[v, 2]
         e2x, e2y, e2z = P[b, 0] - P[v, 0], P[b, 1] - P[v, 1], P[b, 2] - P[v, 2]
         cx = e1y * e2z - e1z * e2y
         cy = e1z * e2x - e1x * e2z
         cz = e1x * e2y - e1y * e2x
         w = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), e1x * e2x + e1y * e2y + e1z * e2z)
-        f = corner_face[h]
+        f = topo.corner_face[h]
         if inline:
-            fx, fy, fz = face_normal_at(P, face_offsets, face_vertices, f)
+            fx, fy, fz = face_normal_at(P, topo.face_offsets, topo.face_vertices, f)
         else:
             fx, fy, fz = face_normals[f, 0], face_normals[f, 1], face_normals[f, 2]
         x += w * fx
@@ -94,12 +93,10 @@ def _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner, prev_c
 
 
 @kernel(nrt=False)
-def vertex_normal_at(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                     vertex_corners, v):
+def vertex_normal_at(P, topo, v):
     """Vertex ``v``'s unit normal computed from the positions alone, bit for bit the row of
     :func:`vertex_normals`."""
-    return _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                       vertex_corners, P, v, True)  # P stands in for the face normals it does not read
+    return _fan_normal(P, topo, P, v, True)  # P stands in for the face normals it does not read
 
 
 @kernel(parallel=True)
@@ -112,21 +109,22 @@ def _face_vector_areas(P, face_offsets, face_vertices):
 
 
 @kernel(parallel=True)
-def _vertex_normals(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                    vertex_corners, face_normals):
+def _vertex_normals(P, topo, face_normals):
+    vertex_offsets = topo.vertex_offsets
     V = vertex_offsets.size - 1
     out = np.zeros((V, 3))
     for v in prange(V):
-        out[v, 0], out[v, 1], out[v, 2] = _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner,
-                                                      prev_corner, vertex_offsets, vertex_corners, face_normals,
+        out[v, 0], out[v, 1], out[v, 2] = _fan_normal(P, topo, face_normals,
                                                       v, False)
     return out
 
 
 @kernel
-def _around(face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners, seeds, n_vertices):
+def _around(topo, seeds, n_vertices):
     """The vertices of every face round the seed vertices (seeds included), and every face
     round those vertices (what their normals are made of)."""
+    (face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners) = (
+        topo.face_offsets, topo.face_vertices, topo.corner_face, topo.vertex_offsets, topo.vertex_corners)
     seen_v = np.zeros(n_vertices, np.bool_)
     seen_f = np.zeros(face_offsets.size - 1, np.bool_)
     verts = []
@@ -156,20 +154,18 @@ def _around(face_offsets, face_vertices, corner_face, vertex_offsets, vertex_cor
 # The same seeds on the same topology read the same normals: kept for the next stroke
 # or frame on the region (0.07 ms of a 512-vertex stroke on the ICT head, and two
 # (V,) flag arrays zeroed).
-_around_kept = PerRegion(lambda t, seeds: _around(t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets,
-                                                  t.vertex_corners, seeds, t.n_vertices))
+_around_kept = PerRegion(lambda t, seeds: _around(t.arrays, seeds, t.n_vertices))
 
 
 @kernel(parallel=True)
-def _fill_normals(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                  vertex_corners, verts, faces, N, FN):
+def _fill_normals(P, topo, verts, faces, N, FN):
+    face_offsets, face_vertices = topo.face_offsets, topo.face_vertices
     for i in prange(faces.size):
         f = faces[i]
         FN[f, 0], FN[f, 1], FN[f, 2] = face_normal_at(P, face_offsets, face_vertices, f)
     for i in prange(verts.size):
         v = verts[i]
-        N[v, 0], N[v, 1], N[v, 2] = _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner,
-                                                prev_corner, vertex_offsets, vertex_corners, FN, v, False)
+        N[v, 0], N[v, 1], N[v, 2] = _fan_normal(P, topo, FN, v, False)
 
 
 # Buffers for local normals, kept per topology: a fresh zeroed (V, 3) array is cheap to
@@ -239,8 +235,7 @@ def local_normals(P, topology, seeds, *, owner=None):
         N = np.zeros((t.n_vertices, 3))
         FN = np.zeros((t.n_faces, 3))
     if faces.size:
-        _fill_normals(P, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
-                      t.vertex_offsets, t.vertex_corners, verts, faces, N, FN)
+        _fill_normals(P, t.arrays, verts, faces, N, FN)
     if pooled:
         weakref.finalize(owner, _give_back, pool, N, FN, verts, faces)
         N, FN = N.view(), FN.view()
@@ -280,7 +275,6 @@ def face_vector_areas(P, face_offsets, face_vertices):
 def vertex_normals(P, topology, face_normals):
     """(V, 3): unit angle-weighted vertex normals; zero where no face gives one."""
     t = topology
-    out = _vertex_normals(P, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
-                          t.vertex_offsets, t.vertex_corners, np.ascontiguousarray(face_normals))
+    out = _vertex_normals(P, t.arrays, np.ascontiguousarray(face_normals))
     out.setflags(write=False)
     return out

@@ -68,8 +68,7 @@ def region_distance(mesh, positions: np.ndarray, handle: int, radius: float, reg
 
     t = mesh.topology
     reach = 1.5 * float(radius)
-    ids, dist = surface_distances(P, t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets,
-                                  t.vertex_corners, int(handle), reach)
+    ids, dist = surface_distances(P, t.arrays, int(handle), reach)
     out = np.full(P.shape[0], reach)
     out[ids] = dist
     return out
