@@ -270,8 +270,7 @@ def test_surface_distances_are_geodesic_on_the_sphere():
     # 0.7: about 400 vertices; 2.0: about 2,500, past the first size of the front's
     # arrays and of its table of slots, which grow on the way.
     for radius in (0.7, 2.0):
-        ids, dist = surface_distances(V, t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets,
-                                      t.vertex_corners, 100, radius)
+        ids, dist = surface_distances(V, t.arrays, 100, radius)
         g = np.arccos(np.clip(V[ids] @ V[100], -1, 1))
         assert dist.max() < radius and g.max() < 1.03 * radius
         assert np.mean(np.abs(dist[1:] - g[1:]) / g[1:]) < 0.005

@@ -127,7 +127,7 @@ def _near_creases(mesh, rings=2):
 
     t = mesh.topology
     N, FN = mesh.vertex_normals, mesh.face_normals
-    mask = np.array([bool(is_sharp(N, FN, t.vertex_offsets, t.vertex_corners, t.corner_face, v))
+    mask = np.array([bool(is_sharp(N, FN, t.arrays, v))
                      if t.vertex_offsets[v + 1] > t.vertex_offsets[v] else False for v in range(mesh.n_vertices)])
     a, b = t.face_vertices, t.face_vertices[t.next_corner]
     for _ in range(rings):

@@ -203,9 +203,8 @@ def test_vertices_on_another_component_are_settled_without_a_walk():
     comp = t.vertex_component
     other = comp[own.active] != comp[h]
     assert other.sum() > 100
-    _, arrived, _ = T._normal_curve_frames(m.vertices, own._N, t.face_offsets, t.face_vertices, t.corner_face,
-                                           t.next_corner, t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners,
-                                           h, own.region_bases[0, 0], own.active[other], 4096, T.TRANSPORT_STRETCH, 1)
+    _, arrived, _ = T._normal_curve_frames(m.vertices, own._N, t.arrays, h, own.region_bases[0, 0], own.active[other],
+                                           4096, T.TRANSPORT_STRETCH, 1)
     assert not arrived.any()
     assert own._settled[0, other].all() and fan._settled[0, other].all() and geo._settled[0, other].all()
     assert np.array_equal(fan.frame_sets[0, other], own.frame_sets[0, other])

@@ -355,8 +355,7 @@ def test_local_normals_give_the_bits_of_the_whole_mesh_normals(case):
     from meshslide.mesh.normals import vertex_normal_at
     t = fresh.topology
     far = np.flatnonzero(~rows & t.referenced)[:50]
-    got = np.array([vertex_normal_at(fresh.vertices, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
-                                     t.prev_corner, t.vertex_offsets, t.vertex_corners, v) for v in far]).reshape(-1, 3)
+    got = np.array([vertex_normal_at(fresh.vertices, t.arrays, v) for v in far]).reshape(-1, 3)
     assert np.array_equal(got, whole.vertex_normals[far])
 
 

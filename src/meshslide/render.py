@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -86,15 +87,56 @@ _LUT = _viridis()
 # ---------------------------------------------------------------------------
 
 
+class Raster(NamedTuple):
+    """The supersampled buffers :func:`_rasterize` fills and :func:`_shade` reads, (H, W) each."""
+
+    zbuf: np.ndarray  # float64 depth key, -inf where empty
+    tri_id: np.ndarray  # int32 triangle, -1 where none
+    bary0: np.ndarray  # float32 screen barycentric coordinate of the triangle's first corner
+    bary1: np.ndarray  # float32 ... and of its second
+
+
+class ScreenPoints(NamedTuple):
+    """The vertices on screen: pixel coordinates and 1/depth (ones for orthographic)."""
+
+    sx: np.ndarray
+    sy: np.ndarray
+    persp_w: np.ndarray
+
+
+class Shading(NamedTuple):
+    """What is shaded: the fan triangles, their wire flags, and per-vertex normals and values."""
+
+    tris: np.ndarray
+    tri_flags: np.ndarray
+    normals: np.ndarray
+    tval: np.ndarray
+    tmask: np.ndarray
+
+
+class Look(NamedTuple):
+    """How it is shaded: colours, light and the wireframe's width and fade (see :func:`_shade`)."""
+
+    lut: np.ndarray
+    neutral: np.ndarray
+    light: np.ndarray
+    halfway: np.ndarray
+    background: np.ndarray
+    wire_half: float
+    wire_fade: float
+
+
 @kernel(parallel=False)
-def _rasterize(sx, sy, key, tris, tri_ok, zbuf, tri_id, bary0, bary1):
+def _rasterize(sx, sy, key, tris, tri_ok, raster):
     """Z-buffer the triangles: keep, per pixel, the one with the largest ``key``.
 
     ``sx, sy`` are pixel coordinates (pixel ``(x, y)`` has its centre at
     ``(x + 0.5, y + 0.5)``), ``key`` is a per-vertex depth key, linear in screen
     space, larger = nearer.  ``tri_id`` gets the triangle (-1: none), ``bary0``
-    and ``bary1`` the screen barycentric coordinates of its first two corners.
+    and ``bary1`` the screen barycentric coordinates of its first two corners (the
+    buffers of ``raster``, a :class:`Raster`).
     """
+    zbuf, tri_id, bary0, bary1 = raster
     H, W = zbuf.shape
     for t in range(tris.shape[0]):
         if not tri_ok[t]:
@@ -145,10 +187,7 @@ def _rasterize(sx, sy, key, tris, tri_ok, zbuf, tri_id, bary0, bary1):
 
 
 @kernel(parallel=False)
-def _shade(
-    tri_id, bary0, bary1, tris, tri_flags, sx, sy, persp_w, normals, tval, tmask,
-    lut, neutral, light, halfway, background, wire_half, wire_fade, ss, out,
-):
+def _shade(raster, screen, shading, look, ss, out):
     """Shade the visible pixels and average each ``ss`` x ``ss`` block into ``out``.
 
     ``tri_flags`` bit k says the triangle's edge opposite corner k is a polygon
@@ -156,8 +195,14 @@ def _shade(
     pixels (0: no wireframe), ``wire_fade`` the edge length in supersampled pixels
     below which lines get fainter.  ``persp_w`` is 1/depth for perspective-correct
     interpolation (ones for orthographic).  ``tval`` in [0, 1] is looked up in
-    ``lut``; ``tmask`` in [0, 1] blends from ``neutral`` to that colour.
+    ``lut``; ``tmask`` in [0, 1] blends from ``neutral`` to that colour.  ``raster``:
+    a :class:`Raster`; ``screen``: :class:`ScreenPoints`; ``shading``: :class:`Shading`;
+    ``look``: :class:`Look`.
     """
+    _, tri_id, bary0, bary1 = raster
+    sx, sy, persp_w = screen
+    tris, tri_flags, normals, tval, tmask = shading
+    lut, neutral, light, halfway, background, wire_half, wire_fade = look
     H, W = tri_id.shape
     nl = lut.shape[0]
     weight = 1.0 / (ss * ss)
@@ -516,13 +561,13 @@ def _render_view(scene, cam, width, height, ss, wireframe):
     sy = np.ascontiguousarray(np.where(ok, sy, 0.0))
     tris = scene.tris
     tri_ok = ok[tris].all(axis=1) if tris.shape[0] else np.zeros(0, bool)
-    _rasterize(sx, sy, np.ascontiguousarray(key), tris, tri_ok, zbuf, tri_id, bary0, bary1)
+    raster = Raster(zbuf, tri_id, bary0, bary1)
+    _rasterize(sx, sy, np.ascontiguousarray(key), tris, tri_ok, raster)
     wire_half = 0.5 * _WIRE_WIDTH * ss if wireframe else 0.0
-    _shade(
-        tri_id, bary0, bary1, tris, scene.flags, sx, sy, np.ascontiguousarray(w), scene.normals,
-        scene.tval, scene.tmask, _LUT, _NEUTRAL, cam.light, cam.halfway, _BACKGROUND,
-        float(wire_half), float(_WIRE_FADE * ss), int(ss), out,
-    )
+    _shade(raster, ScreenPoints(sx, sy, np.ascontiguousarray(w)),
+           Shading(tris, scene.flags, scene.normals, scene.tval, scene.tmask),
+           Look(_LUT, _NEUTRAL, cam.light, cam.halfway, _BACKGROUND, float(wire_half), float(_WIRE_FADE * ss)),
+           int(ss), out)
     return out
 
 

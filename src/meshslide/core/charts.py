@@ -26,10 +26,13 @@ Two variants, chosen by ``chart=``:
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .._jit import kernel, prange
-from .geometry import (WALK_OK, dot3, norm3, normal_curve, row, tangent_basis_t, tarc_factor, tcross, tscale, tsub,
+from .geometry import (WALK_OK, NormalsCache, dot3, norm3, normal_curve, row, tangent_basis_t, tarc_factor, tcross,
+                       tscale, tsub,
                        vnormal)
 
 CHART_PAPER = 0
@@ -46,6 +49,36 @@ SHARP_COS = 0.766044443118978  # cos 40 degrees
 CREASE_COS = 0.6427876096865394  # cos 50 degrees
 
 
+class ChartStore(NamedTuple):
+    """The 1-ring charts of a space's active vertices, one bundle for the kernels that read
+    them (:func:`ring_layout` made the first four, :func:`build_ring_charts` the rest);
+    every array read-only, so that a kernel taking it compiles once."""
+
+    chart_offsets: np.ndarray  # (A + 1,) int64: active vertex i's chart is rows chart_offsets[i]:[i + 1]
+    chart_vertex: np.ndarray  # (K,) int64: the vertex of each row
+    chart_uv: np.ndarray  # (K, 2) float64: where it sits in its chart
+    ring_offsets: np.ndarray  # (A + 1,) int64
+    ring_slots: np.ndarray  # (R,) int64: the chart row of every corner of every face round vertex i
+    basis: np.ndarray  # (A, 2, 3) float64: each chart's tangent basis {b1, b2}
+
+
+class GrownCharts(NamedTuple):
+    """What the charts grew beyond the 1-ring (normal curves walked by a drag), kept for the
+    next drag: row ``i`` holds ``count[i]`` vertices of active vertex ``i``'s chart."""
+
+    vertex: np.ndarray  # (A, G) int64
+    uv: np.ndarray  # (A, G, 2) float64
+    ok: np.ndarray  # (A, G) bool: whether the vertex's normal curve arrived
+    count: np.ndarray  # (A,) int64
+
+
+def grown_charts(n_active: int, capacity: int) -> GrownCharts:
+    """An empty :class:`GrownCharts` for ``n_active`` charts of up to ``capacity`` vertices
+    each (only the first ``count[i]`` entries of row i are read, so the rest is left unwritten)."""
+    return GrownCharts(np.empty((n_active, capacity), np.int64), np.empty((n_active, capacity, 2)),
+                       np.empty((n_active, capacity), np.bool_), np.zeros(n_active, np.int64))
+
+
 @kernel(nrt=False)
 def is_sharp(N, face_normals, topo, p):
     """Whether vertex ``p`` sits on a crease (see ``SHARP_COS``)."""
@@ -57,8 +90,7 @@ def is_sharp(N, face_normals, topo, p):
 
 
 @kernel(nrt=False)
-def _polar_ring(P, topo, p,
-                chart_vertex, chart_uv, chart_ok, s, s_end):
+def _polar_ring(P, topo, p, chart_vertex, chart_uv, chart_ok, s, s_end):
     """The 1-ring of a crease vertex unfolded by its corner angles, into its chart's slots
     ``s`` to ``s_end`` (the layout's, :func:`ring_layout`).
 
@@ -134,7 +166,7 @@ def chart_direction(n, Nq, d, mode):
 
 
 @kernel(nrt=False)
-def chart_point(P, N, topo, p, q, b1, b2, mode, in_ring, cache_ids, cache_normals):
+def chart_point(P, N, topo, p, q, b1, b2, mode, in_ring, cache):
     """Chart coordinates ``(x, y, ok)`` of vertex ``q`` in the chart of vertex ``p``.
 
     ``ok`` is False where the normal curve did not reach ``q`` (an open boundary or a
@@ -159,7 +191,7 @@ def chart_point(P, N, topo, p, q, b1, b2, mode, in_ring, cache_ids, cache_normal
         L = chord
     else:
         L, status, _, _ = normal_curve(P, N, topo, p, q, mode == CHART_GEODESIC, d, d, 0,
-                                       MAX_CURVE_STEPS, MAX_CURVE_STRETCH * chord, cache_ids, cache_normals)
+                                       MAX_CURVE_STEPS, MAX_CURVE_STRETCH * chord, cache)
         ok = status == WALK_OK
         if not ok:
             L = chord
@@ -262,8 +294,7 @@ def build_ring_charts(P, N, face_normals, topo, active, mode, chart_offsets, cha
     chart_uv = np.zeros((K, 2))
     chart_ok = np.ones(K, np.bool_)
     basis = np.zeros((A, 2, 3))
-    no_ids = np.empty(0, np.int64)  # ring points walk no curve: no normals cache
-    no_normals = np.empty((0, 3))
+    no_cache = NormalsCache(np.empty(0, np.int64), np.empty((0, 3)))  # ring points walk no curve: no normals cache
     for i in prange(A):
         p = active[i]
         s = chart_offsets[i]
@@ -273,12 +304,10 @@ def build_ring_charts(P, N, face_normals, topo, active, mode, chart_offsets, cha
         basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2] = b1
         basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2] = b2
         if is_sharp(N, face_normals, topo, p):
-            _polar_ring(P, topo, p,
-                        chart_vertex, chart_uv, chart_ok, s, chart_offsets[i + 1])
+            _polar_ring(P, topo, p, chart_vertex, chart_uv, chart_ok, s, chart_offsets[i + 1])
             continue
         for j in range(s + 1, chart_offsets[i + 1]):
-            x, y, ok = chart_point(P, N, topo, p, chart_vertex[j], b1, b2, mode, True,
-                                   no_ids, no_normals)
+            x, y, ok = chart_point(P, N, topo, p, chart_vertex[j], b1, b2, mode, True, no_cache)
             chart_uv[j, 0] = x
             chart_uv[j, 1] = y
             chart_ok[j] = ok
@@ -294,14 +323,12 @@ def toward(P, N, topo, active, basis, target, mode):
     u2 = np.zeros((A, 2))
     dist = np.zeros(A)
     u3 = np.zeros((A, 3))
-    no_ids = np.empty(0, np.int64)
-    no_normals = np.empty((0, 3))
+    no_cache = NormalsCache(np.empty(0, np.int64), np.empty((0, 3)))
     for i in prange(A):
         p = active[i]
         if p == target:
             continue
-        x, y, ok = chart_point(P, N, topo, p, target, basis[i, 0], basis[i, 1], mode, False,
-                               no_ids, no_normals)
+        x, y, ok = chart_point(P, N, topo, p, target, basis[i, 0], basis[i, 1], mode, False, no_cache)
         L = np.sqrt(x * x + y * y)
         if L == 0.0:
             continue

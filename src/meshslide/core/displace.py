@@ -20,12 +20,14 @@ for both).  One that does not arrive within its face budget stops where it is
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .._jit import kernel, prange, slice_bounds, worker_slices
 from ..mesh.evaluate import point_on_face
 from .charts import CREASE_COS, chart_point
-from .geometry import barycentric, cross2, dot3, fnormal, inverse_bilinear, normals_cache
+from .geometry import NormalsCache, barycentric, cross2, dot3, fnormal, inverse_bilinear, normals_cache
 
 STATUS_OK = 0
 STATUS_BOUNDARY = 1
@@ -33,6 +35,42 @@ STATUS_STALLED = 2
 
 EPS = 1e-10  # tolerance on face coordinates for "inside"
 GROW_CAPACITY = 256  # chart vertices a single walk remembers beyond the 1-ring
+
+
+class LocateRules(NamedTuple):
+    """How :func:`locate_targets` walks: the chart's kind (``charts.CHARTS``), the face
+    budget of a walk, and whether a walk that meets an open boundary slides along it."""
+
+    mode: int
+    max_faces: int
+    boundary_slide: bool
+
+
+class VertexChart(NamedTuple):
+    """The chart a walk grows: active vertex ``i`` (mesh vertex ``p``), its store rows
+    ``c0:c1``, its tangent basis ``b1, b2`` (3-tuples) and the chart's kind."""
+
+    i: int
+    p: int
+    c0: int
+    c1: int
+    b1: tuple
+    b2: tuple
+    mode: int
+
+
+class WalkScratch(NamedTuple):
+    """A worker's scratch for the walks: a face's chart corners (``cx, cy``), which of them
+    the walk computed (``fresh``) and whose normal curve failed (``failed``), the chart
+    vertices a walk grew (``grow_v``, ``grow_uv``) and the worker's normals cache."""
+
+    cx: np.ndarray
+    cy: np.ndarray
+    fresh: np.ndarray
+    failed: np.ndarray
+    grow_v: np.ndarray
+    grow_uv: np.ndarray
+    cache: NormalsCache
 
 
 @kernel(nrt=False)
@@ -238,10 +276,9 @@ def _near_face(n, cx, cy, tx, ty):
 
 
 @kernel(nrt=False)
-def _fill_face(P, N, topo, p, b1, b2, mode, f, entry, chart_vertex, chart_uv, c0, c1,
-               grow_v, grow_uv, n_grow, cx, cy, fresh, failed, unfold, keep_v, keep_xy, keep_ok, keep_n, i,
-               cache_ids, cache_normals):
-    """Chart coordinates of the corners of face ``f`` into ``cx, cy``; returns the new ``n_grow``.
+def _fill_face(P, N, topo, store, grown, scratch, vc, f, entry, n_grow, unfold):
+    """Chart coordinates of the corners of face ``f`` into ``scratch.cx, scratch.cy`` in the
+    chart ``vc`` (a :class:`VertexChart`) of the store; returns the new ``n_grow``.
 
     A corner new to the chart gets its coordinates from its normal curve.  Where that
     curve fails, or lands on the wrong side of the edge ``entry`` the walk came in by
@@ -252,6 +289,10 @@ def _fill_face(P, N, topo, p, b1, b2, mode, f, entry, chart_vertex, chart_uv, c0
     unfolded across that edge instead: the corner keeps its 3D distances to the edge's
     ends, scaled to the chart's edge length.
     """
+    chart_vertex, chart_uv = store.chart_vertex, store.chart_uv
+    keep_v, keep_xy, keep_ok, keep_n = grown.vertex, grown.uv, grown.ok, grown.count
+    cx, cy, fresh, failed, grow_v, grow_uv, cache = scratch
+    i, p, c0, c1, b1, b2, mode = vc
     s = topo.face_offsets[f]
     n = topo.face_offsets[f + 1] - s
     # Corners computed here: their grow-table slot (-2 when the table is full), -1 otherwise.
@@ -289,8 +330,7 @@ def _fill_face(P, N, topo, p, b1, b2, mode, f, entry, chart_vertex, chart_uv, c0
                     hit = True
                     break
             if not hit:
-                x, y, ok = chart_point(P, N, topo, p, q, b1, b2, mode, False,
-                                       cache_ids, cache_normals)
+                x, y, ok = chart_point(P, N, topo, p, q, b1, b2, mode, False, cache)
                 kn = keep_n[i]
                 if kn < keep_v.shape[1]:
                     keep_v[i, kn] = q
@@ -336,23 +376,21 @@ def _fill_face(P, N, topo, p, b1, b2, mode, f, entry, chart_vertex, chart_uv, c0
 
 
 @kernel(nrt=False)
-def _along_boundary(P, N, topo, p, b1, b2, mode, chart_vertex, chart_uv, c0, c1, grow_v,
-                    grow_uv, n_grow, cx, cy, fresh, failed, e, xx, xy, rem, max_faces, keep_v, keep_xy, keep_ok,
-                    keep_n, i, cache_ids, cache_normals):
+def _along_boundary(P, N, topo, store, grown, scratch, vc, n_grow, start, rem, max_faces):
     """Slide along the open boundary from the chart point ``(xx, xy)`` on boundary halfedge
-    ``e`` by the signed length ``rem`` (positive: the halfedge's own direction, the loop's
+    ``e`` (``start = (e, xx, xy)``) by the signed length ``rem`` (positive: the halfedge's own direction, the loop's
     order; negative: against it), crossing from boundary edge to boundary edge.
 
     Returns ``(face, u, v, n_grow)``: where it ends, on a boundary edge.
     """
+    e, xx, xy = start
+    cx, cy = scratch.cx, scratch.cy
     steps = 0
     while True:
         f = topo.corner_face[e]
         s = topo.face_offsets[f]
         n = topo.face_offsets[f + 1] - s
-        n_grow = _fill_face(P, N, topo, p, b1, b2, mode, f, -1, chart_vertex, chart_uv, c0, c1,
-                            grow_v, grow_uv, n_grow, cx, cy, fresh, failed, False, keep_v, keep_xy, keep_ok,
-                            keep_n, i, cache_ids, cache_normals)
+        n_grow = _fill_face(P, N, topo, store, grown, scratch, vc, f, -1, n_grow, False)
         ja = e - s
         jb = (ja + 1) % n
         ax = cx[ja]
@@ -418,11 +456,11 @@ def vertex_displacements(d, region_bases, falloffs, frames2d, frames3d):
 
 
 @kernel(parallel=True)
-def locate_targets(P, N, face_normals, topo, max_face_size, active, basis,
-                   chart_offsets, chart_vertex, chart_uv, ring_offsets, ring_slots, targets, mode, max_faces,
-                   boundary_slide, keep_v, keep_xy, keep_ok, keep_n, n_threads):
+def locate_targets(P, N, face_normals, topo, max_face_size, active, store, targets, rules, grown, n_threads):
     """Locate every active vertex's target ``targets[i]`` (chart coordinates) on the mesh,
-    on ``n_threads`` threads.
+    on ``n_threads`` threads: in the charts of ``store`` (a :class:`~meshslide.core.charts.ChartStore`),
+    growing them into ``grown`` (a :class:`~meshslide.core.charts.GrownCharts`), by the
+    ``rules`` (a :class:`LocateRules`).
 
     A vertex on an open boundary moves along the boundary by its target's component
     along the boundary's tangent (so the outline stays an outline).  A target beyond
@@ -439,8 +477,10 @@ def locate_targets(P, N, face_normals, topo, max_face_size, active, basis,
     moved : (A, 3) float64
         The points on the mesh (``face``, ``coords`` evaluated).
     """
-    (face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets, vertex_corners) = (
-        topo.face_offsets, topo.face_vertices, topo.corner_face, topo.next_corner, topo.prev_corner, topo.twin, topo.vertex_offsets, topo.vertex_corners)
+    (face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
+     vertex_corners) = topo
+    chart_offsets, chart_vertex, chart_uv, ring_offsets, ring_slots, basis = store
+    mode, max_faces, boundary_slide = rules
     A = active.size
     face_out = np.empty(A, np.int64)
     coords_out = np.empty((A, 2))
@@ -456,7 +496,8 @@ def locate_targets(P, N, face_normals, topo, max_face_size, active, basis,
         failed = np.empty(max_face_size, np.bool_)
         grow_v = np.empty(GROW_CAPACITY, np.int64)
         grow_uv = np.empty((GROW_CAPACITY, 2))
-        cache_ids, cache_normals = normals_cache()  # normals computed on the spot, this worker's
+        cache = normals_cache()  # normals computed on the spot, this worker's
+        scratch = WalkScratch(cx, cy, fresh, failed, grow_v, grow_uv, cache)
         for sl in range(worker, n_slices, n_workers):
             lo, hi = slice_bounds(sl, A, n_slices)
             for i in range(lo, hi):
@@ -504,10 +545,9 @@ def locate_targets(P, N, face_normals, topo, max_face_size, active, basis,
                     lg = np.sqrt(gx * gx + gy * gy)
                     rem = (tx * gx + ty * gy) / lg if lg > 0.0 else 0.0
                     e0 = h0 if rem >= 0.0 else h_in
-                    f, u, v, n_grow = _along_boundary(P, N, topo, p, b1, b2,
-                                                      mode, chart_vertex, chart_uv, c0, c1, grow_v, grow_uv, n_grow,
-                                                      cx, cy, fresh, failed, e0, 0.0, 0.0, rem, max_faces, keep_v,
-                                                      keep_xy, keep_ok, keep_n, i, cache_ids, cache_normals)
+                    vc = VertexChart(i, p, c0, c1, b1, b2, mode)
+                    f, u, v, n_grow = _along_boundary(P, N, topo, store, grown, scratch, vc, n_grow, (e0, 0.0, 0.0),
+                                                      rem, max_faces)
                     face_out[i] = f
                     coords_out[i, 0] = u
                     coords_out[i, 1] = v
@@ -568,6 +608,7 @@ def locate_targets(P, N, face_normals, topo, max_face_size, active, basis,
                 # 2. Walk the segment 0 -> T through projected faces, growing the chart.
                 b1 = (basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2])
                 b2 = (basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2])
+                vc = VertexChart(i, p, c0, c1, b1, b2, mode)
                 f = start_f
                 entry = -1
                 t_entry = 0.0
@@ -578,9 +619,7 @@ def locate_targets(P, N, face_normals, topo, max_face_size, active, basis,
                 while True:
                     s = face_offsets[f]
                     n = face_offsets[f + 1] - s
-                    n_grow = _fill_face(P, N, topo, p, b1, b2, mode, f, entry, chart_vertex,
-                                        chart_uv, c0, c1, grow_v, grow_uv, n_grow, cx, cy, fresh, failed, creased,
-                                        keep_v, keep_xy, keep_ok, keep_n, i, cache_ids, cache_normals)
+                    n_grow = _fill_face(P, N, topo, store, grown, scratch, vc, f, entry, n_grow, creased)
                     if entry >= 0:
                         u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
                         if inside:
@@ -614,11 +653,8 @@ def locate_targets(P, N, face_normals, topo, max_face_size, active, basis,
                             ey = cy[j2] - cy[j]
                             le = np.sqrt(ex * ex + ey * ey)
                             rem = ((tx - xx) * ex + (ty - xy) * ey) / le if le > 0.0 else 0.0
-                            f, u, v, n_grow = _along_boundary(P, N, topo, p, b1, b2, mode, chart_vertex,
-                                                              chart_uv, c0, c1, grow_v, grow_uv, n_grow, cx, cy,
-                                                              fresh, failed, best_e, xx, xy, rem, max_faces,
-                                                              keep_v, keep_xy, keep_ok, keep_n, i, cache_ids,
-                                                              cache_normals)
+                            f, u, v, n_grow = _along_boundary(P, N, topo, store, grown, scratch, vc, n_grow,
+                                                              (best_e, xx, xy), rem, max_faces)
                         else:
                             u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
                         face_out[i] = f

@@ -48,6 +48,7 @@ from .._jit import get_num_threads, kernel, prange, slice_bounds, worker_slices
 from .geometry import _turn, cross_face, dot3, norm3, normals_cache, row, tadd, tcross, tlerp, tscale, tsub, \
     tunit, vnormal, vnormal_cached
 from .transport import (FAN_FRAME_COS, FAN_NORMAL_COS, FAN_ROOM, FAN_SPACING, FAN_TOLERANCE, TRANSPORT_STRETCH,
+                        FanChecks, FanCurves, FanPlan,
                         _fan_at, _fan_plan, _handle_frame, _keep, _unit_in_plane, fan_buffer, first_crossing)
 
 # How many of the fan's curves a vertex's place may lie from the sector its chord's
@@ -71,26 +72,27 @@ def _geodesic_walk(P, N, topo, handle, a1, angles, reach, stretch, offsets, samp
     X0, n0, e1, e2 = _handle_frame(P, N, topo, handle, a1)
     n_workers, n_slices = worker_slices(K, n_threads)
     for worker in prange(n_workers):
-        cache_ids, cache_normals = normals_cache()
+        cache = normals_cache()
         for sl in range(worker, n_slices, n_workers):
             k0, k1 = slice_bounds(sl, K, n_slices)
             r = offsets[k0]
             for k in range(k0, k1):
                 w = tadd(tscale(math.cos(angles[k]), e1), tscale(math.sin(angles[k]), e2))
                 start[k] = r
-                count[k] = _geodesic_curve(P, N, topo, handle, X0, n0, e1, w,
-                                           reach[k], stretch, r, r + offsets[k + 1] - offsets[k], samples,
-                                           cache_ids, cache_normals)
+                count[k] = _geodesic_curve(P, N, topo, handle, (X0, n0, e1), w, reach[k], stretch,
+                                           (r, r + offsets[k + 1] - offsets[k]), samples, cache)
                 r += count[k]
     return start, count
 
 
 @kernel(nrt=False)
-def _geodesic_curve(P, N, topo, handle, X0, n0, e1, w, reach, stretch, r, r_end, samples, cache_ids,
-                    cache_normals):
-    """One geodesic of :func:`_geodesic_walk`, leaving the handle in the direction ``w``
-    (unit, in the handle's tangent plane), kept in rows ``r`` to ``r_end`` of ``samples``:
-    how many rows it kept (see the module's notes for the walk)."""
+def _geodesic_curve(P, N, topo, handle, origin, w, reach, stretch, rows, samples, cache):
+    """One geodesic of :func:`_geodesic_walk`, leaving the handle's ``origin = (X0, n0, e1)``
+    in the direction ``w`` (unit, in the handle's tangent plane), kept in rows
+    ``rows = (r, r_end)`` of ``samples``: how many rows it kept (see the module's notes
+    for the walk)."""
+    X0, n0, e1 = origin
+    r, r_end = rows
     m = tunit(tcross(n0, w))
     _keep(samples, r, 0.0, 0.0, 0.0, X0, e1, n0)
     n = 1
@@ -107,9 +109,8 @@ def _geodesic_curve(P, N, topo, handle, X0, n0, e1, w, reach, stretch, r, r_end,
     Xc = X0
     reached = 0.0
     while True:
-        na = vnormal_cached(P, N, topo, topo.face_vertices[exit_h], cache_ids, cache_normals)
-        nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[exit_h]], cache_ids,
-                            cache_normals)
+        na = vnormal_cached(P, N, topo, topo.face_vertices[exit_h], cache)
+        nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[exit_h]], cache)
         nY = tunit(tlerp(na, nb, tau))
         length += norm3(tsub(Y, Xc))
         # The frame and the direction of travel, turned together.
@@ -157,8 +158,7 @@ def _wrap(a):
 
 
 @kernel(parallel=True)
-def _geodesic_frames(P, N, topo, handle, a1, active, sector, chord, start, samples, count, stretch, tol, min_cos,
-                     min_frame_cos, search):
+def _geodesic_frames(P, N, topo, handle, a1, active, plan, curves, checks, search):
     """Each active vertex's frame from the two geodesics of the fan on either side of it.
 
     At the vertex's distance ``c`` from the handle the fan's curves stand on a closed
@@ -168,8 +168,12 @@ def _geodesic_frames(P, N, topo, handle, a1, active, sector, chord, start, sampl
     searched up to ``search`` curves either way for the two whose points bracket it, and
     the two frames (each turned into the vertex's tangent plane) are weighted by where
     it lies between those points.  ``ok`` is False where that fails, and where the
-    fan's own checks fail (:func:`meshslide.core.transport._fan_frames`).
+    fan's own checks fail (:func:`meshslide.core.transport._fan_frames`).  ``plan``,
+    ``curves``, ``checks``: as there.
     """
+    sector, chord = plan.sector, plan.chord
+    start, count, samples = curves
+    stretch, tol, min_cos, min_frame_cos = checks
     A = active.size
     K = count.size
     out = np.zeros((A, 3))
@@ -251,8 +255,8 @@ def geodesic_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, tol
     search = GEODESIC_SEARCH if search is None else search
     t = mesh.topology
     P = mesh.vertices
-    angles, sector, _, chord, reach, e = _fan_plan(P, N, t.arrays,
-                                                   handle, a1, active, spacing)
+    plan = FanPlan(*_fan_plan(P, N, t.arrays, handle, a1, active, spacing))
+    reach, e = plan.reach, plan.e
     # A vertex may lie a few curves from the sector its chord names: the curves round a
     # sector reach as far as its neighbours' vertices (a curve's cost is its length).
     K = reach.size
@@ -266,7 +270,7 @@ def geodesic_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, tol
     offsets = np.zeros(K + 1, np.int64)
     np.cumsum(room, out=offsets[1:])
     with fan_buffer(int(offsets[-1])) as samples:
-        start, count = _geodesic_walk(P, N, t.arrays, handle, a1, angles,
-                                      reach, stretch, offsets, samples, get_num_threads())
-        return _geodesic_frames(P, N, t.arrays, handle, a1, active, sector, chord, start, samples,
-                                count, stretch, tolerance * spacing * e, min_cos, min_frame_cos, search)
+        start, count = _geodesic_walk(P, N, t.arrays, handle, a1, plan.angles, reach, stretch, offsets, samples,
+                                      get_num_threads())
+        return _geodesic_frames(P, N, t.arrays, handle, a1, active, plan, FanCurves(start, count, samples),
+                                FanChecks(stretch, tolerance * spacing * e, min_cos, min_frame_cos), search)

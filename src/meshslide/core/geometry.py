@@ -10,6 +10,7 @@ builder (``charts``), the region-basis transport (``transport``) and the displac
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -118,31 +119,38 @@ def vnormal(P, N, topo, v):
 
 
 @kernel(nrt=False)
-def vnormal_cached(P, N, topo, v, cache_ids, cache_normals):
+def vnormal_cached(P, N, topo, v, cache):
     """:func:`vnormal`, keeping the normals it computes in a small direct-mapped cache
-    (``cache_ids`` (C,), -1 where empty, C a power of two; ``cache_normals`` (C, 3)) that
-    one thread owns; C = 0 keeps none.  Normal curves that stray beyond the filled normals
+    (a :class:`NormalsCache`: ``ids`` (C,), -1 where empty, C a power of two; ``normals``
+    (C, 3)) that one thread owns; C = 0 keeps none.  Normal curves that stray beyond the filled normals
     (into an eye socket) pass the same few vertices again and again, and computing their
     normals each time was half their cost on the ICT brow."""
-    C = cache_ids.size
+    C = cache.ids.size
     if C == 0 or not (N[v, 0] == 0.0 and N[v, 1] == 0.0 and N[v, 2] == 0.0):
         return vnormal(P, N, topo, v)
     slot = v & (C - 1)
-    if cache_ids[slot] == v:
-        return (cache_normals[slot, 0], cache_normals[slot, 1], cache_normals[slot, 2])
+    if cache.ids[slot] == v:
+        return (cache.normals[slot, 0], cache.normals[slot, 1], cache.normals[slot, 2])
     n = vertex_normal_at(P, topo, v)
-    cache_ids[slot] = v
-    cache_normals[slot, 0] = n[0]
-    cache_normals[slot, 1] = n[1]
-    cache_normals[slot, 2] = n[2]
+    cache.ids[slot] = v
+    cache.normals[slot, 0] = n[0]
+    cache.normals[slot, 1] = n[1]
+    cache.normals[slot, 2] = n[2]
     return n
+
+
+class NormalsCache(NamedTuple):
+    """A thread's cache of vertex normals computed on the spot (:func:`vnormal_cached`)."""
+
+    ids: np.ndarray  # (C,) int64: the vertex in each slot, -1 where empty
+    normals: np.ndarray  # (C, 3) float64
 
 
 @kernel
 def normals_cache():
-    """An empty cache for :func:`vnormal_cached`: ``(cache_ids, cache_normals)``, one a
+    """An empty cache for :func:`vnormal_cached`: ``(cache)``, one a
     worker of a walking kernel."""
-    return np.full(NORMALS_CACHE, -1, np.int64), np.empty((NORMALS_CACHE, 3))
+    return NormalsCache(np.full(NORMALS_CACHE, -1, np.int64), np.empty((NORMALS_CACHE, 3)))
 
 
 @kernel(nrt=False)
@@ -253,8 +261,7 @@ def min_rotate_t(v, n1, n2):
 
 
 @kernel(nrt=False)
-def normal_curve(P, N, topo, s, t, arc, f0, f1, nf, max_steps, max_length, cache_ids,
-                 cache_normals):
+def normal_curve(P, N, topo, s, t, arc, f0, f1, nf, max_steps, max_length, cache):
     """Walk the normal curve from vertex ``s`` to vertex ``t`` (§3.1, Figure 3).
 
     The curve is the mesh cut by the plane through ``P[s]`` spanned by the normal
@@ -275,7 +282,7 @@ def normal_curve(P, N, topo, s, t, arc, f0, f1, nf, max_steps, max_length, cache
     Where the plane leaves ``s`` forward into several faces (a fan that folds over in
     the tangent plane) every branch is walked and the shortest that arrives is kept.
 
-    ``cache_ids``, ``cache_normals``: the calling thread's cache of the normals computed
+    ``cache``: the calling thread's :class:`NormalsCache` of the normals computed
     on the spot (:func:`vnormal_cached`; empty arrays for none).
 
     Returns
@@ -286,7 +293,7 @@ def normal_curve(P, N, topo, s, t, arc, f0, f1, nf, max_steps, max_length, cache
         are those of the curve that arrived (unchanged if none did).
     """
     X0 = row(P, s)
-    n0 = vnormal_cached(P, N, topo, s, cache_ids, cache_normals)
+    n0 = vnormal_cached(P, N, topo, s, cache)
     d = tsub(row(P, t), X0)
     m = tcross(n0, d)
     Lm = norm3(m)
@@ -299,7 +306,7 @@ def normal_curve(P, N, topo, s, t, arc, f0, f1, nf, max_steps, max_length, cache
         f = topo.corner_face[topo.vertex_corners[k]]
         if face_has_vertex(topo.face_offsets, topo.face_vertices, f, t):
             L = norm3(d)
-            Nt = vnormal_cached(P, N, topo, t, cache_ids, cache_normals)
+            Nt = vnormal_cached(P, N, topo, t, cache)
             if arc:
                 L *= tarc_factor(n0, Nt, m, d)
             g0, g1 = _turn(f0, f1, nf, n0, Nt)
@@ -326,9 +333,9 @@ def normal_curve(P, N, topo, s, t, arc, f0, f1, nf, max_steps, max_length, cache
                 tau = sa / (sa - sb)
                 Y = tlerp(Pa, Pb, tau)
                 if dot3(tsub(Y, X0), w) > 0.0:
-                    L, status, g0, g1 = _walk_branch(P, N, topo, s, t, arc, f0, f1, nf, max_steps,
-                                                     min(max_length, best_len), X0, n0, m, w, e, Y, tau,
-                                                     cache_ids, cache_normals)
+                    L, status, g0, g1 = _walk_branch(P, N, topo, s, t, arc, (f0, f1, nf),
+                                                     (max_steps, min(max_length, best_len)), (X0, n0, m, w),
+                                                     (e, Y, tau), cache)
                     if status == WALK_OK and L < best_len:
                         best_len = L
                         b0 = g0
@@ -404,11 +411,16 @@ def _faces_reach(P, topo, t):
 
 
 @kernel(nrt=False)
-def _walk_branch(P, N, topo, s, t, arc, f0, f1, nf,
-                 max_steps, max_length, X0, n0, m, w, exit_h, X, tau_x, cache_ids, cache_normals):
-    """The rest of :func:`normal_curve` from its first crossing ``X`` of edge ``exit_h``."""
-    na = vnormal_cached(P, N, topo, topo.face_vertices[exit_h], cache_ids, cache_normals)
-    nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[exit_h]], cache_ids, cache_normals)
+def _walk_branch(P, N, topo, s, t, arc, carried, limits, plane, first, cache):
+    """The rest of :func:`normal_curve` from its first crossing ``X`` of edge ``exit_h``
+    (``first = (exit_h, X, tau_x)``), in the plane ``plane = (X0, n0, m, w)`` of the
+    curve, carrying ``carried = (f0, f1, nf)``, within ``limits = (max_steps, max_length)``."""
+    f0, f1, nf = carried
+    max_steps, max_length = limits
+    X0, n0, m, w = plane
+    exit_h, X, tau_x = first
+    na = vnormal_cached(P, N, topo, topo.face_vertices[exit_h], cache)
+    nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[exit_h]], cache)
     nX = tunit(tlerp(na, nb, tau_x))
     seg = norm3(tsub(X, X0))
     if arc:
@@ -430,7 +442,7 @@ def _walk_branch(P, N, topo, s, t, arc, f0, f1, nf,
             # on another branch of it.
             return length, WALK_LOST, f0, f1
         if has_t:
-            Nt = vnormal_cached(P, N, topo, t, cache_ids, cache_normals)
+            Nt = vnormal_cached(P, N, topo, t, cache)
             seg = norm3(tsub(row(P, t), X))
             if arc:
                 seg *= tarc_factor(nX, Nt, m, tsub(row(P, t), X))
@@ -439,8 +451,8 @@ def _walk_branch(P, N, topo, s, t, arc, f0, f1, nf,
             return length, WALK_OK, f0, f1
         if best < 0:
             return length, WALK_LOST, f0, f1
-        na = vnormal_cached(P, N, topo, topo.face_vertices[best], cache_ids, cache_normals)
-        nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[best]], cache_ids, cache_normals)
+        na = vnormal_cached(P, N, topo, topo.face_vertices[best], cache)
+        nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[best]], cache)
         n_new = tunit(tlerp(na, nb, best_tau))
         step_v = tsub(bestY, X)
         seg = norm3(step_v)

@@ -28,8 +28,8 @@ from ..errors import SlideError, first_ids
 from ..mesh import Mesh
 from ..mesh.connectivity import PerRegion
 from ..mesh.normals import local_normals, rows_without_normal
-from .charts import CHARTS, build_ring_charts, in_chart, ring_layout, toward
-from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, locate_targets, vertex_displacements
+from .charts import CHARTS, ChartStore, build_ring_charts, grown_charts, in_chart, ring_layout, toward
+from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, LocateRules, locate_targets, vertex_displacements
 from .falloff import Falloff
 from .geometry import tangent_basis
 from .region import REGIONS, check_handle, support_region
@@ -402,6 +402,7 @@ class DeformationSpace:
         self.chart_offsets, self.chart_vertex, self._ring_offsets, self._ring_slots = _ring_layout(t, self.active)
         self.basis, self.chart_uv, self.chart_ok = build_ring_charts(
             P, N, FN, t.arrays, self.active, self._mode, self.chart_offsets, self.chart_vertex)
+        self._charts = self._chart_store()
         self.region_bases = np.zeros((H, 2, 3))
         carried = []
         for k, (v, act, f) in enumerate(regions):
@@ -432,8 +433,7 @@ class DeformationSpace:
         # for the next drag: up to GROWN_KEPT vertices a chart.  Only the first
         # ``count[i]`` entries of row i are ever read, so the rest is left unwritten
         # (at 77k active vertices, filling it was 31 MB written a stroke).
-        self._grown = (np.empty((A, GROWN_KEPT), np.int64), np.empty((A, GROWN_KEPT, 2)),
-                       np.empty((A, GROWN_KEPT), np.bool_), np.zeros(A, np.int64))
+        self._grown = grown_charts(A, GROWN_KEPT)
         self._grow_lock = threading.Lock()  # displace from several threads at once: one at a time
         for a in (self.active, self.falloffs, self.frame_sets, self.region_bases):
             a.setflags(write=False)
@@ -451,6 +451,16 @@ class DeformationSpace:
     def __setstate__(self, state):
         self.__dict__.update(state)
         self._grow_lock = threading.Lock()
+        if "_charts" in state:
+            self._charts = self._chart_store()  # unpickled arrays are writable: read-only again
+
+    def _chart_store(self) -> ChartStore:
+        """The charts as the locate reads them, every array read-only (one specialization)."""
+        for a in (self.chart_offsets, self.chart_vertex, self.chart_uv, self._ring_offsets, self._ring_slots,
+                  self.basis):
+            a.setflags(write=False)
+        return ChartStore(self.chart_offsets, self.chart_vertex, self.chart_uv, self._ring_offsets,
+                          self._ring_slots, self.basis)
 
     # ------------------------------------------------------------------ single-handle views
     @property
@@ -600,8 +610,7 @@ class DeformationSpace:
         t = m.topology
         # A normal curve a vertex and handle (about 2 us), one parallel loop a handle.
         with threads_for(self.active.size * len(self.handles), 2e-6, len(self.handles)):
-            out = [toward(m.vertices, self._N, t.arrays, self.active, self.basis, h,
-                          self._mode) for h in self.handles]
+            out = [toward(m.vertices, self._N, t.arrays, self.active, self.basis, h, self._mode) for h in self.handles]
         return tuple(np.stack([o[k] for o in out]) for k in range(3))
 
     def _locate(self, targets, dp) -> SlideResult:
@@ -614,10 +623,9 @@ class DeformationSpace:
 
     def _locate_kernel(self, m, tp, targets, n_threads):
         return locate_targets(
-            m.vertices, self._N, self._FN, tp.arrays, self._max_face, self.active,
-            self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self._ring_offsets, self._ring_slots,
-            np.ascontiguousarray(targets),
-            self._mode, MAX_WALK_FACES, self.boundary == "slide", *self._grown, n_threads)
+            m.vertices, self._N, self._FN, tp.arrays, self._max_face, self.active, self._charts,
+            np.ascontiguousarray(targets), LocateRules(self._mode, MAX_WALK_FACES, self.boundary == "slide"),
+            self._grown, n_threads)
 
 
 def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, *, steps="auto",

@@ -133,9 +133,12 @@ def _unfold(P, face_offsets, face_vertices, g, entry, cx, cy, ax, ay, bx, by):
 
 
 @kernel(nrt=False)
-def _step(P, N, topo, f, u0, v0, X, n, tx, ty, b1, b2, mode, max_faces, cx, cy, w):
+def _step(P, N, topo, f, u0, v0, here, tx, ty, mode, max_faces, scratch):
     """Locate the chart point ``(tx, ty)`` of the point ``X`` (at ``(u0, v0)`` on face
-    ``f``, normal ``n``): ``(face, u, v, status, faces crossed)``."""
+    ``f``, normal ``n``, tangent basis ``b1, b2``: ``here = (X, n, b1, b2)``), with the
+    ``scratch = (cx, cy, w)`` of a face's corners: ``(face, u, v, status, faces crossed)``."""
+    X, n, b1, b2 = here
+    cx, cy, w = scratch
     s = topo.face_offsets[f]
     nc = topo.face_offsets[f + 1] - s
     for j in range(nc):
@@ -218,8 +221,7 @@ def trace_steps(P, N, topo, max_face_size, face, coords, normal, remaining, part
             b1, b2 = tangent_basis(n, P[face_vertices[s + 1]] - P[face_vertices[s]])
             tx = dot3(step, b1)
             ty = dot3(step, b2)
-            f1, u1, v1, st, nf = _step(P, N, topo, f, u, v, X, n, tx, ty, b1, b2, mode,
-                                       max_faces, cx, cy, w)
+            f1, u1, v1, st, nf = _step(P, N, topo, f, u, v, (X, n, b1, b2), tx, ty, mode, max_faces, (cx, cy, w))
             if st == STATUS_STUCK:
                 # X lies on an edge or a corner of its face and the step points away from
                 # it: start again from each face round the face's corners that X lies on.
@@ -234,8 +236,8 @@ def trace_steps(P, N, topo, max_face_size, face, coords, normal, remaining, part
                         ug, vg, e2 = closest_on_face(P, face_offsets, face_vertices, g, X[0], X[1], X[2])
                         if e2 > scale2 + 1e-24 * dot3(X, X):
                             continue
-                        f1, u1, v1, st, nf = _step(P, N, topo, g, ug, vg, X,
-                                                   n, tx, ty, b1, b2, mode, max_faces, cx, cy, w)
+                        f1, u1, v1, st, nf = _step(P, N, topo, g, ug, vg, (X, n, b1, b2), tx, ty, mode, max_faces,
+                                                   (cx, cy, w))
                         if st != STATUS_STUCK:
                             break
                     if st != STATUS_STUCK:

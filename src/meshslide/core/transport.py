@@ -61,6 +61,7 @@ import heapq
 import math
 import threading
 from contextlib import contextmanager
+from typing import NamedTuple
 
 import numpy as np
 
@@ -108,6 +109,35 @@ FAN_ROOM = 4.0
 FAN_OFFSET = 0.5 * (math.sqrt(5.0) - 1.0)  # see _fan_plan
 
 
+class FanPlan(NamedTuple):
+    """The fan of curves that serves a region, and where each active vertex sits in it
+    (what :func:`_fan_plan` returns, see there)."""
+
+    angles: np.ndarray  # (K,) float64
+    sector: np.ndarray  # (A,) int64
+    alpha: np.ndarray  # (A,) float64
+    chord: np.ndarray  # (A,) float64
+    reach: np.ndarray  # (K,) float64
+    e: float
+
+
+class FanCurves(NamedTuple):
+    """The fan's walked curves: curve ``k`` kept ``count[k]`` rows of ``samples`` from ``start[k]``."""
+
+    start: np.ndarray  # (K,) int64
+    count: np.ndarray  # (K,) int64
+    samples: np.ndarray  # (rows, FAN_COLUMNS) float64
+
+
+class FanChecks(NamedTuple):
+    """When a vertex may take the fan's frame (see :func:`_fan_frames`)."""
+
+    stretch: float
+    tol: float
+    min_cos: float
+    min_frame_cos: float
+
+
 @kernel
 def _orthonormal_frame(n, a1):
     """Project ``a1`` into the plane of ``n``, normalise, and complete with ``a2 = n × a1``."""
@@ -142,7 +172,7 @@ def _normal_curve_frames(P, N, topo, handle, a1, active, max_steps, stretch, n_t
     # curves compute beyond the filled ones (neighbouring vertices' curves stray alike).
     n_workers, n_slices = worker_slices(A, n_threads)
     for worker in prange(n_workers):
-        cache_ids, cache_normals = normals_cache()
+        cache = normals_cache()
         for sl in range(worker, n_slices, n_workers):
             lo, hi = slice_bounds(sl, A, n_slices)
             for i in range(lo, hi):
@@ -155,7 +185,7 @@ def _normal_curve_frames(P, N, topo, handle, a1, active, max_steps, stretch, n_t
                 # reference counting in every helper it passed through.
                 chord = norm3(tsub(row(P, p), Xh))
                 L, status, g, _ = normal_curve(P, N, topo, handle, p, False, t1,
-                                               t1, 1, max_steps, stretch * chord, cache_ids, cache_normals)
+                                               t1, 1, max_steps, stretch * chord, cache)
                 n = row(N, p)
                 if status != WALK_OK:
                     # Second chance: the normal curve of p towards the handle.  Rotations are
@@ -166,8 +196,7 @@ def _normal_curve_frames(P, N, topo, handle, a1, active, max_steps, stretch, n_t
                         continue
                     c2 = tcross(n, c1)
                     L, status, e1, e2 = normal_curve(P, N, topo, p, handle,
-                                                     False, c1, c2, 2, max_steps, stretch * chord, cache_ids,
-                                                     cache_normals)
+                                                     False, c1, c2, 2, max_steps, stretch * chord, cache)
                     if status != WALK_OK:
                         continue
                     g = tadd(tscale(dot3(t1, e1), c1), tscale(dot3(t1, e2), c2))
@@ -209,7 +238,8 @@ def _fan_plan(P, N, topo, handle, a1, active, spacing):
     ``reach[k]``; ``e`` is the mean length of the handle's edges.
     """
     (face_offsets, face_vertices, corner_face, next_corner, vertex_offsets, vertex_corners) = (
-        topo.face_offsets, topo.face_vertices, topo.corner_face, topo.next_corner, topo.vertex_offsets, topo.vertex_corners)
+        topo.face_offsets, topo.face_vertices, topo.corner_face,
+        topo.next_corner, topo.vertex_offsets, topo.vertex_corners)
     A = active.size
     two_pi = 2.0 * math.pi
     X0, _, e1, e2 = _handle_frame(P, N, topo, handle, a1)
@@ -332,15 +362,15 @@ def _fan_walk(P, N, topo, handle, a1, angles, reach, stretch, offsets, samples, 
     # of consecutive curves.
     n_workers, n_slices = worker_slices(K, n_threads)
     for worker in prange(n_workers):
-        cache_ids, cache_normals = normals_cache()
+        cache = normals_cache()
         for sl in range(worker, n_slices, n_workers):
             k0, k1 = slice_bounds(sl, K, n_slices)
             r = offsets[k0]
             for k in range(k0, k1):
                 w = tadd(tscale(math.cos(angles[k]), e1), tscale(math.sin(angles[k]), e2))
                 start[k] = r
-                count[k] = _fan_curve(P, N, topo, handle, X0, n0, e1, w, reach[k], stretch,
-                                      r, r + offsets[k + 1] - offsets[k], samples, cache_ids, cache_normals)
+                count[k] = _fan_curve(P, N, topo, handle, (X0, n0, e1), w, reach[k], stretch,
+                                      (r, r + offsets[k + 1] - offsets[k]), samples, cache)
                 r += count[k]
     return start, count
 
@@ -380,9 +410,12 @@ def first_crossing(P, topo, handle, X0, m, w):
 
 
 @kernel(nrt=False)
-def _fan_curve(P, N, topo, handle, X0, n0, e1, w, reach, stretch, r, r_end, samples, cache_ids, cache_normals):
-    """One curve of :func:`_fan_walk`, in the direction ``w``, kept in rows ``r`` to
-    ``r_end`` of ``samples``: how many rows it kept."""
+def _fan_curve(P, N, topo, handle, origin, w, reach, stretch, rows, samples, cache):
+    """One curve of :func:`_fan_walk` from the handle's ``origin = (X0, n0, e1)`` (point,
+    normal, first frame vector), in the direction ``w``, kept in rows ``rows = (r, r_end)``
+    of ``samples``: how many rows it kept."""
+    X0, n0, e1 = origin
+    r, r_end = rows
     m = tunit(tcross(n0, w))
     _keep(samples, r, 0.0, 0.0, 0.0, X0, e1, n0)
     n = 1
@@ -399,9 +432,8 @@ def _fan_curve(P, N, topo, handle, X0, n0, e1, w, reach, stretch, r, r_end, samp
     u = w
     budget = stretch * reach
     while True:
-        na = vnormal_cached(P, N, topo, topo.face_vertices[exit_h], cache_ids, cache_normals)
-        nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[exit_h]], cache_ids,
-                            cache_normals)
+        na = vnormal_cached(P, N, topo, topo.face_vertices[exit_h], cache)
+        nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[exit_h]], cache)
         nY = tunit(tlerp(na, nb, tau))
         step_v = tsub(Y, Xc)
         seg = norm3(step_v)
@@ -464,8 +496,7 @@ def _fan_at(samples, start, n, c, nv):
 
 
 @kernel(parallel=True)
-def _fan_frames(P, N, topo, handle, a1, active, sector, alpha, chord, start, samples, count, stretch, tol,
-                min_cos, min_frame_cos):
+def _fan_frames(P, N, topo, handle, a1, active, plan, curves, checks):
     """Each active vertex's frame from the two curves of the fan on either side of it:
     each curve's frame at the vertex's distance from the handle turned into the vertex's
     tangent plane, the two weighted by the vertex's angle between them.  ``ok`` is False
@@ -474,7 +505,11 @@ def _fan_frames(P, N, topo, handle, a1, active, sector, alpha, chord, start, sam
     its normal's cosine to the vertex's below ``min_cos`` (the curves either side of it
     went different ways, round a fold or a fin, or pass over another sheet of the
     surface: an eyelid over the eyeball, the other side of an ear), or the two frames'
-    cosine is below ``min_frame_cos`` (the fan does not resolve the frame's turning)."""
+    cosine is below ``min_frame_cos`` (the fan does not resolve the frame's turning).
+    ``plan``: a :class:`FanPlan`; ``curves``: a :class:`FanCurves`; ``checks``: a :class:`FanChecks`."""
+    sector, alpha, chord = plan.sector, plan.alpha, plan.chord
+    start, count, samples = curves
+    stretch, tol, min_cos, min_frame_cos = checks
     A = active.size
     K = count.size
     out = np.zeros((A, 3))
@@ -529,16 +564,17 @@ def fan_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, toleranc
     min_frame_cos = FAN_FRAME_COS if min_frame_cos is None else min_frame_cos
     t = mesh.topology
     P = mesh.vertices
-    angles, sector, alpha, chord, reach, e = _fan_plan(P, N, t.arrays, handle, a1, active, spacing)
+    plan = FanPlan(*_fan_plan(P, N, t.arrays, handle, a1, active, spacing))
+    reach, e = plan.reach, plan.e
     # A curve out of room stops there; the vertices beyond walk their own curves.
     room = np.ceil(FAN_ROOM * reach / e).astype(np.int64) + 8 if e > 0.0 else np.full(reach.size, 8, np.int64)
     offsets = np.zeros(reach.size + 1, np.int64)
     np.cumsum(room, out=offsets[1:])
     with fan_buffer(int(offsets[-1])) as samples:
-        start, count = _fan_walk(P, N, t.arrays, handle, a1, angles, reach,
-                                 stretch, offsets, samples, get_num_threads())
-        return _fan_frames(P, N, t.arrays, handle, a1, active, sector, alpha, chord, start,
-                           samples, count, stretch, tolerance * spacing * e, min_cos, min_frame_cos)
+        start, count = _fan_walk(P, N, t.arrays, handle, a1, plan.angles, reach, stretch, offsets, samples,
+                                 get_num_threads())
+        return _fan_frames(P, N, t.arrays, handle, a1, active, plan, FanCurves(start, count, samples),
+                           FanChecks(stretch, tolerance * spacing * e, min_cos, min_frame_cos))
 
 
 @contextmanager
@@ -572,8 +608,7 @@ def _position(sorted_ids, v):
 
 
 @kernel
-def _settle_upwind(P, N, topo,
-                   handle, a1, active, frames, ok):
+def _settle_upwind(P, N, topo, handle, a1, active, frames, ok):
     """Give a frame to every active vertex whose normal curve failed (see module notes).
 
     ``active`` is sorted, and a neighbour's place in it found by bisection (an index of
@@ -618,8 +653,7 @@ def _settle_upwind(P, N, topo,
 
 
 @kernel
-def _paper_frames(P, N, topo,
-                  handle, a1, a2, active, local):
+def _paper_frames(P, N, topo, handle, a1, a2, active, local):
     """§3.2 as written: breadth-first propagation with averaged projections (equation 4)."""
     (face_vertices, next_corner, prev_corner, vertex_offsets, vertex_corners) = (
         topo.face_vertices, topo.next_corner, topo.prev_corner, topo.vertex_offsets, topo.vertex_corners)
@@ -832,8 +866,7 @@ def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096,
         f0, ok0, L0 = _normal_curve_frames(P, N, t.arrays,
                                            handle, a1, active[near], max_steps, stretch, get_num_threads())
         seed = near[ok0]
-        frames, ok, _ = _upwind_frames(P, N, t.arrays,
-                                       handle, a1, active, local, seed, f0[ok0], L0[ok0])
+        frames, ok, _ = _upwind_frames(P, N, t.arrays, handle, a1, active, local, seed, f0[ok0], L0[ok0])
         settled = ~ok
         if settled.any():
             # Not reached over the region: the normal curve if it gets there, else the handle's frame.

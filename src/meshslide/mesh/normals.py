@@ -114,8 +114,7 @@ def _vertex_normals(P, topo, face_normals):
     V = vertex_offsets.size - 1
     out = np.zeros((V, 3))
     for v in prange(V):
-        out[v, 0], out[v, 1], out[v, 2] = _fan_normal(P, topo, face_normals,
-                                                      v, False)
+        out[v, 0], out[v, 1], out[v, 2] = _fan_normal(P, topo, face_normals, v, False)
     return out
 
 
