@@ -256,7 +256,7 @@ def test_engine_finds_the_quad_preimage_inside_the_square():
     The first quad is the chart of face 165 around vertex 182 of spot_control_mesh.obj (tests/data)
     (handle 0, see ``compare("spot", ...)``).
     """
-    locate_in_face = pytest.importorskip("meshslide.core.displace").locate_in_face
+    locate_in_face = pytest.importorskip("meshslide.core.locate").locate_in_face
     cases = [(np.array([[-0.02366423346389512, 0.07595122818276973], [0.0, 0.0],
                         [0.25428754692729716, 0.01049704603925757], [0.32014530507978073, -0.05553697470295553]]),
               np.array([0.00663281585506397, 0.00455184605009022]))]
@@ -282,7 +282,7 @@ def test_bounding_box_never_turns_away_a_point_the_face_holds():
     the box turns away must be one the face does not hold, on triangles, quads (convex,
     concave, bow ties, nearly degenerate) and n-gons, for targets inside, on the rim and
     just outside, where the face coordinates' tolerance decides."""
-    D = pytest.importorskip("meshslide.core.displace")
+    D = pytest.importorskip("meshslide.core.locate")
     rng = np.random.default_rng(11)
     checked = held = 0
     for trial in range(3000):

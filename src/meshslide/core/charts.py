@@ -31,9 +31,9 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import kernel, prange
-from .geometry import (WALK_OK, NormalsCache, dot3, norm3, normal_curve, row, tangent_basis_t, tarc_factor, tcross,
-                       tscale, tsub,
-                       vnormal)
+from .geometry import dot3, norm3, row, tangent_basis_t, tcross, tscale, tsub
+from ..mesh.normals import NormalsCache, vnormal
+from .normal_curve import WALK_OK, normal_curve, tarc_factor
 
 CHART_PAPER = 0
 CHART_GEODESIC = 1
@@ -171,36 +171,53 @@ def chart_point(P, N, topo, p, q, b1, b2, mode, in_ring, cache):
 
     ``ok`` is False where the normal curve did not reach ``q`` (an open boundary or a
     fold in between); the chord, arc-corrected in the geodesic mode, stands in for its
-    length then.  ``in_ring`` says that ``q`` is a corner of a face round ``p``: the
-    normal curve is then the chord itself, and the walk that would find that out is
-    skipped (it was half the cost of a ring chart).  ``cache_ids``, ``cache_normals``: the
-    calling thread's cache of normals computed on the spot (see ``normal_curve``).
+    length then (:func:`place_point`).  ``in_ring`` says that ``q`` is a corner of a face
+    round ``p``: the normal curve is then the chord itself, and the walk that would find
+    that out is skipped.  ``cache``: the calling thread's
+    :class:`~meshslide.mesh.normals.NormalsCache` (see ``normal_curve``).
     """
     if q == p:
         return 0.0, 0.0, True
     n = vnormal(P, N, topo, p)
-    Nq = vnormal(P, N, topo, q)
-    d = tsub(row(P, q), row(P, p))
-    dirv = chart_direction(n, Nq, d, mode)
-    chord = norm3(d)
-    m = tcross(n, d)
-    Lm = norm3(m)
     if in_ring:
-        # As normal_curve would: a degenerate plane fails, a face round p is the chord.
-        ok = not (Lm <= 1e-14 * chord or norm3(n) == 0.0)
-        L = chord
-    else:
-        L, status, _, _ = normal_curve(P, N, topo, p, q, mode == CHART_GEODESIC, d, d, 0,
-                                       MAX_CURVE_STEPS, MAX_CURVE_STRETCH * chord, cache)
-        ok = status == WALK_OK
-        if not ok:
-            L = chord
-    if mode == CHART_GEODESIC and (in_ring or not ok) and Lm > 0.0:
-        L *= tarc_factor(n, Nq, tscale(1.0 / Lm, m), d)
+        x, y, placed, plane = place_point(P, N, topo, row(P, p), n, q, b1, b2, mode)
+        return x, y, plane and placed
+    d = tsub(row(P, q), row(P, p))
+    L, status, _, _ = normal_curve(P, N, topo, p, q, mode == CHART_GEODESIC, d, d, 0, MAX_CURVE_STEPS,
+                                   MAX_CURVE_STRETCH * norm3(d), cache)
+    if status != WALK_OK:
+        x, y, _, _ = place_point(P, N, topo, row(P, p), n, q, b1, b2, mode)
+        return x, y, False
+    return chart_coords(chart_direction(n, vnormal(P, N, topo, q), d, mode), L, b1, b2)
+
+
+@kernel(nrt=False)
+def chart_coords(dirv, L, b1, b2):
+    """``(x, y, placed)``: the chart point at length ``L`` in the tangent direction ``dirv``
+    (basis ``b1, b2``); ``(0, 0, False)`` for a zero direction."""
     Ld = norm3(dirv)
     if Ld == 0.0:
         return 0.0, 0.0, False
-    return L * dot3(dirv, b1) / Ld, L * dot3(dirv, b2) / Ld, ok
+    return L * dot3(dirv, b1) / Ld, L * dot3(dirv, b2) / Ld, True
+
+
+@kernel(nrt=False)
+def place_point(P, N, topo, X, n, q, b1, b2, mode):
+    """Vertex ``q`` placed in the chart of the point ``X`` with unit normal ``n`` (3-tuples)
+    as a 1-ring vertex is placed: the chord, lengthened to the arc its end normals bound
+    in the geodesic mode, in the direction of :func:`chart_direction`.  Returns ``(x, y,
+    placed, plane)``: ``placed`` False for a zero direction, ``plane`` False where the
+    plane of ``n`` and the chord is degenerate (as :func:`normal_curve` fails there)."""
+    Nq = vnormal(P, N, topo, q)
+    d = (P[q, 0] - X[0], P[q, 1] - X[1], P[q, 2] - X[2])
+    L = norm3(d)
+    m = tcross(n, d)
+    Lm = norm3(m)
+    plane = not (Lm <= 1e-14 * L or norm3(n) == 0.0)
+    if mode == CHART_GEODESIC and Lm > 0.0:
+        L *= tarc_factor(n, Nq, tscale(1.0 / Lm, m), d)
+    x, y, placed = chart_coords(chart_direction(n, Nq, d, mode), L, b1, b2)
+    return x, y, placed, plane
 
 
 @kernel(parallel=True)

@@ -27,13 +27,15 @@ import numpy as np
 from .._jit import kernel, prange, slice_bounds, worker_slices
 from ..mesh.evaluate import point_on_face
 from .charts import CREASE_COS, chart_point
-from .geometry import NormalsCache, barycentric, cross2, dot3, fnormal, inverse_bilinear, normals_cache
+from .geometry import cross2, dot3
+from ..mesh.normals import NormalsCache, fnormal, normals_cache
+from .locate import _near_face, exit_edge, locate_in_face
+from .unfold import unfold_corner
 
 STATUS_OK = 0
 STATUS_BOUNDARY = 1
 STATUS_STALLED = 2
 
-EPS = 1e-10  # tolerance on face coordinates for "inside"
 GROW_CAPACITY = 256  # chart vertices a single walk remembers beyond the 1-ring
 
 
@@ -94,185 +96,12 @@ def corner_coords(n, j):
 
 
 @kernel(nrt=False)
-def locate_in_face(n, cx, cy, tx, ty, clamp):
-    """Face coordinates ``(u, v, inside)`` of the chart point ``(tx, ty)`` in a projected face.
-
-    With ``clamp`` the coordinates are forced into the face even when the point is outside
-    (used where a walk stops on an edge or gives up).  Without, a point far outside the
-    face's bounding box (:func:`_beyond_box`) is ``(0, 0, False)`` at once: the coordinates
-    of a point outside are not read.
-    """
-    if not clamp and _beyond_box(n, cx, cy, tx, ty):
-        return 0.0, 0.0, False
-    if n == 3:
-        u, v = barycentric(tx, ty, cx[0], cy[0], cx[1], cy[1], cx[2], cy[2])
-        if not (u == u and v == v):
-            return 0.0, 0.0, False
-        inside = u >= -EPS and v >= -EPS and u + v <= 1.0 + EPS
-        if inside or clamp:
-            u = min(max(u, 0.0), 1.0)
-            v = min(max(v, 0.0), 1.0)
-            if u + v > 1.0:
-                s = u + v
-                u /= s
-                v /= s
-        return u, v, inside
-    if n == 4:
-        u, v = inverse_bilinear(tx, ty, cx[0], cy[0], cx[1], cy[1], cx[2], cy[2], cx[3], cy[3])
-        if not (u == u and v == v):
-            if clamp:
-                # Degenerate chart quad: fall back to its two triangles (c0 c1 c2), (c0 c2 c3).
-                a, b = barycentric(tx, ty, cx[0], cy[0], cx[1], cy[1], cx[2], cy[2])
-                if a == a:
-                    return min(max(a + b, 0.0), 1.0), min(max(b, 0.0), 1.0), False
-                return 0.5, 0.5, False
-            return 0.0, 0.0, False
-        inside = u >= -EPS and u <= 1.0 + EPS and v >= -EPS and v <= 1.0 + EPS
-        if inside or clamp:
-            u = min(max(u, 0.0), 1.0)
-            v = min(max(v, 0.0), 1.0)
-        return u, v, inside
-    mx = 0.0
-    my = 0.0
-    for k in range(n):
-        mx += cx[k]
-        my += cy[k]
-    mx /= n
-    my /= n
-    best_i = 0
-    best_a = 0.0
-    best_b = 0.0
-    best_out = np.inf
-    for i in range(n):
-        j = (i + 1) % n
-        a, b = barycentric(tx, ty, cx[i], cy[i], cx[j], cy[j], mx, my)
-        if not (a == a and b == b):
-            continue
-        c = 1.0 - a - b
-        out = max(max(-a, -b), max(-c, 0.0))
-        if out < best_out:
-            best_out = out
-            best_i = i
-            best_a = a
-            best_b = b
-    inside = best_out <= EPS
-    if inside or clamp:
-        a = min(max(best_a, 0.0), 1.0)
-        b = min(max(best_b, 0.0), 1.0)
-        if a + b > 1.0:
-            s = a + b
-            a /= s
-            b /= s
-        # Point = (1-a-b) c_i + a c_{i+1} + b m  ->  u = i + a / (1-b), v = b.
-        w = 1.0 - b
-        t = a / w if w > 0.0 else 0.0
-        return best_i + min(max(t, 0.0), 1.0), b, inside
-    return 0.0, 0.0, False
-
-
-@kernel(nrt=False)
-def unfold_corner(P, a, e3, L3, q, ax, ay, ex, ey, L2):
-    """Chart coordinates of vertex ``q`` of a face laid flat across its edge from vertex
-    ``a`` (3D edge vector ``e3``, length ``L3``; in the chart from ``(ax, ay)`` along
-    ``(ex, ey)``, length ``L2``): ``q`` keeps its 3D distances along and off the edge,
-    scaled to the chart's edge length, on the left of the edge as the face's interior is."""
-    w = (P[q, 0] - P[a, 0], P[q, 1] - P[a, 1], P[q, 2] - P[a, 2])
-    x = (w[0] * e3[0] + w[1] * e3[1] + w[2] * e3[2]) / L3
-    r0 = w[0] - x * e3[0] / L3
-    r1 = w[1] - x * e3[1] / L3
-    r2 = w[2] - x * e3[2] / L3
-    y = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-    k = L2 / L3
-    return ax + k * (x * ex - y * ey) / L2, ay + k * (x * ey + y * ex) / L2
-
-
-@kernel(nrt=False)
-def exit_edge(n, s, entry, t_entry, cx, cy, tx, ty):
-    """The halfedge of the projected face (corners ``cx, cy``, first corner ``s``) by which
-    the segment from the chart origin to ``(tx, ty)`` leaves it first beyond the entry
-    halfedge ``entry`` (at segment parameter ``t_entry``; -1 at the start), and that
-    parameter: ``(halfedge, t)``, ``(-1, inf)`` where it crosses none."""
-    best_e = -1
-    best_t = np.inf
-    for j in range(n):
-        e = s + j
-        if e == entry:
-            continue
-        j2 = (j + 1) % n
-        sa = cross2(tx, ty, cx[j], cy[j])
-        sb = cross2(tx, ty, cx[j2], cy[j2])
-        if (sa >= 0.0) == (sb >= 0.0):
-            continue
-        tau = sa / (sa - sb)
-        X = cx[j] + tau * (cx[j2] - cx[j])
-        Y = cy[j] + tau * (cy[j2] - cy[j])
-        t = (X * tx + Y * ty) / (tx * tx + ty * ty)
-        if t > t_entry - 1e-12 * (entry >= 0) and t < best_t and not (entry < 0 and t <= 0.0):
-            best_e = e
-            best_t = t
-    return best_e, best_t
-
-
-@kernel(nrt=False)
 def _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty):
     """Locate ``(tx, ty)`` in the ring face whose corners' chart slots start at ``r``."""
     for j in range(n):
         cx[j] = chart_uv[ring_slots[r + j], 0]
         cy[j] = chart_uv[ring_slots[r + j], 1]
     return locate_in_face(n, cx, cy, tx, ty, False)
-
-
-@kernel(nrt=False)
-def _beyond_box(n, cx, cy, tx, ty):
-    """Whether the chart point is so far outside the projected face's bounding box that
-    the face's own map cannot find it inside: by more than 1e-6 of the box's size.
-    Face coordinates within ``EPS`` of the face put a point within about ``10 EPS`` of the
-    box's size of the box, and a solver's answer further off fails its residual check, so
-    the answer is the same.  Most faces tried are the wrong ones (the ring's other faces,
-    the faces a walk crosses), and the box is a few comparisons where a quad's inverse
-    bilinear map is a square root and Newton steps (on triangles it saves nothing
-    measurable).  A face with a NaN corner holds nothing, turned away or not."""
-    x0 = cx[0]
-    x1 = cx[0]
-    y0 = cy[0]
-    y1 = cy[0]
-    for j in range(1, n):
-        x0 = min(x0, cx[j])
-        x1 = max(x1, cx[j])
-        y0 = min(y0, cy[j])
-        y1 = max(y1, cy[j])
-    m = 1e-6 * ((x1 - x0) + (y1 - y0))
-    return tx < x0 - m or tx > x1 + m or ty < y0 - m or ty > y1 + m
-
-
-@kernel(nrt=False)
-def _near_face(n, cx, cy, tx, ty):
-    """Whether the chart point lies within 1e-6 of the face's size of the projected face's
-    polygon (even-odd rule, so concave chart faces count right)."""
-    inside = False
-    size = 0.0
-    for j in range(n):
-        k = (j + 1) % n
-        size = max(size, abs(cx[k] - cx[j]) + abs(cy[k] - cy[j]))
-        if (cy[j] > ty) != (cy[k] > ty):
-            x = cx[j] + (ty - cy[j]) * (cx[k] - cx[j]) / (cy[k] - cy[j])
-            if x > tx:
-                inside = not inside
-    if inside:
-        return True
-    # On the rim: distance to the nearest edge.
-    tol = 1e-6 * size
-    for j in range(n):
-        k = (j + 1) % n
-        ex = cx[k] - cx[j]
-        ey = cy[k] - cy[j]
-        L2 = ex * ex + ey * ey
-        t = 0.0 if L2 == 0.0 else min(max(((tx - cx[j]) * ex + (ty - cy[j]) * ey) / L2, 0.0), 1.0)
-        dx = cx[j] + t * ex - tx
-        dy = cy[j] + t * ey - ty
-        if dx * dx + dy * dy <= tol * tol:
-            return True
-    return False
 
 
 @kernel(nrt=False)

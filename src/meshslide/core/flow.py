@@ -46,13 +46,13 @@ from typing import Sequence
 import numpy as np
 
 from ..mesh import Mesh
-from ..mesh.evaluate import corner_weights
+from ..mesh.evaluate import corner_weights, face_weights
 from .._jit import kernel, threads_for
 from .charts import CHARTS
 from .falloff import falloff_slope
 from .space import MAX_WALK_FACES, STATUS_OK, DeformationSpace, Handle, SlideResult
 from .strokes import AUTO_STEP_EDGES, _state_after, _take_back, home_locations, reproject
-from .trace import _corner_weights, trace_steps
+from .trace import trace_steps
 
 __all__ = ["flow", "weights_field", "flow_steps", "turned_corners", "STEP_SLOPE", "MAX_FLOW_STEPS", "GUARD_HALVINGS",
            "KEEP_CORNER_AREA"]
@@ -129,7 +129,7 @@ def _orientations(P, N, face_offsets, face_vertices, next_corner, prev_corner, v
             g = vface[v]
             gs = face_offsets[g]
             gn = face_offsets[g + 1] - gs
-            _corner_weights(gn, vcoords[v, 0], vcoords[v, 1], w)
+            face_weights(gn, vcoords[v, 0], vcoords[v, 1], w)
             for k in range(gn):
                 u = face_vertices[gs + k]
                 nx += w[k] * N[u, 0]

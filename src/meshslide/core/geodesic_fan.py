@@ -44,12 +44,11 @@ import math
 
 import numpy as np
 
-from .._jit import get_num_threads, kernel, prange, slice_bounds, worker_slices
-from .geometry import _turn, cross_face, dot3, norm3, normals_cache, row, tadd, tcross, tlerp, tscale, tsub, \
-    tunit, vnormal, vnormal_cached
-from .transport import (FAN_FRAME_COS, FAN_NORMAL_COS, FAN_ROOM, FAN_SPACING, FAN_TOLERANCE, TRANSPORT_STRETCH,
-                        FanChecks, FanCurves, FanPlan,
-                        _fan_at, _fan_plan, _handle_frame, _keep, _unit_in_plane, fan_buffer, first_crossing)
+from .._jit import get_num_threads, kernel, prange
+from .geometry import dot3, norm3, row, tlerp, tsub
+from .fan import (FAN_FRAME_COS, FAN_NORMAL_COS, FAN_ROOM, FAN_SPACING, FAN_TOLERANCE, FanChecks, FanCurves, FanPlan,
+                  TRANSPORT_STRETCH, fan_at, fan_buffer, handle_frame, plan_fan, unit_in_plane, walk_fan)
+from ..mesh.normals import vnormal
 
 # How many of the fan's curves a vertex's place may lie from the sector its chord's
 # direction names (a geodesic and the normal section in the same direction part).  With
@@ -59,85 +58,6 @@ from .transport import (FAN_FRAME_COS, FAN_NORMAL_COS, FAN_ROOM, FAN_SPACING, FA
 # vertex whose place is not found walks its own normal curve.
 GEODESIC_SEARCH = 8
 GEODESIC_REACH = 8
-
-
-@kernel(parallel=True)
-def _geodesic_walk(P, N, topo, handle, a1, angles, reach, stretch, offsets, samples, n_threads):
-    """The fan's geodesics from the handle, each walked once with the frame carried:
-    :func:`meshslide.core.transport._fan_walk` with :func:`_geodesic_curve` for its
-    curves (the same rows, the same columns)."""
-    K = reach.size
-    count = np.zeros(K, np.int64)
-    start = np.zeros(K, np.int64)
-    X0, n0, e1, e2 = _handle_frame(P, N, topo, handle, a1)
-    n_workers, n_slices = worker_slices(K, n_threads)
-    for worker in prange(n_workers):
-        cache = normals_cache()
-        for sl in range(worker, n_slices, n_workers):
-            k0, k1 = slice_bounds(sl, K, n_slices)
-            r = offsets[k0]
-            for k in range(k0, k1):
-                w = tadd(tscale(math.cos(angles[k]), e1), tscale(math.sin(angles[k]), e2))
-                start[k] = r
-                count[k] = _geodesic_curve(P, N, topo, handle, (X0, n0, e1), w, reach[k], stretch,
-                                           (r, r + offsets[k + 1] - offsets[k]), samples, cache)
-                r += count[k]
-    return start, count
-
-
-@kernel(nrt=False)
-def _geodesic_curve(P, N, topo, handle, origin, w, reach, stretch, rows, samples, cache):
-    """One geodesic of :func:`_geodesic_walk`, leaving the handle's ``origin = (X0, n0, e1)``
-    in the direction ``w`` (unit, in the handle's tangent plane), kept in rows
-    ``rows = (r, r_end)`` of ``samples``: how many rows it kept (see the module's notes
-    for the walk)."""
-    X0, n0, e1 = origin
-    r, r_end = rows
-    m = tunit(tcross(n0, w))
-    _keep(samples, r, 0.0, 0.0, 0.0, X0, e1, n0)
-    n = 1
-    room = r_end - r
-    # The first crossing, as the fan's.
-    exit_h, tau, Y = first_crossing(P, topo, handle, X0, m, w)
-    if exit_h < 0 or reach == 0.0:
-        return n
-    f = e1
-    T = w
-    nX = n0
-    length = 0.0
-    budget = stretch * reach
-    Xc = X0
-    reached = 0.0
-    while True:
-        na = vnormal_cached(P, N, topo, topo.face_vertices[exit_h], cache)
-        nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[exit_h]], cache)
-        nY = tunit(tlerp(na, nb, tau))
-        length += norm3(tsub(Y, Xc))
-        # The frame and the direction of travel, turned together.
-        f, T = _turn(f, T, 2, nX, nY)
-        Xc = Y
-        nX = nY
-        c = norm3(tsub(Y, X0))
-        reached = max(reached, c)
-        _keep(samples, r + n, c, reached, length, Y, f, nY)
-        n += 1
-        if c >= reach or length > budget or n == room:
-            return n
-        tw = topo.twin[exit_h]
-        if tw < 0:
-            return n
-        # The next face is cut by the plane through the crossing spanned by its normal
-        # and the direction of travel (T stays in the tangent plane of nY to rounding;
-        # the cross product ignores any part along nY).
-        mc = tcross(nY, T)
-        Lm = norm3(mc)
-        if Lm == 0.0:
-            return n
-        mc = tscale(1.0 / Lm, mc)
-        has_s, _, best, tau, Y = cross_face(P, topo, tw, mc, Xc, Xc, T, handle, -1)
-        if has_s or best < 0:
-            return n
-        exit_h = best
 
 
 @kernel(nrt=False)
@@ -179,7 +99,7 @@ def _geodesic_frames(P, N, topo, handle, a1, active, plan, curves, checks, searc
     out = np.zeros((A, 3))
     ok = np.zeros(A, np.bool_)
     t1 = (a1[0], a1[1], a1[2])
-    X0, _, e1, e2 = _handle_frame(P, N, topo, handle, a1)
+    X0, _, e1, e2 = handle_frame(P, N, topo, handle, a1)
     for i in prange(A):
         p = active[i]
         if p == handle:
@@ -191,12 +111,12 @@ def _geodesic_frames(P, N, topo, handle, a1, active, plan, curves, checks, searc
         theta = _angle_at(Xp, X0, e1, e2)
         n = vnormal(P, N, topo, p)
         k0 = sector[i]
-        found0, Y0, G0, L0, cos0 = _fan_at(samples, start[k0], count[k0], c, n)
+        found0, Y0, G0, L0, cos0 = fan_at(samples, start[k0], count[k0], c, n)
         if not found0:
             continue
         d0 = _wrap(theta - _angle_at(Y0, X0, e1, e2))
         k1 = (k0 + 1) % K
-        found1, Y1, G1, L1, cos1 = _fan_at(samples, start[k1], count[k1], c, n)
+        found1, Y1, G1, L1, cos1 = fan_at(samples, start[k1], count[k1], c, n)
         if not found1:
             continue
         d1 = _wrap(theta - _angle_at(Y1, X0, e1, e2))
@@ -211,7 +131,7 @@ def _geodesic_frames(P, N, topo, handle, a1, active, plan, curves, checks, searc
             if d0 < 0.0:
                 k1, found1, Y1, G1, L1, cos1, d1 = k0, found0, Y0, G0, L0, cos0, d0
                 k0 = (k0 - 1) % K
-                found0, Y0, G0, L0, cos0 = _fan_at(samples, start[k0], count[k0], c, n)
+                found0, Y0, G0, L0, cos0 = fan_at(samples, start[k0], count[k0], c, n)
                 if not found0:
                     good = False
                     break
@@ -219,7 +139,7 @@ def _geodesic_frames(P, N, topo, handle, a1, active, plan, curves, checks, searc
             else:
                 k0, found0, Y0, G0, L0, cos0, d0 = k1, found1, Y1, G1, L1, cos1, d1
                 k1 = (k1 + 1) % K
-                found1, Y1, G1, L1, cos1 = _fan_at(samples, start[k1], count[k1], c, n)
+                found1, Y1, G1, L1, cos1 = fan_at(samples, start[k1], count[k1], c, n)
                 if not found1:
                     good = False
                     break
@@ -234,7 +154,7 @@ def _geodesic_frames(P, N, topo, handle, a1, active, plan, curves, checks, searc
             continue
         span = d0 - d1
         a = d0 / span if span > 0.0 else 0.0
-        f1 = _unit_in_plane(n, tlerp(G0, G1, a))
+        f1 = unit_in_plane(n, tlerp(G0, G1, a))
         out[i, 0], out[i, 1], out[i, 2] = f1
         ok[i] = norm3(f1) > 0.0
     return out, ok
@@ -255,7 +175,7 @@ def geodesic_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, tol
     search = GEODESIC_SEARCH if search is None else search
     t = mesh.topology
     P = mesh.vertices
-    plan = FanPlan(*_fan_plan(P, N, t.arrays, handle, a1, active, spacing))
+    plan = FanPlan(*plan_fan(P, N, t.arrays, handle, a1, active, spacing))
     reach, e = plan.reach, plan.e
     # A vertex may lie a few curves from the sector its chord names: the curves round a
     # sector reach as far as its neighbours' vertices (a curve's cost is its length).
@@ -270,7 +190,7 @@ def geodesic_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, tol
     offsets = np.zeros(K + 1, np.int64)
     np.cumsum(room, out=offsets[1:])
     with fan_buffer(int(offsets[-1])) as samples:
-        start, count = _geodesic_walk(P, N, t.arrays, handle, a1, plan.angles, reach, stretch, offsets, samples,
-                                      get_num_threads())
+        start, count = walk_fan(P, N, t.arrays, handle, a1, plan.angles, reach, stretch, offsets, samples,
+                                get_num_threads(), True)
         return _geodesic_frames(P, N, t.arrays, handle, a1, active, plan, FanCurves(start, count, samples),
                                 FanChecks(stretch, tolerance * spacing * e, min_cos, min_frame_cos), search)

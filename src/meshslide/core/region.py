@@ -10,7 +10,8 @@ from .._jit import kernel
 from ..errors import SlideError, first_ids
 from ..mesh.mesh import check_finite
 from .falloff import Falloff, evaluate_falloff
-from .geometry import characteristic, norm3
+from .geometry import norm3
+from .fast_marching import characteristic
 
 __all__ = ["check_handle", "support_region", "surface_distances", "REGIONS"]
 

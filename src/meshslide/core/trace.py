@@ -19,36 +19,18 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel, prange
-from ..mesh.normals import face_normal_at
-from .charts import CHART_GEODESIC, SHARP_COS, chart_direction
+from ..mesh.normals import face_normal_at, vnormal
+from .charts import SHARP_COS, place_point
 from .closest import closest_on_face
-from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, exit_edge, locate_in_face, unfold_corner
-from .geometry import dot3, min_rotate, norm3, tangent_basis, tarc_factor, tcross, tscale, vnormal
+from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED
+from .geometry import dot3, min_rotate, norm3, tangent_basis
+from .locate import exit_edge, locate_in_face
+from ..mesh.evaluate import face_weights
+from .unfold import unfold_face
 
 __all__ = ["trace_steps"]
 
 STATUS_STUCK = -1  # internal: the step points out of the face it starts on
-
-
-@kernel(nrt=False)
-def _corner_weights(n, u, v, w):
-    """The weight of each of an ``n``-gon's corners at face coordinates ``(u, v)`` into ``w``."""
-    if n == 3:
-        w[0] = 1.0 - u - v
-        w[1] = u
-        w[2] = v
-    elif n == 4:
-        w[0] = (1.0 - u) * (1.0 - v)
-        w[1] = u * (1.0 - v)
-        w[2] = u * v
-        w[3] = (1.0 - u) * v
-    else:
-        i = min(max(int(np.floor(u)), 0), n - 1)
-        t = u - i
-        for j in range(n):
-            w[j] = v / n
-        w[i] += (1.0 - v) * (1.0 - t)
-        w[(i + 1) % n] += (1.0 - v) * t
 
 
 @kernel
@@ -58,7 +40,7 @@ def _point_and_normal(P, N, topo, f, u, v, w):
     face_offsets, face_vertices = topo.face_offsets, topo.face_vertices
     s = face_offsets[f]
     n = face_offsets[f + 1] - s
-    _corner_weights(n, u, v, w)
+    face_weights(n, u, v, w)
     X = np.zeros(3)
     nn = np.zeros(3)
     for j in range(n):
@@ -85,69 +67,22 @@ def _point_and_normal(P, N, topo, f, u, v, w):
 
 
 @kernel(nrt=False)
-def _place(P, N, topo, X, n, b1, b2, q, mode):
-    """Chart coordinates of vertex ``q`` seen from the point ``X`` with normal ``n``, as a
-    ring vertex is placed in a vertex's chart (``charts.chart_point`` with ``in_ring``)."""
-    Nq = vnormal(P, N, topo, q)
-    nt = (n[0], n[1], n[2])
-    d = (P[q, 0] - X[0], P[q, 1] - X[1], P[q, 2] - X[2])
-    dirv = chart_direction(nt, Nq, d, mode)
-    L = norm3(d)
-    m = tcross(nt, d)
-    Lm = norm3(m)
-    if mode == CHART_GEODESIC and Lm > 0.0:
-        L *= tarc_factor(nt, Nq, tscale(1.0 / Lm, m), d)
-    Ld = norm3(dirv)
-    if Ld == 0.0:
-        return 0.0, 0.0
-    return L * dot3(dirv, b1) / Ld, L * dot3(dirv, b2) / Ld
-
-
-@kernel(nrt=False)
-def _unfold(P, face_offsets, face_vertices, g, entry, cx, cy, ax, ay, bx, by):
-    """Chart coordinates of the corners of face ``g`` entered by halfedge ``entry`` (its
-    ends already at ``(ax, ay)`` -> ``(bx, by)``): the face laid flat across the edge."""
-    s = face_offsets[g]
-    n = face_offsets[g + 1] - s
-    ja = entry - s
-    jb = (ja + 1) % n
-    cx[ja] = ax
-    cy[ja] = ay
-    cx[jb] = bx
-    cy[jb] = by
-    ex = bx - ax
-    ey = by - ay
-    L2 = np.sqrt(ex * ex + ey * ey)
-    a = face_vertices[s + ja]
-    b = face_vertices[s + jb]
-    e3 = (P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2])
-    L3 = np.sqrt(e3[0] * e3[0] + e3[1] * e3[1] + e3[2] * e3[2])
-    for j in range(n):
-        if j == ja or j == jb:
-            continue
-        if L2 == 0.0 or L3 == 0.0:
-            cx[j] = ax
-            cy[j] = ay
-            continue
-        cx[j], cy[j] = unfold_corner(P, a, e3, L3, face_vertices[s + j], ax, ay, ex, ey, L2)
-
-
-@kernel(nrt=False)
 def _step(P, N, topo, f, u0, v0, here, tx, ty, mode, max_faces, scratch):
     """Locate the chart point ``(tx, ty)`` of the point ``X`` (at ``(u0, v0)`` on face
     ``f``, normal ``n``, tangent basis ``b1, b2``: ``here = (X, n, b1, b2)``), with the
     ``scratch = (cx, cy, w)`` of a face's corners: ``(face, u, v, status, faces crossed)``."""
     X, n, b1, b2 = here
     cx, cy, w = scratch
+    nt = (n[0], n[1], n[2])
     s = topo.face_offsets[f]
     nc = topo.face_offsets[f + 1] - s
     for j in range(nc):
-        cx[j], cy[j] = _place(P, N, topo, X, n, b1, b2, topo.face_vertices[s + j], mode)
+        cx[j], cy[j], _, _ = place_point(P, N, topo, X, nt, topo.face_vertices[s + j], b1, b2, mode)
     # The corners' places are each corrected to the surface (arc lengths, third-order
     # directions), so the face they span need not put X exactly at the chart's origin:
     # move the chart so that it does.  Otherwise every step would land off by that
     # offset whatever its length, and many short steps would add it up.
-    _corner_weights(nc, u0, v0, w)
+    face_weights(nc, u0, v0, w)
     ox = 0.0
     oy = 0.0
     for j in range(nc):
@@ -178,7 +113,7 @@ def _step(P, N, topo, f, u0, v0, here, tx, ty, mode, max_faces, scratch):
         j2 = (j + 1) % nc
         ax, ay, bx, by = cx[j2], cy[j2], cx[j], cy[j]  # the twin runs the other way
         g = topo.corner_face[tw]
-        _unfold(P, topo.face_offsets, topo.face_vertices, g, tw, cx, cy, ax, ay, bx, by)
+        unfold_face(P, topo.face_offsets, topo.face_vertices, g, tw, cx, cy, ax, ay, bx, by)
         f = g
         entry = tw
         t_entry = best_t

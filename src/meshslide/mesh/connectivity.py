@@ -352,28 +352,36 @@ def _boundary_loops(face_vertices, next_corner, twin, vertex_offsets, vertex_cor
 
 
 @kernel
+def union_find(n, a, b):
+    """(n,) int64: the root of each of ``n`` items after joining ``a[k]`` and ``b[k]`` for
+    every ``k`` in order (path halving; a root is its set's least item)."""
+    parent = np.arange(n)
+    for k in range(a.size):
+        x = a[k]
+        y = b[k]
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        while parent[y] != y:
+            parent[y] = parent[parent[y]]
+            y = parent[y]
+        if x != y:
+            parent[max(x, y)] = min(x, y)
+    for f in range(n):
+        r = f
+        while parent[r] != r:
+            r = parent[r]
+        parent[f] = r
+    return parent
+
+
+@kernel
 def _components(V, face_vertices, next_corner):
-    parent = np.arange(V)
-    for h in range(face_vertices.size):
-        a = face_vertices[h]
-        b = face_vertices[next_corner[h]]
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        while parent[b] != b:
-            parent[b] = parent[parent[b]]
-            b = parent[b]
-        if a != b:
-            if a < b:
-                parent[b] = a
-            else:
-                parent[a] = b
+    root = union_find(V, face_vertices, face_vertices[next_corner])
     label = np.full(V, -1, np.int64)
     n = 0
     for v in range(V):
-        r = v
-        while parent[r] != r:
-            r = parent[r]
+        r = root[v]
         if label[r] < 0:
             label[r] = n
             n += 1

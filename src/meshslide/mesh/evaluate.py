@@ -18,7 +18,7 @@ import numpy as np
 
 from .._jit import kernel, prange
 
-__all__ = ["evaluate_points", "point_on_face", "corner_weights"]
+__all__ = ["evaluate_points", "point_on_face", "corner_weights", "face_weights"]
 
 
 @kernel(nrt=False)
@@ -101,24 +101,29 @@ def corner_weights(face_offsets, face, coords, max_corners):
         v = coords[k, 1]
         for j in range(m):
             ids[k, j] = s + j
-        if m == 3:
-            w[k, 0] = 1.0 - u - v
-            w[k, 1] = u
-            w[k, 2] = v
-        elif m == 4:
-            w[k, 0] = (1.0 - u) * (1.0 - v)
-            w[k, 1] = u * (1.0 - v)
-            w[k, 2] = u * v
-            w[k, 3] = (1.0 - u) * v
-        else:
-            i = int(np.floor(u))
-            if i > m - 1:
-                i = m - 1
-            if i < 0:
-                i = 0
-            t = u - i
-            for j in range(m):
-                w[k, j] = v / m
-            w[k, i] += (1.0 - v) * (1.0 - t)
-            w[k, (i + 1) % m] += (1.0 - v) * t
+        face_weights(m, u, v, w[k])
     return w, ids
+
+
+@kernel(nrt=False)
+def face_weights(n, u, v, w):
+    """The weight of each of an ``n``-gon's corners at face coordinates ``(u, v)`` into
+    ``w``, under the conventions above: the one definition of the corner weights
+    (:func:`point_on_face` sums the same products, fused, so that a corner gives itself
+    bit for bit)."""
+    if n == 3:
+        w[0] = 1.0 - u - v
+        w[1] = u
+        w[2] = v
+    elif n == 4:
+        w[0] = (1.0 - u) * (1.0 - v)
+        w[1] = u * (1.0 - v)
+        w[2] = u * v
+        w[3] = (1.0 - u) * v
+    else:
+        i = min(max(int(np.floor(u)), 0), n - 1)
+        t = u - i
+        for j in range(n):
+            w[j] = v / n
+        w[i] += (1.0 - v) * (1.0 - t)
+        w[(i + 1) % n] += (1.0 - v) * t

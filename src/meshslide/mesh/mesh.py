@@ -8,8 +8,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import MeshError, first_ids
-from .connectivity import Topology, build_topology
-from .._jit import kernel, threads_for
+from .connectivity import Topology, build_topology, union_find
+from .._jit import threads_for
 from .evaluate import evaluate_points
 from .normals import face_vector_areas, unit_rows, vertex_normals
 
@@ -331,7 +331,7 @@ class Mesh:
         # Halfedge h runs a -> b in its face; its twin runs b -> a: compare the values at a and b.
         same = (np.abs(X[h] - X[t.next_corner[tw]]).max(axis=1) <= tol) & (
             np.abs(X[t.next_corner[h]] - X[tw]).max(axis=1) <= tol)
-        return _union_faces(self.n_faces, t.corner_face[h[same]], t.corner_face[tw[same]])
+        return union_find(self.n_faces, t.corner_face[h[same]], t.corner_face[tw[same]])
 
     def evaluate(self, face, face_coords) -> np.ndarray:
         """Points on the mesh given by faces and face coordinates (the sliding map).
@@ -375,23 +375,3 @@ class Mesh:
         )
 
 
-@kernel
-def _union_faces(F, a, b):
-    parent = np.arange(F)
-    for k in range(a.size):
-        x = a[k]
-        y = b[k]
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        while parent[y] != y:
-            parent[y] = parent[parent[y]]
-            y = parent[y]
-        if x != y:
-            parent[max(x, y)] = min(x, y)
-    for f in range(F):
-        r = f
-        while parent[r] != r:
-            r = parent[r]
-        parent[f] = r
-    return parent

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import threading
 import weakref
+from typing import NamedTuple
 
 import numpy as np
 
@@ -277,3 +278,67 @@ def vertex_normals(P, topology, face_normals):
     out = _vertex_normals(P, t.arrays, np.ascontiguousarray(face_normals))
     out.setflags(write=False)
     return out
+
+
+# Slots of a thread's cache of vertex normals computed on the spot (vnormal_cached): a
+# power of two; 512 take 16 KB a worker.
+NORMALS_CACHE = 512
+
+
+@kernel(nrt=False)
+def vnormal(P, N, topo, v):
+    """Vertex ``v``'s normal as a tuple: its row of ``N``, or, where the row is zero (a
+    space fills the normals round its region only, :func:`meshslide.mesh.normals.local_normals`),
+    computed on the spot from the positions, to the same bits."""
+    x = N[v, 0]
+    y = N[v, 1]
+    z = N[v, 2]
+    if x == 0.0 and y == 0.0 and z == 0.0:
+        return vertex_normal_at(P, topo, v)
+    return (x, y, z)
+
+
+@kernel(nrt=False)
+def vnormal_cached(P, N, topo, v, cache):
+    """:func:`vnormal`, keeping the normals it computes in a small direct-mapped cache
+    (a :class:`NormalsCache`: ``ids`` (C,), -1 where empty, C a power of two; ``normals``
+    (C, 3)) that one thread owns; C = 0 keeps none.  Normal curves that stray beyond the filled normals
+    (into an eye socket) pass the same few vertices again and again, and computing their
+    normals each time was half their cost on the ICT brow."""
+    C = cache.ids.size
+    if C == 0 or not (N[v, 0] == 0.0 and N[v, 1] == 0.0 and N[v, 2] == 0.0):
+        return vnormal(P, N, topo, v)
+    slot = v & (C - 1)
+    if cache.ids[slot] == v:
+        return (cache.normals[slot, 0], cache.normals[slot, 1], cache.normals[slot, 2])
+    n = vertex_normal_at(P, topo, v)
+    cache.ids[slot] = v
+    cache.normals[slot, 0] = n[0]
+    cache.normals[slot, 1] = n[1]
+    cache.normals[slot, 2] = n[2]
+    return n
+
+
+class NormalsCache(NamedTuple):
+    """A thread's cache of vertex normals computed on the spot (:func:`vnormal_cached`)."""
+
+    ids: np.ndarray  # (C,) int64: the vertex in each slot, -1 where empty
+    normals: np.ndarray  # (C, 3) float64
+
+
+@kernel
+def normals_cache():
+    """An empty cache for :func:`vnormal_cached`: ``(cache)``, one a
+    worker of a walking kernel."""
+    return NormalsCache(np.full(NORMALS_CACHE, -1, np.int64), np.empty((NORMALS_CACHE, 3)))
+
+
+@kernel(nrt=False)
+def fnormal(P, FN, face_offsets, face_vertices, f):
+    """Face ``f``'s unit normal as a tuple: its row of ``FN``, or computed where that is zero."""
+    x = FN[f, 0]
+    y = FN[f, 1]
+    z = FN[f, 2]
+    if x == 0.0 and y == 0.0 and z == 0.0:
+        return face_normal_at(P, face_offsets, face_vertices, f)
+    return (x, y, z)
