@@ -11,8 +11,9 @@ for stroke, so that both see the same load on a shared machine.  A stroke is wha
 ``displace(d)``, with the positions alternating between two read-only copies.
 
 The workloads: 4.4k active vertices on the 221k-vertex quad sphere (speed.py's handle) and
-1k on the koala.  Prints the medians and their ratio this / base; and, for this
-checkout, each transport's stroke beside the default's.
+1k on the koala.  Prints the medians and their ratio this / base, for the stroke and for a
+drag (one space displaced again and again); and, for this checkout, each transport's
+stroke beside the default's.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ if str(HERE) not in sys.path:
 import bench_meshes as BM  # noqa: E402
 
 import meshslide as ms  # noqa: E402
-from meshslide.core import transport as T  # noqa: E402
+from meshslide.core import transports as T  # noqa: E402
 
 SPHERE_POINT = np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)  # as speed.py's
 
@@ -65,6 +66,25 @@ def stroke_fn(pkg, V, faces, handle, count, options):
     return stroke
 
 
+def drag_fn(pkg, V, faces, handle, count):
+    """A drag: one space, displaced again and again (two displacements in turn), as the
+    brush does between mouse-down and mouse-up."""
+    mesh = pkg.Mesh(V, faces) if not isinstance(faces, ms.Mesh) else pkg.Mesh.from_arrays(
+        V, np.diff(faces.face_offsets), faces.face_vertices)
+    r = BM.radius_for_count(V, handle, count)
+    n = mesh.vertex_normals[handle]
+    t = np.array([1.0, 0.3, -0.2]) - (np.array([1.0, 0.3, -0.2]) @ n) * n
+    d = 1.5 * mesh.mean_edge_length * t / np.linalg.norm(t)
+    space = pkg.DeformationSpace(mesh, handle, r)
+    calls = [0]
+
+    def drag():
+        calls[0] += 1
+        return space.displace(d * (1.0 + 0.25 * (calls[0] % 2)))
+
+    return drag
+
+
 def timed(fn):
     t0 = time.perf_counter()
     fn()
@@ -85,7 +105,9 @@ def main(argv=None):
         print(f"this: {pathlib.Path(ms.__file__).parent}   base: {args.base / 'meshslide'}")
         for label, V, faces, h, count in workloads():
             runs = {"this": stroke_fn(ms, V, faces, h, count, {}),
-                    "base": stroke_fn(base, V, faces, h, count, {})}
+                    "base": stroke_fn(base, V, faces, h, count, {}),
+                    "this, drag": drag_fn(ms, V, faces, h, count),
+                    "base, drag": drag_fn(base, V, faces, h, count)}
             for name in T.TRANSPORTS:
                 if name != T.DEFAULT_TRANSPORT and name not in ("paper", "normal-curve"):
                     runs[f"this, {name}"] = stroke_fn(ms, V, faces, h, count, {"transport": name})
@@ -101,7 +123,8 @@ def main(argv=None):
             med = {k: statistics.median(v) for k, v in times.items()}
             print(f"\n{label} ({args.rounds} rounds, taking turns)")
             for k, v in med.items():
-                print(f"  {k:<22} {1e3 * v:8.2f} ms   {v / med['base']:5.2f}x base")
+                ref = med["base, drag"] if k.endswith("drag") else med["base"]
+                print(f"  {k:<22} {1e3 * v:8.2f} ms   {v / ref:5.2f}x base{' drag' if k.endswith('drag') else ''}")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

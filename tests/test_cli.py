@@ -249,7 +249,7 @@ def test_the_transport_option_offers_the_engines_transports_and_its_default():
     """The parser is built without importing the kernels, so it names the transports
     itself: they must be the engine's, default first among equals."""
     from meshslide.cli import _parser
-    from meshslide.core.transport import DEFAULT_TRANSPORT, TRANSPORTS
+    from meshslide.core.transports import DEFAULT_TRANSPORT, TRANSPORTS
 
     sub = next(a for a in _parser()._actions if a.dest == "command").choices["slide"]
     opt = next(a for a in sub._actions if a.dest == "transport")

@@ -146,7 +146,7 @@ def test_the_fan_agrees_with_a_curve_a_vertex_and_walks_where_it_does_not_hold(m
         h = int(h)
         fan = ms.DeformationSpace(m, h, 8 * e, transport="fan")
         own = ms.DeformationSpace(m, h, 8 * e, transport="normal-curve")
-        _, held = T.fan_frames(m, fan._N, h, fan.region_bases[0, 0], fan.active)
+        _, held = T.fan_frames(m, fan.normals, h, fan.region_bases[0, 0], fan.active)
         arrived = ~own._settled[0]
         walked = ~held & arrived
         walked_somewhere |= bool(walked.any())
@@ -178,7 +178,7 @@ def test_the_geodesic_fan_walks_where_it_does_not_hold(mesh):
         geo = ms.DeformationSpace(m, h, 8 * e)
         own = ms.DeformationSpace(m, h, 8 * e, transport="normal-curve")
         assert geo.transport == "geodesic" and np.array_equal(geo.active, own.active)
-        _, held = G.geodesic_frames(m, geo._N, h, geo.region_bases[0, 0], geo.active)
+        _, held = G.geodesic_frames(m, geo.normals, h, geo.region_bases[0, 0], geo.active)
         assert held.sum() > 10, h
         walked = ~held & ~own._settled[0]
         assert np.array_equal(geo.frames[walked], own.frames[walked])
@@ -203,8 +203,8 @@ def test_vertices_on_another_component_are_settled_without_a_walk():
     comp = t.vertex_component
     other = comp[own.active] != comp[h]
     assert other.sum() > 100
-    _, arrived, _ = T._normal_curve_frames(m.vertices, own._N, t.arrays, h, own.region_bases[0, 0], own.active[other],
-                                           4096, T.TRANSPORT_STRETCH, 1)
+    _, arrived, _ = T.normal_curve_frames(m.vertices, own.normals, t.arrays, h, own.region_bases[0, 0], own.active[other],
+                                          T.MAX_CURVE_STEPS, T.TRANSPORT_STRETCH, 1)
     assert not arrived.any()
     assert own._settled[0, other].all() and fan._settled[0, other].all() and geo._settled[0, other].all()
     assert np.array_equal(fan.frame_sets[0, other], own.frame_sets[0, other])

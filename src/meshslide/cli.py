@@ -723,6 +723,7 @@ def _demo(folder: Path, out: _Out) -> int:
 
 def _parser() -> argparse.ArgumentParser:
     from . import FALLOFFS, __version__
+    from .core.transports import DEFAULT_TRANSPORT, TRANSPORTS
 
     p = _Parser(prog="meshslide", description="Slide mesh vertices over their own surface without changing its shape "
                                               "(Pinskiy, Sliding Deformation, EG 2010).")
@@ -753,7 +754,7 @@ def _parser() -> argparse.ArgumentParser:
         s.add_argument("--boundary", default="stop", choices=["stop", "slide"],
                        help="at an open boundary: stop on it (default) or slide along it")
         s.add_argument("--chart", default="geodesic", choices=["geodesic", "paper"], help="default: geodesic")
-        s.add_argument("--transport", default="geodesic", choices=["geodesic", "fan", "normal-curve", "upwind", "paper"],
+        s.add_argument("--transport", default=DEFAULT_TRANSPORT, choices=list(TRANSPORTS),
                        help="default: geodesic")
         s.add_argument("--sliding-map", metavar="OUT.npz", help="also write the sliding map (active, face, face_coords)")
         s.add_argument("--carry-uv", action="store_true",

@@ -33,7 +33,7 @@ import numpy as np
 from .._jit import kernel, prange
 from .geometry import dot3, norm3, row, tangent_basis_t, tcross, tscale, tsub
 from ..mesh.normals import NormalsCache, vnormal
-from .normal_curve import WALK_OK, normal_curve, tarc_factor
+from .normal_curve import STATUS_OK, normal_curve, tarc_factor
 
 CHART_PAPER = 0
 CHART_GEODESIC = 1
@@ -185,7 +185,7 @@ def chart_point(P, N, topo, p, q, b1, b2, mode, in_ring, cache):
     d = tsub(row(P, q), row(P, p))
     L, status, _, _ = normal_curve(P, N, topo, p, q, mode == CHART_GEODESIC, d, d, 0, MAX_CURVE_STEPS,
                                    MAX_CURVE_STRETCH * norm3(d), cache)
-    if status != WALK_OK:
+    if status != STATUS_OK:
         x, y, _, _ = place_point(P, N, topo, row(P, p), n, q, b1, b2, mode)
         return x, y, False
     return chart_coords(chart_direction(n, vnormal(P, N, topo, q), d, mode), L, b1, b2)
@@ -360,9 +360,8 @@ def toward(P, N, topo, active, basis, target, mode):
 @kernel
 def in_chart(frame_sets, basis):
     """Vectors ``frame_sets`` (H, A, 2, 3) in the chart coordinates of the active vertex
-    they belong to, (H, A, 2, 2): their dot products with its basis ``(A, 2, 3)``.
-    (``np.einsum`` took 0.6 us a vertex for these three-term sums, a tenth of a small
-    stroke.)"""
+    they belong to, (H, A, 2, 2): their dot products with its basis ``(A, 2, 3)`` (a loop:
+    three-term sums are below what ``np.einsum`` costs to set up)."""
     H, A = frame_sets.shape[0], frame_sets.shape[1]
     out = np.empty((H, A, 2, 2))
     for h in range(H):

@@ -29,12 +29,9 @@ from ..mesh.evaluate import point_on_face
 from .charts import CREASE_COS, chart_point
 from .geometry import cross2, dot3
 from ..mesh.normals import NormalsCache, fnormal, normals_cache
-from .locate import _near_face, exit_edge, locate_in_face
+from .locate import exit_edge, locate_in_face, near_face
 from .unfold import unfold_corner
-
-STATUS_OK = 0
-STATUS_BOUNDARY = 1
-STATUS_STALLED = 2
+from .status import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED
 
 GROW_CAPACITY = 256  # chart vertices a single walk remembers beyond the 1-ring
 
@@ -268,7 +265,7 @@ def vertex_displacements(d, region_bases, falloffs, frames2d, frames3d):
     displacement ``d[h]`` read in its region basis, ``(s, t) = (d·a1, d·a2)``, then
     ``falloff × (s a1' + t a2')`` in the vertex's chart coordinates (``frames2d``,
     (H, A, 2, 2)) and in 3D (``frames3d``, (H, A, 2, 3)).  Returns (A, 2) and (A, 3).
-    (One pass: the same in numpy took a dozen temporaries, about the floor's cost again.)"""
+    (One pass, where numpy would make a dozen temporaries.)"""
     H, A = falloffs.shape[0], falloffs.shape[1]
     targets = np.zeros((A, 2))
     dp = np.zeros((A, 3))
@@ -284,6 +281,150 @@ def vertex_displacements(d, region_bases, falloffs, frames2d, frames3d):
     return targets, dp
 
 
+@kernel(nrt=False)
+def _along_own_boundary(P, N, topo, store, grown, scratch, vc, tx, ty, max_faces):
+    """A vertex on an open boundary: along the boundary by the target's part along its
+    tangent (the bisector of its two boundary edges in the chart).  Returns ``(face, u, v)``."""
+    p = vc.p
+    h0 = topo.vertex_corners[topo.vertex_offsets[p]]
+    a = topo.face_vertices[topo.next_corner[h0]]
+    h_in = topo.prev_corner[topo.vertex_corners[topo.vertex_offsets[p + 1] - 1]]
+    c = topo.face_vertices[h_in]
+    ax = 0.0
+    ay = 0.0
+    qx = 0.0
+    qy = 0.0
+    for k in range(vc.c0, vc.c1):
+        if store.chart_vertex[k] == a:
+            ax = store.chart_uv[k, 0]
+            ay = store.chart_uv[k, 1]
+        if store.chart_vertex[k] == c:
+            qx = store.chart_uv[k, 0]
+            qy = store.chart_uv[k, 1]
+    la = np.sqrt(ax * ax + ay * ay)
+    lc = np.sqrt(qx * qx + qy * qy)
+    gx = (ax / la if la > 0.0 else 0.0) - (qx / lc if lc > 0.0 else 0.0)
+    gy = (ay / la if la > 0.0 else 0.0) - (qy / lc if lc > 0.0 else 0.0)
+    lg = np.sqrt(gx * gx + gy * gy)
+    rem = (tx * gx + ty * gy) / lg if lg > 0.0 else 0.0
+    e0 = h0 if rem >= 0.0 else h_in
+    f, u, v, _ = _along_boundary(P, N, topo, store, grown, scratch, vc, 0, (e0, 0.0, 0.0), rem, max_faces)
+    return f, u, v
+
+
+@kernel(nrt=False)
+def _in_ring(topo, store, i, p, tx, ty, cx, cy):
+    """The face round vertex ``p`` (active ``i``) that holds the target ``(tx, ty)`` in its
+    1-ring chart: ``(face or -1, u, v, start)``, ``start`` the face a walk starts from.
+
+    The face whose corner sector holds the target's direction is tried first: the sector
+    test is a few cross products, locating in a face (for a quad an inverse bilinear map)
+    is not, and the target is nearly always in that face."""
+    chart_uv, ring_slots = store.chart_uv, store.ring_slots
+    found = -1
+    fu = 0.0
+    fv = 0.0
+    start_f = -1
+    start_k = -1
+    r = store.ring_offsets[i]
+    for k in range(topo.vertex_offsets[p], topo.vertex_offsets[p + 1]):
+        h = topo.vertex_corners[k]
+        f = topo.corner_face[h]
+        s = topo.face_offsets[f]
+        n = topo.face_offsets[f + 1] - s
+        j = h - s
+        sa = ring_slots[r + (j + 1) % n]
+        sb = ring_slots[r + (j + n - 1) % n]
+        ax, ay = chart_uv[sa, 0], chart_uv[sa, 1]
+        bx, by = chart_uv[sb, 0], chart_uv[sb, 1]
+        ca = cross2(ax, ay, tx, ty)
+        cb = cross2(tx, ty, bx, by)
+        if cross2(ax, ay, bx, by) >= 0.0:
+            in_sector = ca >= 0.0 and cb >= 0.0
+        else:
+            in_sector = ca >= 0.0 or cb >= 0.0
+        if in_sector:
+            start_f = f
+            start_k = k
+            fu, fv, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
+            found = f if inside else -1
+            break
+        r += n
+    if found < 0:
+        # Not in the sector's face (a chart that folds): any other ring face.
+        r = store.ring_offsets[i]
+        for k in range(topo.vertex_offsets[p], topo.vertex_offsets[p + 1]):
+            f = topo.corner_face[topo.vertex_corners[k]]
+            n = topo.face_offsets[f + 1] - topo.face_offsets[f]
+            if k != start_k:
+                fu, fv, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
+                if inside:
+                    found = f
+                    break
+            r += n
+    if start_f < 0:
+        start_f = topo.corner_face[topo.vertex_corners[topo.vertex_offsets[p]]]
+    return found, fu, fv, start_f
+
+
+@kernel(nrt=False)
+def _walk(P, N, face_normals, topo, store, grown, scratch, vc, start_f, tx, ty, rules):
+    """Walk the segment from the chart origin to the target ``(tx, ty)`` through projected
+    faces from face ``start_f``, growing the chart: ``(face, u, v, status, faces crossed)``."""
+    cx, cy = scratch.cx, scratch.cy
+    max_faces, boundary_slide = rules.max_faces, rules.boundary_slide
+    f = start_f
+    entry = -1
+    t_entry = 0.0
+    creased = False
+    n_grow = 0
+    steps = 0
+    nf = fnormal(P, face_normals, topo.face_offsets, topo.face_vertices, f)  # the face's normal, handed on
+    while True:
+        s = topo.face_offsets[f]
+        n = topo.face_offsets[f + 1] - s
+        n_grow = _fill_face(P, N, topo, store, grown, scratch, vc, f, entry, n_grow, creased)
+        if entry >= 0:
+            u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
+            if inside:
+                return f, u, v, STATUS_OK, steps
+        # The exit: the edge the line 0 -> T crosses first beyond the entry.
+        best_e, best_t = exit_edge(n, s, entry, t_entry, cx, cy, tx, ty)
+        if best_e < 0 or best_t >= 1.0 or steps >= max_faces:
+            # Numerically the target is here (or no way on): put it on this face.
+            u, v, inside = locate_in_face(n, cx, cy, tx, ty, True)
+            # Inside, or the segment ends before its next exit (so the target is in
+            # this face and only the face coordinates failed to say so exactly).
+            near = inside or (best_e >= 0 and best_t >= 1.0 and near_face(n, cx, cy, tx, ty))
+            return f, u, v, STATUS_OK if near else STATUS_STALLED, steps
+        tw = topo.twin[best_e]
+        if tw < 0:
+            xx = best_t * tx
+            xy = best_t * ty
+            if boundary_slide:
+                # What is left of the segment, projected on the boundary edge.
+                j = best_e - s
+                j2 = (j + 1) % n
+                ex = cx[j2] - cx[j]
+                ey = cy[j2] - cy[j]
+                le = np.sqrt(ex * ex + ey * ey)
+                rem = ((tx - xx) * ex + (ty - xy) * ey) / le if le > 0.0 else 0.0
+                f, u, v, n_grow = _along_boundary(P, N, topo, store, grown, scratch, vc, n_grow, (best_e, xx, xy),
+                                                  rem, max_faces)
+            else:
+                u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
+            return f, u, v, STATUS_BOUNDARY, steps
+        g = topo.corner_face[tw]
+        ng = fnormal(P, face_normals, topo.face_offsets, topo.face_vertices, g)
+        if dot3(nf, ng) < CREASE_COS:
+            creased = True
+        f = g
+        nf = ng
+        entry = tw
+        t_entry = best_t
+        steps += 1
+
+
 @kernel(parallel=True)
 def locate_targets(P, N, face_normals, topo, max_face_size, active, store, targets, rules, grown, n_threads):
     """Locate every active vertex's target ``targets[i]`` (chart coordinates) on the mesh,
@@ -291,10 +432,12 @@ def locate_targets(P, N, face_normals, topo, max_face_size, active, store, targe
     growing them into ``grown`` (a :class:`~meshslide.core.charts.GrownCharts`), by the
     ``rules`` (a :class:`LocateRules`).
 
-    A vertex on an open boundary moves along the boundary by its target's component
-    along the boundary's tangent (so the outline stays an outline).  A target beyond
-    the boundary stops on it, or with ``boundary_slide`` goes on along it by what is
-    left of the segment, projected on the boundary edge it met.
+    Three cases: a vertex on an open boundary moves along the boundary by its target's
+    component along the boundary's tangent, so the outline stays an outline
+    (:func:`_along_own_boundary`); a target in the 1-ring chart is located there
+    (:func:`_in_ring`); any other is walked to (:func:`_walk`).  A target beyond the
+    boundary stops on it, or with ``boundary_slide`` goes on along it by what is left of
+    the segment, projected on the boundary edge it met.
 
     Returns
     -------
@@ -306,10 +449,10 @@ def locate_targets(P, N, face_normals, topo, max_face_size, active, store, targe
     moved : (A, 3) float64
         The points on the mesh (``face``, ``coords`` evaluated).
     """
-    (face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
-     vertex_corners) = topo
-    chart_offsets, chart_vertex, chart_uv, ring_offsets, ring_slots, basis = store
-    mode, max_faces, boundary_slide = rules
+    face_offsets, face_vertices, corner_face, twin = topo.face_offsets, topo.face_vertices, topo.corner_face, topo.twin
+    vertex_offsets, vertex_corners = topo.vertex_offsets, topo.vertex_corners
+    chart_offsets, basis = store.chart_offsets, store.basis
+    mode, max_faces = rules.mode, rules.max_faces
     A = active.size
     face_out = np.empty(A, np.int64)
     coords_out = np.empty((A, 2))
@@ -334,10 +477,8 @@ def locate_targets(P, N, face_normals, topo, max_face_size, active, store, targe
                 tx = targets[i, 0]
                 ty = targets[i, 1]
                 h0 = vertex_corners[vertex_offsets[p]]
-                # The chart's vertices and coordinates are rows c0 to c1, passed as bounds:
-                # a view of them, and of the basis, costs an atomic reference count each in
-                # a parallel loop (four views a vertex, with the bounding boxes below: a drag
-                # on a quad mesh 10 % faster).
+                # The chart's rows are c0 to c1, passed as bounds: a view of them, and of
+                # the basis, costs an atomic reference count each in a parallel loop.
                 c0 = chart_offsets[i]
                 c1 = chart_offsets[i + 1]
                 if tx == 0.0 and ty == 0.0:
@@ -347,160 +488,30 @@ def locate_targets(P, N, face_normals, topo, max_face_size, active, store, targe
                     coords_out[i, 0] = u
                     coords_out[i, 1] = v
                     continue
-                n_grow = 0
                 if twin[h0] < 0:
                     b1 = (basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2])
                     b2 = (basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2])
-                    # A boundary vertex: along the boundary, by the target's part along its
-                    # tangent (the bisector of its two boundary edges in the chart).
-                    a = face_vertices[next_corner[h0]]
-                    h_in = prev_corner[vertex_corners[vertex_offsets[p + 1] - 1]]
-                    c = face_vertices[h_in]
-                    ax = 0.0
-                    ay = 0.0
-                    qx = 0.0
-                    qy = 0.0
-                    for k in range(c0, c1):
-                        if chart_vertex[k] == a:
-                            ax = chart_uv[k, 0]
-                            ay = chart_uv[k, 1]
-                        if chart_vertex[k] == c:
-                            qx = chart_uv[k, 0]
-                            qy = chart_uv[k, 1]
-                    la = np.sqrt(ax * ax + ay * ay)
-                    lc = np.sqrt(qx * qx + qy * qy)
-                    gx = (ax / la if la > 0.0 else 0.0) - (qx / lc if lc > 0.0 else 0.0)
-                    gy = (ay / la if la > 0.0 else 0.0) - (qy / lc if lc > 0.0 else 0.0)
-                    lg = np.sqrt(gx * gx + gy * gy)
-                    rem = (tx * gx + ty * gy) / lg if lg > 0.0 else 0.0
-                    e0 = h0 if rem >= 0.0 else h_in
                     vc = VertexChart(i, p, c0, c1, b1, b2, mode)
-                    f, u, v, n_grow = _along_boundary(P, N, topo, store, grown, scratch, vc, n_grow, (e0, 0.0, 0.0),
-                                                      rem, max_faces)
+                    f, u, v = _along_own_boundary(P, N, topo, store, grown, scratch, vc, tx, ty, max_faces)
                     face_out[i] = f
                     coords_out[i, 0] = u
                     coords_out[i, 1] = v
                     status[i] = STATUS_BOUNDARY
                     continue
-                # 1. The faces around P, the one whose corner sector holds the target's
-                # direction first: the sector test is a few cross products, locating in a face
-                # (for a quad an inverse bilinear map) is not, and the target is nearly always
-                # in that face (this order took a third off the drag on the ICT head).
-                found = -1  # the ring face holding the target, and its face coordinates
-                fu = 0.0
-                fv = 0.0
-                start_f = -1
-                start_k = -1
-                r = ring_offsets[i]
-                for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
-                    h = vertex_corners[k]
-                    f = corner_face[h]
-                    s = face_offsets[f]
-                    n = face_offsets[f + 1] - s
-                    j = h - s
-                    sa = ring_slots[r + (j + 1) % n]
-                    sb = ring_slots[r + (j + n - 1) % n]
-                    ax, ay = chart_uv[sa, 0], chart_uv[sa, 1]
-                    bx, by = chart_uv[sb, 0], chart_uv[sb, 1]
-                    ca = cross2(ax, ay, tx, ty)
-                    cb = cross2(tx, ty, bx, by)
-                    if cross2(ax, ay, bx, by) >= 0.0:
-                        in_sector = ca >= 0.0 and cb >= 0.0
-                    else:
-                        in_sector = ca >= 0.0 or cb >= 0.0
-                    if in_sector:
-                        start_f = f
-                        start_k = k
-                        fu, fv, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
-                        found = f if inside else -1
-                        break
-                    r += n
-                if found < 0:
-                    # Not in the sector's face (a chart that folds): any other ring face.
-                    r = ring_offsets[i]
-                    for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
-                        f = corner_face[vertex_corners[k]]
-                        n = face_offsets[f + 1] - face_offsets[f]
-                        if k != start_k:
-                            fu, fv, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
-                            if inside:
-                                found = f
-                                break
-                        r += n
+                found, fu, fv, start_f = _in_ring(topo, store, i, p, tx, ty, cx, cy)
                 if found >= 0:
                     face_out[i] = found
                     coords_out[i, 0] = fu
                     coords_out[i, 1] = fv
                     continue
-                if start_f < 0:
-                    start_f = corner_face[h0]
-                # 2. Walk the segment 0 -> T through projected faces, growing the chart.
                 b1 = (basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2])
                 b2 = (basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2])
                 vc = VertexChart(i, p, c0, c1, b1, b2, mode)
-                f = start_f
-                entry = -1
-                t_entry = 0.0
-                creased = False
-                result_status = STATUS_STALLED
-                steps = 0
-                nf = fnormal(P, face_normals, face_offsets, face_vertices, f)  # the face's normal, handed on
-                while True:
-                    s = face_offsets[f]
-                    n = face_offsets[f + 1] - s
-                    n_grow = _fill_face(P, N, topo, store, grown, scratch, vc, f, entry, n_grow, creased)
-                    if entry >= 0:
-                        u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
-                        if inside:
-                            face_out[i] = f
-                            coords_out[i, 0] = u
-                            coords_out[i, 1] = v
-                            result_status = STATUS_OK
-                            break
-                    # The exit: the edge the line 0 -> T crosses first beyond the entry.
-                    best_e, best_t = exit_edge(n, s, entry, t_entry, cx, cy, tx, ty)
-                    if best_e < 0 or best_t >= 1.0 or steps >= max_faces:
-                        # Numerically the target is here (or no way on): put it on this face.
-                        u, v, inside = locate_in_face(n, cx, cy, tx, ty, True)
-                        face_out[i] = f
-                        coords_out[i, 0] = u
-                        coords_out[i, 1] = v
-                        # Inside, or the segment ends before its next exit (so the target is in
-                        # this face and only the face coordinates failed to say so exactly).
-                        near = inside or (best_e >= 0 and best_t >= 1.0 and _near_face(n, cx, cy, tx, ty))
-                        result_status = STATUS_OK if near else STATUS_STALLED
-                        break
-                    tw = twin[best_e]
-                    if tw < 0:
-                        xx = best_t * tx
-                        xy = best_t * ty
-                        if boundary_slide:
-                            # What is left of the segment, projected on the boundary edge.
-                            j = best_e - s
-                            j2 = (j + 1) % n
-                            ex = cx[j2] - cx[j]
-                            ey = cy[j2] - cy[j]
-                            le = np.sqrt(ex * ex + ey * ey)
-                            rem = ((tx - xx) * ex + (ty - xy) * ey) / le if le > 0.0 else 0.0
-                            f, u, v, n_grow = _along_boundary(P, N, topo, store, grown, scratch, vc, n_grow,
-                                                              (best_e, xx, xy), rem, max_faces)
-                        else:
-                            u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
-                        face_out[i] = f
-                        coords_out[i, 0] = u
-                        coords_out[i, 1] = v
-                        result_status = STATUS_BOUNDARY
-                        break
-                    g = corner_face[tw]
-                    ng = fnormal(P, face_normals, face_offsets, face_vertices, g)
-                    if dot3(nf, ng) < CREASE_COS:
-                        creased = True
-                    f = g
-                    nf = ng
-                    entry = tw
-                    t_entry = best_t
-                    steps += 1
-                status[i] = result_status
+                f, u, v, st, steps = _walk(P, N, face_normals, topo, store, grown, scratch, vc, start_f, tx, ty, rules)
+                face_out[i] = f
+                coords_out[i, 0] = u
+                coords_out[i, 1] = v
+                status[i] = st
                 walked[i] = steps
             # The points on the mesh, here while the slice is at hand (a pass and a
             # kernel call fewer).

@@ -15,9 +15,9 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import kernel, prange, slice_bounds, worker_slices
-from ..mesh.normals import normals_cache, vnormal, vnormal_cached
+from ..mesh.normals import normals_cache, vnormal
 from .geometry import dot3, norm3, row, tadd, tcross, tlerp, tscale, tsub, tunit, turn
-from .normal_curve import cross_face
+from .normal_curve import cross_face, edge_normal
 
 
 # A normal curve from the handle gives up when it is this many times longer than the
@@ -33,17 +33,10 @@ TRANSPORT_STRETCH = 2.0
 # the handle, lie within FAN_TOLERANCE times that spacing of it, their normals within
 # acos(FAN_NORMAL_COS) = 26 degrees of its own, and their frames, turned into its
 # plane, within 5 degrees of each other (FAN_FRAME_COS: the fan resolves the turning of
-# the frame there); elsewhere it walks its own curve.  On the test meshes (24 regions of
-# 8 edge lengths, tests/data) 30 % of the vertices whose curves arrive walk them so, and
-# for 99 % of the others the fan's frame is within 2.6 degrees of their own curve's
-# (Spot's coarse control mesh: 14); without the frames' test 21 % walked and the quad
-# Spot's 99th percentile was 3.7, with 1.5 edge lengths and 60 degrees 13 % and 19
-# (curves that had passed round its ear).  On the benchmark's meshes few walk: none of
-# the 221k sphere's 4.4k, 26 of the koala's 1000, 190 of Blub's 2000.  Below
-# FAN_MIN_ACTIVE active vertices a curve a vertex costs no more.  A curve has room for
-# FAN_ROOM crossings a handle's edge length of its reach (a quad mesh crossed along its
-# diagonals makes 1.4; with 3, 27 of the koala's 1000 vertices lay beyond their curves'
-# room).
+# the frame there); elsewhere it walks its own curve.  A curve has room for FAN_ROOM
+# crossings a handle's edge length of its reach (a quad mesh crossed along its
+# diagonals makes 1.4).  How these were chosen: docs/algorithm.md, "Measurements behind
+# the kernels".
 FAN_SPACING = 1.0
 FAN_TOLERANCE = 1.0
 FAN_NORMAL_COS = 0.9
@@ -130,8 +123,7 @@ def plan_fan(P, N, topo, handle, a1, active, spacing):
     X0, _, e1, e2 = handle_frame(P, N, topo, handle, a1)
     theta = np.empty(A)
     chord = np.empty(A)
-    # The loops over the active vertices run in parallel (serial, this was 6 ms of the
-    # 77k-vertex stroke, with the other thread waiting).
+    # The loops over the active vertices run in parallel (serial, the other thread would wait).
     for i in prange(A):
         d = tsub(row(P, active[i]), X0)
         theta[i] = math.atan2(dot3(d, e2), dot3(d, e1)) % two_pi
@@ -304,18 +296,38 @@ def first_crossing(P, topo, handle, X0, m, w):
 
 
 @kernel(nrt=False)
+def keep_next(samples, row_, X0, Y, f, nY, length, reached):
+    """Keep a curve's crossing ``Y`` (frame ``f``, normal ``nY``, ``length`` walked) in row
+    ``row_`` of ``samples``: ``(its distance from the handle, the largest so far)``."""
+    c = norm3(tsub(Y, X0))
+    reached = max(reached, c)
+    keep_crossing(samples, row_, c, reached, length, Y, f, nY)
+    return c, reached
+
+
+@kernel(nrt=False)
+def start_curve(P, topo, handle, origin, w, samples, r):
+    """A fan's curve from the handle's ``origin = (X0, n0, e1)`` in the direction ``w``: its
+    first row of ``samples`` (row ``r``, the handle itself) and its first crossing, the
+    most nearly straight ahead (:func:`first_crossing`).  Returns ``(m, exit, tau, Y)``,
+    ``m`` the unit normal of the curve's first plane."""
+    X0, n0, e1 = origin
+    m = tunit(tcross(n0, w))
+    keep_crossing(samples, r, 0.0, 0.0, 0.0, X0, e1, n0)
+    exit_h, tau, Y = first_crossing(P, topo, handle, X0, m, w)
+    return m, exit_h, tau, Y
+
+
+@kernel(nrt=False)
 def section_curve(P, N, topo, handle, origin, w, reach, stretch, rows, samples, cache):
     """One curve of :func:`walk_fan` from the handle's ``origin = (X0, n0, e1)`` (point,
     normal, first frame vector), in the direction ``w``, kept in rows ``rows = (r, r_end)``
     of ``samples``: how many rows it kept."""
     X0, n0, e1 = origin
     r, r_end = rows
-    m = tunit(tcross(n0, w))
-    keep_crossing(samples, r, 0.0, 0.0, 0.0, X0, e1, n0)
+    m, exit_h, tau, Y = start_curve(P, topo, handle, origin, w, samples, r)
     n = 1
     room = r_end - r
-    # The first crossing (the most nearly straight ahead).
-    exit_h, tau, Y = first_crossing(P, topo, handle, X0, m, w)
     if exit_h < 0 or reach == 0.0:
         return n
     f = e1
@@ -326,9 +338,7 @@ def section_curve(P, N, topo, handle, origin, w, reach, stretch, rows, samples, 
     u = w
     budget = stretch * reach
     while True:
-        na = vnormal_cached(P, N, topo, topo.face_vertices[exit_h], cache)
-        nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[exit_h]], cache)
-        nY = tunit(tlerp(na, nb, tau))
+        nY = edge_normal(P, N, topo, exit_h, tau, cache)
         step_v = tsub(Y, Xc)
         seg = norm3(step_v)
         if seg > 0.0:
@@ -337,9 +347,7 @@ def section_curve(P, N, topo, handle, origin, w, reach, stretch, rows, samples, 
         f, _ = turn(f, f, 1, nX, nY)
         Xc = Y
         nX = nY
-        c = norm3(tsub(Y, X0))
-        reached = max(reached, c)
-        keep_crossing(samples, r + n, c, reached, length, Y, f, nY)
+        c, reached = keep_next(samples, r + n, X0, Y, f, nY, length, reached)
         n += 1
         if c >= reach or length > budget or n == room:
             return n
@@ -389,10 +397,9 @@ def fan_at(samples, start, n, c, nv):
     return True, Xt, tlerp(Fa, Fb, t), Lt, dot3(Nt, nv)
 
 
-# Buffers for the fan's crossings, kept between strokes: a fresh one pays for every page
-# it touches (~1 ms for the 4.4k-vertex region of the 221k sphere, and for the 77k one
-# 27 ms of a 47 ms walk on one thread, 45 of 66 on two, the page faults taking turns).
-# Only the pages written are resident; none over FAN_POOL_BYTES is kept.
+# Buffers for the fan's crossings, kept between strokes: a fresh one pays a page fault
+# for every page it touches.  Only the pages written are resident; none over
+# FAN_POOL_BYTES is kept.
 _FAN_POOL: list = []
 _FAN_POOL_LOCK = threading.Lock()
 FAN_POOL_BYTES = 128 << 20
@@ -413,6 +420,8 @@ def fan_buffer(rows):
             with _FAN_POOL_LOCK:
                 if len(_FAN_POOL) < FAN_POOL_SIZE:
                     _FAN_POOL.append(buf)
+
+
 @kernel(nrt=False)
 def geodesic_curve(P, N, topo, handle, origin, w, reach, stretch, rows, samples, cache):
     """One geodesic of :func:`walk_fan`, leaving the handle's ``origin = (X0, n0, e1)``
@@ -421,12 +430,9 @@ def geodesic_curve(P, N, topo, handle, origin, w, reach, stretch, rows, samples,
     for the walk)."""
     X0, n0, e1 = origin
     r, r_end = rows
-    m = tunit(tcross(n0, w))
-    keep_crossing(samples, r, 0.0, 0.0, 0.0, X0, e1, n0)
+    m, exit_h, tau, Y = start_curve(P, topo, handle, origin, w, samples, r)
     n = 1
     room = r_end - r
-    # The first crossing, as the fan's.
-    exit_h, tau, Y = first_crossing(P, topo, handle, X0, m, w)
     if exit_h < 0 or reach == 0.0:
         return n
     f = e1
@@ -437,17 +443,13 @@ def geodesic_curve(P, N, topo, handle, origin, w, reach, stretch, rows, samples,
     Xc = X0
     reached = 0.0
     while True:
-        na = vnormal_cached(P, N, topo, topo.face_vertices[exit_h], cache)
-        nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[exit_h]], cache)
-        nY = tunit(tlerp(na, nb, tau))
+        nY = edge_normal(P, N, topo, exit_h, tau, cache)
         length += norm3(tsub(Y, Xc))
         # The frame and the direction of travel, turned together.
         f, T = turn(f, T, 2, nX, nY)
         Xc = Y
         nX = nY
-        c = norm3(tsub(Y, X0))
-        reached = max(reached, c)
-        keep_crossing(samples, r + n, c, reached, length, Y, f, nY)
+        c, reached = keep_next(samples, r + n, X0, Y, f, nY, length, reached)
         n += 1
         if c >= reach or length > budget or n == room:
             return n

@@ -185,7 +185,7 @@ def flow_steps(space: DeformationSpace, d: np.ndarray, handles: Sequence[Handle]
     with room to spare (``|step| · slope <= STEP_SLOPE``, shorter in proportion to the travel
     beyond ``TRAVEL_SLOPE / slope``) and at most ``AUTO_STEP_EDGES`` of the region's edges
     long, and at least ``minimum``."""
-    N = space._N
+    N = space.normals
     need = float(minimum)
     ring = np.hypot(space.chart_uv[:, 0], space.chart_uv[:, 1])
     edge = float(ring[ring > 0].mean()) if np.any(ring > 0) else 0.0
@@ -272,7 +272,7 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
     space = first if first is not None else DeformationSpace.from_handles(mesh, _step_handles(reference, state, handles),
                                                                          **options)
     hv = np.asarray(space.handles, dtype=np.int64)
-    n_prev = space._N[hv].copy()
+    n_prev = space.normals[hv].copy()
     step = np.asarray(d, dtype=np.float64) - np.einsum("hj,hj->h", d, n_prev)[:, None] * n_prev
     k = flow_steps(space, step, handles, 1 if steps is None else int(steps))
     step = step / k
@@ -295,7 +295,7 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
         if j:
             space = DeformationSpace.from_handles(reference.with_positions(state[0]),
                                                   _step_handles(reference, state, handles), **options)
-            n_now = space._N[hv]
+            n_now = space.normals[hv]
             step = np.stack([_min_rotate(step[i], n_prev[i], n_now[i]) for i in range(hv.size)])
             n_prev = n_now.copy()
         j += 1
@@ -345,8 +345,9 @@ def _step(reference, state, space, targets, dp, t, prev=None, redo=None):
     with threads_for(idx.size, 1e-6, 1):
         f_i, c_i, s_i, w_i = trace_steps(
             reference.vertices, reference.vertex_normals, tp.arrays, tp.max_face_size,
-            np.ascontiguousarray(home_f[ids]), np.ascontiguousarray(home_c[ids]), np.ascontiguousarray(space._N[ids]),
-            np.ascontiguousarray(step[idx]), 1, CHARTS[space.chart], MAX_WALK_FACES)
+            np.ascontiguousarray(home_f[ids]), np.ascontiguousarray(home_c[ids]),
+            np.ascontiguousarray(space.normals[ids]), np.ascontiguousarray(step[idx]), 1, CHARTS[space.chart],
+            MAX_WALK_FACES)
     edge = tp.boundary_vertex[ids] | (s_i != STATUS_OK)
     if edge.any():
         whole = space._locate(np.ascontiguousarray(targets * t[:, None]), step)

@@ -49,6 +49,7 @@ from .geometry import dot3, norm3, row, tlerp, tsub
 from .fan import (FAN_FRAME_COS, FAN_NORMAL_COS, FAN_ROOM, FAN_SPACING, FAN_TOLERANCE, FanChecks, FanCurves, FanPlan,
                   TRANSPORT_STRETCH, fan_at, fan_buffer, handle_frame, plan_fan, unit_in_plane, walk_fan)
 from ..mesh.normals import vnormal
+from .transport import complete_frames
 
 # How many of the fan's curves a vertex's place may lie from the sector its chord's
 # direction names (a geodesic and the normal section in the same direction part).  With
@@ -194,3 +195,10 @@ def geodesic_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, tol
                                 get_num_threads(), True)
         return _geodesic_frames(P, N, t.arrays, handle, a1, active, plan, FanCurves(start, count, samples),
                                 FanChecks(stretch, tolerance * spacing * e, min_cos, min_frame_cos), search)
+
+
+def geodesic_transport(mesh, N, handle, a1, a2, active, stretch):
+    """Parallel transport along the fan of geodesics from the handle (``"geodesic"``, the
+    default); where the fan does not describe a vertex it walks its own normal curve."""
+    frames, ok = geodesic_frames(mesh, N, handle, a1, active, stretch)
+    return complete_frames(mesh, N, handle, a1, active, frames, ok, stretch)

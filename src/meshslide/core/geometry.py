@@ -74,8 +74,7 @@ def tangent_basis(n, e):
 
 
 # Tuple forms of the vector algebra for the walks: numba keeps 3-tuples in registers,
-# where every small numpy array is a heap allocation (measured: the normal-curve walk
-# ran about 10x slower with arrays).
+# where every small numpy array is a heap allocation.
 
 
 @kernel(nrt=False)

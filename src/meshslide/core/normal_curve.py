@@ -15,19 +15,7 @@ import numpy as np
 from .._jit import kernel
 from ..mesh.normals import vnormal_cached
 from .geometry import dot3, norm3, row, tcross, tlerp, tscale, tsub, tunit, turn
-
-
-# Statuses of a walk along a normal curve.
-WALK_OK = 0
-
-
-WALK_BOUNDARY = 1  # the curve reached an open boundary before its target
-
-
-WALK_LOST = 2  # the curve did not reach its target within its step or length budget
-
-
-WALK_DEGENERATE = 3  # no plane: the target lies along the normal, or a zero normal
+from .status import STATUS_BOUNDARY, STATUS_DEGENERATE, STATUS_OK, STATUS_STALLED
 
 
 @kernel(nrt=False)
@@ -102,8 +90,8 @@ def normal_curve(P, N, topo, s, t, arc, f0, f1, nf, max_steps, max_length, cache
     Returns
     -------
     (length, status, f0, f1)
-        ``status`` is one of ``WALK_OK``, ``WALK_BOUNDARY``, ``WALK_LOST``,
-        ``WALK_DEGENERATE``; the length is then the part walked.  The carried vectors
+        ``status`` is one of ``STATUS_OK``, ``STATUS_BOUNDARY``, ``STATUS_STALLED``,
+        ``STATUS_DEGENERATE``; the length is then the part walked.  The carried vectors
         are those of the curve that arrived (unchanged if none did).
     """
     X0 = row(P, s)
@@ -112,7 +100,7 @@ def normal_curve(P, N, topo, s, t, arc, f0, f1, nf, max_steps, max_length, cache
     m = tcross(n0, d)
     Lm = norm3(m)
     if Lm <= 1e-14 * norm3(d) or norm3(n0) == 0.0:
-        return 0.0, WALK_DEGENERATE, f0, f1
+        return 0.0, STATUS_DEGENERATE, f0, f1
     m = tscale(1.0 / Lm, m)
     w = tsub(d, tscale(dot3(d, n0), n0))
     # The target in a face around s: the curve is the straight cut from s to t.
@@ -124,7 +112,7 @@ def normal_curve(P, N, topo, s, t, arc, f0, f1, nf, max_steps, max_length, cache
             if arc:
                 L *= tarc_factor(n0, Nt, m, d)
             g0, g1 = turn(f0, f1, nf, n0, Nt)
-            return L, WALK_OK, g0, g1
+            return L, STATUS_OK, g0, g1
     # Otherwise the plane leaves s forward (toward t) into one face of its fan, or into
     # several where the fan folds over in the tangent plane: walk each such branch and
     # keep the shortest that arrives.
@@ -132,7 +120,7 @@ def normal_curve(P, N, topo, s, t, arc, f0, f1, nf, max_steps, max_length, cache
     b0 = f0
     b1 = f1
     fail_len = 0.0
-    fail_status = WALK_LOST
+    fail_status = STATUS_STALLED
     for k in range(topo.vertex_offsets[s], topo.vertex_offsets[s + 1]):
         h = topo.vertex_corners[k]
         e = topo.next_corner[h]
@@ -150,16 +138,16 @@ def normal_curve(P, N, topo, s, t, arc, f0, f1, nf, max_steps, max_length, cache
                     L, status, g0, g1 = _walk_branch(P, N, topo, s, t, arc, (f0, f1, nf),
                                                      (max_steps, min(max_length, best_len)), (X0, n0, m, w),
                                                      (e, Y, tau), cache)
-                    if status == WALK_OK and L < best_len:
+                    if status == STATUS_OK and L < best_len:
                         best_len = L
                         b0 = g0
                         b1 = g1
-                    elif status != WALK_OK and best_len == np.inf and fail_status == WALK_LOST:
+                    elif status != STATUS_OK and best_len == np.inf and fail_status == STATUS_STALLED:
                         fail_len = L
                         fail_status = status
             e = topo.next_corner[e]
     if best_len < np.inf:
-        return best_len, WALK_OK, b0, b1
+        return best_len, STATUS_OK, b0, b1
     return fail_len, fail_status, f0, f1
 
 
@@ -172,9 +160,8 @@ def cross_face(P, topo, tw, m, X0, X, u, s, t):
     holds ``t`` (neither can be an end of the entry edge, which the last face held), and
     the exit — another edge the plane crosses, the nearest one ahead — with its
     crossing ``Y = lerp(a, b, tau)`` (``exit`` -1 if the plane leaves by no other edge).
-    Each corner's side of the plane is computed once and handed on to the next edge
-    (one pass instead of two scans and a loop that took every corner twice: a third off
-    the walk).
+    Each corner's side of the plane is computed once and handed on to the next edge (one
+    pass round the face, not two scans).
     """
     has_s = False
     has_t = False
@@ -233,9 +220,7 @@ def _walk_branch(P, N, topo, s, t, arc, carried, limits, plane, first, cache):
     max_steps, max_length = limits
     X0, n0, m, w = plane
     exit_h, X, tau_x = first
-    na = vnormal_cached(P, N, topo, topo.face_vertices[exit_h], cache)
-    nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[exit_h]], cache)
-    nX = tunit(tlerp(na, nb, tau_x))
+    nX = edge_normal(P, N, topo, exit_h, tau_x, cache)
     seg = norm3(tsub(X, X0))
     if arc:
         seg *= tarc_factor(n0, nX, m, tsub(X, X0))
@@ -249,12 +234,12 @@ def _walk_branch(P, N, topo, s, t, arc, carried, limits, plane, first, cache):
     for step in range(max_steps):
         tw = topo.twin[exit_h]
         if tw < 0:
-            return length, WALK_BOUNDARY, f0, f1
+            return length, STATUS_BOUNDARY, f0, f1
         has_s, has_t, best, best_tau, bestY = cross_face(P, topo, tw, m, X0, X, u, s, t)
         if has_s:
             # The cut closed on itself round s (a strongly curved or coarse patch): t lies
             # on another branch of it.
-            return length, WALK_LOST, f0, f1
+            return length, STATUS_STALLED, f0, f1
         if has_t:
             Nt = vnormal_cached(P, N, topo, t, cache)
             seg = norm3(tsub(row(P, t), X))
@@ -262,12 +247,10 @@ def _walk_branch(P, N, topo, s, t, arc, carried, limits, plane, first, cache):
                 seg *= tarc_factor(nX, Nt, m, tsub(row(P, t), X))
             length += seg
             f0, f1 = turn(f0, f1, nf, nX, Nt)
-            return length, WALK_OK, f0, f1
+            return length, STATUS_OK, f0, f1
         if best < 0:
-            return length, WALK_LOST, f0, f1
-        na = vnormal_cached(P, N, topo, topo.face_vertices[best], cache)
-        nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[best]], cache)
-        n_new = tunit(tlerp(na, nb, best_tau))
+            return length, STATUS_STALLED, f0, f1
+        n_new = edge_normal(P, N, topo, best, best_tau, cache)
         step_v = tsub(bestY, X)
         seg = norm3(step_v)
         if seg > 0.0:
@@ -284,7 +267,7 @@ def _walk_branch(P, N, topo, s, t, arc, carried, limits, plane, first, cache):
         # a limb) stops here instead of at the budget.  Only walks that could not arrive
         # are cut, so which arrive, and their lengths, are unchanged.
         if length > max_length:
-            return length, WALK_LOST, f0, f1
+            return length, STATUS_STALLED, f0, f1
         dt = tsub(Pt, X)
         gap = max_length - length
         if dot3(dt, dt) > gap * gap:
@@ -295,5 +278,14 @@ def _walk_branch(P, N, topo, s, t, arc, carried, limits, plane, first, cache):
                 t_reach = _faces_reach(P, topo, t)
             reach = gap + t_reach
             if dot3(dt, dt) > reach * reach:
-                return length, WALK_LOST, f0, f1
-    return length, WALK_LOST, f0, f1
+                return length, STATUS_STALLED, f0, f1
+    return length, STATUS_STALLED, f0, f1
+
+
+@kernel(nrt=False)
+def edge_normal(P, N, topo, h, tau, cache):
+    """The unit normal where a curve crosses halfedge ``h`` at ``lerp(a, b, tau)``: the
+    vertex normals of its ends interpolated there (3-tuple)."""
+    na = vnormal_cached(P, N, topo, topo.face_vertices[h], cache)
+    nb = vnormal_cached(P, N, topo, topo.face_vertices[topo.next_corner[h]], cache)
+    return tunit(tlerp(na, nb, tau))

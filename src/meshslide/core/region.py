@@ -20,8 +20,7 @@ REGIONS = ("ball", "surface")
 
 # The front's vertices get slots in an open-addressing table (ids as keys, linear
 # probing), not a numba dict: the front asks it about six times for every neighbour it
-# updates (500 vertices: 0.58 -> 0.40 ms, after the update's rows read as tuples took
-# 0.66 -> 0.58; the rest is the triangle updates' roots and divisions).
+# updates, and a probe is cheaper than a dict lookup.
 _EMPTY = -1
 
 
@@ -153,15 +152,8 @@ def ball_region(P, referenced, handle, radius):
     their distances, and the first vertex with a coordinate that is not finite (-1 if
     none; then only checked for overflow, see :func:`~meshslide.mesh.mesh.check_finite`).
 
-    One pass over the positions.  As numpy, the distance array, mask and gathers of a
-    221k-vertex mesh took 6 ms; this takes 0.26 ms, about 1.2 ns a vertex, where
-    ``numpy.sum`` reads the same positions in 0.18 ms.  Measured side by side on that
-    mesh: reading the flat array at ``3 v``, and one branch for the vertices outside and
-    finite, took the loop from 0.34 to 0.26 ms; blocks of 64 vertices tested
-    branch-free first, which LLVM vectorises with gathers, took 0.31 ms, and were slower
-    than the plain loop on the koala, whose ids scatter a region over many blocks.
-    Serial: split in a run of ids a thread it took 0.18 ms alone, but no less in a
-    stroke, whose first parallel loop then waits for the second thread to wake."""
+    One serial pass over the flat positions, one branch for the vertices outside and
+    finite: the region's cost is a read of the positions, not numpy's temporaries."""
     V = P.shape[0]
     flat = P.reshape(-1)
     x0 = P[handle, 0]
@@ -255,10 +247,10 @@ def support_region(mesh, handle: int, radius, falloff: Falloff, weights, region:
         return active, evaluate_falloff(falloff, dist[order] / r)
     # The ball reads every position, so it checks them for NaNs in the same pass, where
     # they still want it (new positions on a shared topology, Mesh.with_positions).
-    P, unchecked = mesh._positions_to_check()
+    P, unchecked = mesh.positions_to_check()
     active, dist, bad = ball_region(P, referenced, handle, r)
     if unchecked:
         if bad >= 0:
             check_finite(P)  # raises, naming the vertices (or finds an overflow only)
-        mesh._checked()
+        mesh.mark_checked()
     return active, evaluate_falloff(falloff, dist / r)

@@ -33,9 +33,9 @@ from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, LocateRules, l
 from .falloff import Falloff
 from .geometry import tangent_basis
 from .region import REGIONS, check_handle, support_region
-from .transport import DEFAULT_TRANSPORT, TRANSPORTS, carry_region_basis
+from .transports import DEFAULT_TRANSPORT, TRANSPORTS, carry_region_basis
 
-__all__ = ["DeformationSpace", "Handle", "SlideResult", "slide", "STATUS_OK", "STATUS_BOUNDARY", "STATUS_STALLED",
+__all__ = ["DeformationSpace", "Handle", "SlideResult", "STATUS_OK", "STATUS_BOUNDARY", "STATUS_STALLED",
            "BOUNDARY_MODES", "MAX_SLIDE_EDGES", "MAX_STEPS"]
 
 # Faces a single located point may cross beyond its 1-ring before it stops.
@@ -251,7 +251,7 @@ def _normals_near(mesh: Mesh, handles, active, owner=None):
     return local_normals(mesh.vertices, mesh.topology, seeds, owner=owner)
 
 
-def _check_displacements(displacement, n_handles: int) -> np.ndarray:
+def check_displacements(displacement, n_handles: int) -> np.ndarray:
     try:
         d = np.asarray(displacement, dtype=np.float64)
     except (TypeError, ValueError):
@@ -265,6 +265,17 @@ def _check_displacements(displacement, n_handles: int) -> np.ndarray:
     if not all(math.isfinite(x) for row in d.tolist() for x in row):
         raise SlideError(f"displacement must be finite; got {d.tolist()}")
     return d
+
+
+def check_steps(steps) -> int | None:
+    """A slide's part count: ``None`` for ``"auto"``, else a whole number from 1 to MAX_STEPS."""
+    if isinstance(steps, str) and steps == "auto":
+        return None
+    if isinstance(steps, (bool, np.bool_)) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise SlideError(f"steps must be a whole number >= 1 or 'auto'; got {steps!r}")
+    if steps > MAX_STEPS:
+        raise SlideError(f"steps must be at most MAX_STEPS = {MAX_STEPS} (the bound on a slide's work); got {steps!r}")
+    return int(steps)
 
 
 def _check_amounts(amount, n_handles: int) -> np.ndarray:
@@ -409,7 +420,7 @@ class DeformationSpace:
             h0 = t.vertex_corners[t.vertex_offsets[v]]
             a1, a2 = tangent_basis(N[v], P[t.face_vertices[t.next_corner[h0]]] - P[v])
             self.region_bases[k] = (a1, a2)
-            carried.append((act, f) + carry_region_basis(mesh, N, v, a1, a2, act, TRANSPORTS[transport]))
+            carried.append((act, f) + carry_region_basis(mesh, N, v, a1, a2, act, transport))
         if H == 1:
             # One region is the active set itself: its arrays are taken as they are (the
             # zeroed (1, A, ...) arrays and scattered copies were 3 ms of a 77k-vertex stroke).
@@ -489,6 +500,11 @@ class DeformationSpace:
         return self._settled[0]
 
     @property
+    def normals(self) -> np.ndarray:
+        """(V, 3): the vertex normals the space computed round its region (zero rows elsewhere)."""
+        return self._N
+
+    @property
     def n_active(self) -> int:
         return int(self.active.size)
 
@@ -503,7 +519,7 @@ class DeformationSpace:
     def reach(self, displacement) -> float:
         """The longest move ``displacement`` asks of an active vertex: the tangential part of
         each handle's displacement times its largest falloff, summed over the handles."""
-        d = _check_displacements(displacement, len(self.handles))
+        d = check_displacements(displacement, len(self.handles))
         longest = 0.0
         for k, dk in enumerate(d.tolist()):  # Python floats: a drag's few handles
             (a1, a2) = self.region_bases[k].tolist()
@@ -558,13 +574,12 @@ class DeformationSpace:
             A displacement that is not a finite 3-vector (one per handle), or that moves a
             vertex farther than ``MAX_SLIDE_EDGES`` edge lengths of the region.
         """
-        d = _check_displacements(displacement, len(self.handles))
+        d = check_displacements(displacement, len(self.handles))
         self.check_reach(self.reach(d))
         if fold_free:
             from .flow import flow, home_state
-            from .strokes import _check_steps
 
-            k = None if steps is None else _check_steps(steps)
+            k = None if steps is None else check_steps(steps)
             return flow(self.mesh, home_state(self.mesh), self._handle_specs, d, self._options, k, first=self)[0]
         if steps not in (None, 1):
             raise SlideError("DeformationSpace.displace is one part; steps is for fold_free=True (or use meshslide.slide)")
@@ -626,27 +641,3 @@ class DeformationSpace:
             m.vertices, self._N, self._FN, tp.arrays, self._max_face, self.active, self._charts,
             np.ascontiguousarray(targets), LocateRules(self._mode, MAX_WALK_FACES, self.boundary == "slide"),
             self._grown, n_threads)
-
-
-def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, *, steps="auto",
-          fold_free: bool = False, **options) -> SlideResult:
-    """Slide the vertices around ``handle`` over the surface by ``displacement``.
-
-    ``DeformationSpace(mesh, handle, radius, falloff, weights, **options).displace(displacement)``
-    (see :class:`DeformationSpace` for the parameters) when one part does; ``steps=k``
-    makes the slide in ``k`` parts, each from where the last one landed
-    (:mod:`~meshslide.core.trace`), converging as ``k`` grows.  ``"auto"`` (the default)
-    takes one part while the longest vertex displacement is within four edge lengths
-    (:func:`~meshslide.core.strokes.auto_steps`), and one more for every four beyond.
-
-    ``fold_free=True`` slides by the flow of the same construction instead
-    (:mod:`~meshslide.core.flow`): no face turns over at any ``|d|``; ``steps=k`` is then the
-    least number of its sub-steps.
-    """
-    from .strokes import _check_steps, displace_in_parts
-
-    space = DeformationSpace(mesh, handle, radius, falloff, weights, **options)
-    if fold_free:
-        k = _check_steps(steps)
-        return space.displace(displacement, fold_free=True, steps=k)
-    return displace_in_parts(space, displacement, steps)

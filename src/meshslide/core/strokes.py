@@ -32,11 +32,13 @@ from ..errors import SlideError
 from ..mesh import Mesh
 from .displace import corner_coords
 from .charts import CHARTS
-from .space import MAX_STEPS, MAX_WALK_FACES, STATUS_OK, DeformationSpace, Handle, SlideResult, _check_displacements
+from .falloff import Falloff
+from .space import (MAX_STEPS, MAX_WALK_FACES, STATUS_OK, DeformationSpace, Handle, SlideResult,
+                    check_displacements, check_steps)
 from .closest import closest_on_face
 from .trace import trace_steps
 
-__all__ = ["Strokes", "reproject", "home_locations", "auto_steps", "displace_in_parts", "AUTO_STEP_EDGES"]
+__all__ = ["Strokes", "slide", "reproject", "home_locations", "auto_steps", "displace_in_parts", "AUTO_STEP_EDGES"]
 
 # Faces a landing point's search takes in: its seeds (the faces where the corners of
 # the face it landed on lie on the reference) and this many rings of faces round them.
@@ -143,16 +145,6 @@ def home_locations(mesh: Mesh):
     return kept
 
 
-def _check_steps(steps) -> int | None:
-    if isinstance(steps, str) and steps == "auto":
-        return None
-    if isinstance(steps, (bool, np.bool_)) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise SlideError(f"steps must be a whole number >= 1 or 'auto'; got {steps!r}")
-    if steps > MAX_STEPS:
-        raise SlideError(f"steps must be at most MAX_STEPS = {MAX_STEPS} (the bound on a slide's work); got {steps!r}")
-    return int(steps)
-
-
 # "auto": one part for every this many edge lengths of the longest vertex displacement.
 # One part (the vertex's own chart) is measured accurate well beyond this (0.05 % mean
 # at |d| = r on the sphere); the parts make long slides converge on any surface, at
@@ -236,8 +228,8 @@ class Strokes:
         ``weights`` are a field on the reference: each step reads them where the
         vertices then lie.
         """
-        k = _check_steps(steps)
-        d = _check_displacements(displacement, 1)
+        k = check_steps(steps)
+        d = check_displacements(displacement, 1)
         if fold_free:
             from .flow import flow, weights_field
             from .region import check_weights
@@ -366,8 +358,8 @@ def displace_in_parts(space: DeformationSpace, displacement, steps="auto") -> Sl
     """The slide of ``space`` by ``displacement`` in ``steps`` parts (a whole number, or
     ``"auto"``: :func:`auto_steps`); one part is ``space.displace``, the paper's slide.
     What :func:`meshslide.slide` and ``meshslide slide`` do."""
-    k = _check_steps(steps)
-    d = _check_displacements(displacement, 1)[0]
+    k = check_steps(steps)
+    d = check_displacements(displacement, 1)[0]
     if k == 1 or (k is None and auto_steps(space, d) == 1):
         return space.displace(d)
     mesh = space.mesh
@@ -394,7 +386,7 @@ def _stepped(reference, state, space, d, steps):
     with threads_for(act.size * (steps - 1), 1e-6, 1):  # a traced step a vertex, one loop
         face, coords, status, crossed = trace_steps(
             reference.vertices, N, t.arrays, t.max_face_size, first.face, first.face_coords,
-            np.ascontiguousarray(space._N[act]), np.ascontiguousarray(remaining), steps - 1, CHARTS[space.chart],
+            np.ascontiguousarray(space.normals[act]), np.ascontiguousarray(remaining), steps - 1, CHARTS[space.chart],
             MAX_WALK_FACES)
     status = np.maximum(first.status, status)
     walked = first.walked + crossed
@@ -413,3 +405,25 @@ def _stepped(reference, state, space, d, steps):
     res = SlideResult(moved, act, face, coords, first.falloff, first.displacement * steps, status, walked,
                       reference, base=state[0])
     return res, _state_after(state, act, moved, face, coords)
+
+
+def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, *, steps="auto",
+          fold_free: bool = False, **options) -> SlideResult:
+    """Slide the vertices around ``handle`` over the surface by ``displacement``.
+
+    ``DeformationSpace(mesh, handle, radius, falloff, weights, **options).displace(displacement)``
+    (see :class:`~meshslide.core.space.DeformationSpace` for the parameters) when one part
+    does; ``steps=k`` makes the slide in ``k`` parts, each from where the last one landed
+    (:mod:`~meshslide.core.trace`), converging as ``k`` grows.  ``"auto"`` (the default)
+    takes one part while the longest vertex displacement is within four edge lengths
+    (:func:`auto_steps`), and one more for every four beyond.
+
+    ``fold_free=True`` slides by the flow of the same construction instead
+    (:mod:`~meshslide.core.flow`): no face turns over at any ``|d|``; ``steps=k`` is then the
+    least number of its sub-steps.
+    """
+    space = DeformationSpace(mesh, handle, radius, falloff, weights, **options)
+    if fold_free:
+        k = check_steps(steps)
+        return space.displace(displacement, fold_free=True, steps=k)
+    return displace_in_parts(space, displacement, steps)

@@ -22,7 +22,7 @@ from .._jit import kernel, prange
 from ..mesh.normals import face_normal_at, vnormal
 from .charts import SHARP_COS, place_point
 from .closest import closest_on_face
-from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED
+from .status import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, STATUS_STUCK
 from .geometry import dot3, min_rotate, norm3, tangent_basis
 from .locate import exit_edge, locate_in_face
 from ..mesh.evaluate import face_weights
@@ -30,7 +30,6 @@ from .unfold import unfold_face
 
 __all__ = ["trace_steps"]
 
-STATUS_STUCK = -1  # internal: the step points out of the face it starts on
 
 
 @kernel

@@ -39,7 +39,7 @@ its representation ``{a1', a2'}`` in its own tangent plane, so that one displace
     most an edge length apart at the region's rim, each walked once, and every vertex
     reads its frame off the two on either side of it at its distance from the handle.
     A region of radius ``R`` edge lengths walks about ``2πR²`` crossings instead of
-    ``πR³·2/3`` (the 4.4k-vertex region of the 221k sphere: 2.2 ms against 11 ms); the
+    ``πR³·2/3``; the
     frames are within 0.001° of the normal-curve ones on the reference surfaces and
     0.05° mean on the koala.  Where the two curves either side of a vertex do not both
     pass close to it with its normal (round a fold, a fin, over an eyelid) the vertex
@@ -65,19 +65,11 @@ from .._jit import get_num_threads, kernel, prange, slice_bounds, worker_slices
 from .geometry import cross3, dot3, min_rotate_t, norm3, row, tadd, tcross, tlerp, tscale, tsub, turn
 from .fan import (FAN_FRAME_COS, FAN_NORMAL_COS, FAN_ROOM, FAN_SPACING, FAN_TOLERANCE, FanChecks, FanCurves, FanPlan,
                   TRANSPORT_STRETCH, fan_at, fan_buffer, plan_fan, unit_in_plane, walk_fan)
-from .normal_curve import WALK_OK, normal_curve
+from .normal_curve import STATUS_OK, normal_curve
 from .fast_marching import characteristic
 from ..mesh.normals import normals_cache, vnormal
 
-TRANSPORT_PAPER = 0
-TRANSPORT_NORMAL_CURVE = 1
-TRANSPORT_UPWIND = 2
-TRANSPORT_FAN = 3
-TRANSPORT_GEODESIC = 4  # the fan of geodesics: meshslide.core.geodesic_fan
-DEFAULT_TRANSPORT = "geodesic"
-TRANSPORTS = {"paper": TRANSPORT_PAPER, "normal-curve": TRANSPORT_NORMAL_CURVE, "upwind": TRANSPORT_UPWIND,
-              "fan": TRANSPORT_FAN, "geodesic": TRANSPORT_GEODESIC}
-FAN_MIN_ACTIVE = 64
+FAN_MIN_ACTIVE = 64  # below this many active vertices the fan walks no fan: a curve a vertex costs no more
 
 
 @kernel
@@ -92,7 +84,10 @@ def _orthonormal_frame(n, a1):
 
 
 @kernel(parallel=True)
-def _normal_curve_frames(P, N, topo, handle, a1, active, max_steps, stretch, n_threads):
+def normal_curve_frames(P, N, topo, handle, a1, active, max_steps, stretch, n_threads):
+    """The first frame vector ``a1'`` (A, 3) carried along each active vertex's own normal
+    curve from the handle (or, failing that, from the vertex to the handle), whether it
+    arrived (A,) bool, and the curve's length (A,), on ``n_threads`` threads."""
     A = active.size
     out = np.zeros((A, 3))
     ok = np.zeros(A, np.bool_)
@@ -118,7 +113,7 @@ def _normal_curve_frames(P, N, topo, handle, a1, active, max_steps, stretch, n_t
                 L, status, g, _ = normal_curve(P, N, topo, handle, p, False, t1,
                                                t1, 1, max_steps, stretch * chord, cache)
                 n = row(N, p)
-                if status != WALK_OK:
+                if status != STATUS_OK:
                     # Second chance: the normal curve of p towards the handle.  Rotations are
                     # orthogonal, so carrying p's own basis (c1, c2) to the handle and reading
                     # a1 in the carried pair gives a1' = (a1·c1') c1 + (a1·c2') c2.
@@ -128,7 +123,7 @@ def _normal_curve_frames(P, N, topo, handle, a1, active, max_steps, stretch, n_t
                     c2 = tcross(n, c1)
                     L, status, e1, e2 = normal_curve(P, N, topo, p, handle,
                                                      False, c1, c2, 2, max_steps, stretch * chord, cache)
-                    if status != WALK_OK:
+                    if status != STATUS_OK:
                         continue
                     g = tadd(tscale(dot3(t1, e1), c1), tscale(dot3(t1, e2), c2))
                 f1 = unit_in_plane(n, g)
@@ -225,12 +220,12 @@ def _position(sorted_ids, v):
 
 
 @kernel
-def _settle_upwind(P, N, topo, handle, a1, active, frames, ok):
+def settle_from_neighbours(P, N, topo, handle, a1, active, frames, ok):
     """Give a frame to every active vertex whose normal curve failed (see module notes).
 
     ``active`` is sorted, and a neighbour's place in it found by bisection (an index of
-    every vertex of the mesh was an O(V) fill a stroke: 0.2 ms on 221k vertices for the
-    few vertices settled).  Vertices are taken
+    every vertex of the mesh would be an O(V) fill a stroke for the few vertices settled).
+    Vertices are taken
     in order of distance from the handle; each averages the frames of its settled
     neighbours (active ones, by an edge) carried by the minimal rotation between the
     two normals.  Unreached ones get the handle's frame projected into their plane.
@@ -377,8 +372,7 @@ def _upwind_frames(P, N, topo, handle, a1, active, local, seed, seed_frames, see
         tentative[seed[k]] = seed_frames[k]
         heapq.heappush(heap, (seed_dist[k], seed[k]))
     # Rows are read as tuples and frames carried as tuples (min_rotate_t): the same
-    # arithmetic on small arrays made about ten of them a neighbour updated, and took a
-    # 1k-vertex stroke on the koala from 2.8 ms with the fan to 18.6 ms.
+    # arithmetic on small arrays makes about ten of them a neighbour updated.
     while len(heap) > 0:
         dcur, i = heapq.heappop(heap)
         if done[i] or dcur > dist[i]:
@@ -442,9 +436,9 @@ def _upwind_frames(P, N, topo, handle, a1, active, local, seed, seed_frames, see
 
 
 @kernel
-def _with_a2(N, active, a1):
-    """The carried bases (A, 2, 3): each ``a1'`` and ``a2' = n × a1'`` (np.cross and
-    np.stack were 60 us of a 512-vertex stroke)."""
+def with_a2(N, active, a1):
+    """The carried bases (A, 2, 3): each ``a1'`` and ``a2' = n × a1'`` (one pass, where
+    ``np.cross`` and ``np.stack`` make temporaries)."""
     A = active.size
     out = np.empty((A, 2, 3))
     for i in range(A):
@@ -455,68 +449,84 @@ def _with_a2(N, active, a1):
     return out
 
 
-def carry_region_basis(mesh, N, handle, a1, a2, active, mode, *, max_steps=4096, stretch=None, seed_edges=3.0):
-    """The region basis ``{a1', a2'}`` at every active vertex ``active`` (sorted, as every
-    region is), as (A, 2, 3) float64, and which vertices were settled (A,) bool."""
-    stretch = TRANSPORT_STRETCH if stretch is None else stretch
+MAX_CURVE_STEPS = 4096  # the crossings a normal curve from the handle may take
+UPWIND_SEED_EDGES = 3.0  # the upwind front starts from the normal curves within this many handle edge lengths
+
+
+def _local_ids(n_vertices, active):
+    """(V,) the active index of each vertex, -1 elsewhere."""
+    local = np.full(n_vertices, -1, np.int64)
+    local[active] = np.arange(active.size)
+    return local
+
+
+def complete_frames(mesh, N, handle, a1, active, frames, ok, stretch):
+    """The region bases (A, 2, 3) and which vertices were settled (A,) bool, from the first
+    frame vectors ``frames`` (A, 3) a transport found where ``ok``: every other vertex of
+    the handle's component walks its own normal curve (:func:`normal_curve_frames`), and
+    those that still have none are settled from their neighbours
+    (:func:`settle_from_neighbours`).  ``frames`` and ``ok`` are written in place."""
     t = mesh.topology
-    V = mesh.n_vertices
-
-    def local_ids():  # (V,) active index of each vertex, -1 elsewhere: made only where needed
-        local = np.full(V, -1, np.int64)
-        local[active] = np.arange(active.size)
-        return local
-
-    if mode == TRANSPORT_PAPER:
-        local = local_ids()
-        f1, f2 = _paper_frames(mesh.vertices, N, t.arrays, handle, a1, a2, active, local)
-        return np.stack([f1, f2], axis=1), np.zeros(active.size, bool)
-    if mode == TRANSPORT_UPWIND:
-        local = local_ids()
-        P = mesh.vertices
-        # Seeds within ``seed_edges`` of the handle's own edges (their mean length): the
-        # mesh's mean edge length, the scale before, was a pass over every edge on every
-        # stroke (14 of a 1k-vertex koala stroke's 18 ms).
-        fan = t.vertex_corners[t.vertex_offsets[handle]:t.vertex_offsets[handle + 1]]
-        e = np.linalg.norm(P[t.face_vertices[t.next_corner[fan]]] - P[handle], axis=1).mean()
-        near = np.flatnonzero(np.linalg.norm(P[active] - P[handle], axis=1) < seed_edges * e)
-        f0, ok0, L0 = _normal_curve_frames(P, N, t.arrays,
-                                           handle, a1, active[near], max_steps, stretch, get_num_threads())
-        seed = near[ok0]
-        frames, ok, _ = _upwind_frames(P, N, t.arrays, handle, a1, active, local, seed, f0[ok0], L0[ok0])
-        settled = ~ok
-        if settled.any():
-            # Not reached over the region: the normal curve if it gets there, else the handle's frame.
-            rest = active[settled]
-            f2, ok2, _ = _normal_curve_frames(mesh.vertices, N, t.arrays,
-                                           handle, a1, rest, max_steps, stretch, get_num_threads())
-            frames[settled] = f2
-            ok[settled] = ok2
-            if not ok.all():
-                _settle_upwind(mesh.vertices, N, t.arrays, handle, a1, active, frames, ok)
-        return _with_a2(N, active, frames), settled
     # A normal curve never leaves the handle's component: vertices on others (an eyeball
     # inside the ball round a brow) are not walked to, and are settled as their failed
-    # curves would have left them (on the ICT brow: 188 of 512, walking 1 ms a frame).
+    # curves would have left them.
     component = t.vertex_component
     reached = component[active] == component[handle]
-    if mode == TRANSPORT_GEODESIC:
-        from .geodesic_fan import geodesic_frames  # it builds on the fan's parts here
-
-        frames, ok = geodesic_frames(mesh, N, handle, a1, active, stretch)
-        ok &= reached
-        walk = ~ok & reached
-    elif mode == TRANSPORT_FAN and active.size >= FAN_MIN_ACTIVE:
-        frames, ok = fan_frames(mesh, N, handle, a1, active, stretch)
-        ok &= reached
-        walk = ~ok & reached
-    else:
-        frames, ok = np.zeros((active.size, 3)), np.zeros(active.size, bool)
-        walk = reached
+    ok &= reached
+    walk = ~ok & reached
     if walk.any():
-        frames[walk], ok[walk], _ = _normal_curve_frames(
-            mesh.vertices, N, t.arrays, handle, a1, active[walk], max_steps, stretch, get_num_threads())
+        frames[walk], ok[walk], _ = normal_curve_frames(
+            mesh.vertices, N, t.arrays, handle, a1, active[walk], MAX_CURVE_STEPS, stretch, get_num_threads())
     settled = ~ok
     if settled.any():
-        _settle_upwind(mesh.vertices, N, t.arrays, handle, a1, active, frames, ok)
-    return _with_a2(N, active, frames), settled
+        settle_from_neighbours(mesh.vertices, N, t.arrays, handle, a1, active, frames, ok)
+    return with_a2(N, active, frames), settled
+
+
+def paper_transport(mesh, N, handle, a1, a2, active, stretch):
+    """§3.2 as written (``"paper"``): breadth-first averaged projections."""
+    local = _local_ids(mesh.n_vertices, active)
+    f1, f2 = _paper_frames(mesh.vertices, N, mesh.topology.arrays, handle, a1, a2, active, local)
+    return np.stack([f1, f2], axis=1), np.zeros(active.size, bool)
+
+
+def normal_curve_transport(mesh, N, handle, a1, a2, active, stretch):
+    """Each vertex's own normal curve from the handle (``"normal-curve"``)."""
+    return complete_frames(mesh, N, handle, a1, active, np.zeros((active.size, 3)), np.zeros(active.size, bool),
+                           stretch)
+
+
+def fan_transport(mesh, N, handle, a1, a2, active, stretch):
+    """A fan of normal curves from the handle, read off at every vertex (``"fan"``); below
+    FAN_MIN_ACTIVE active vertices each walks its own curve."""
+    if active.size < FAN_MIN_ACTIVE:
+        return normal_curve_transport(mesh, N, handle, a1, a2, active, stretch)
+    frames, ok = fan_frames(mesh, N, handle, a1, active, stretch)
+    return complete_frames(mesh, N, handle, a1, active, frames, ok, stretch)
+
+
+def upwind_transport(mesh, N, handle, a1, a2, active, stretch):
+    """A fast-marching front from the handle carrying the frame (``"upwind"``)."""
+    t = mesh.topology
+    P = mesh.vertices
+    local = _local_ids(mesh.n_vertices, active)
+    # Seeds within UPWIND_SEED_EDGES of the handle's own edges (their mean length), so
+    # that no pass over the whole mesh is made.
+    fan = t.vertex_corners[t.vertex_offsets[handle]:t.vertex_offsets[handle + 1]]
+    e = np.linalg.norm(P[t.face_vertices[t.next_corner[fan]]] - P[handle], axis=1).mean()
+    near = np.flatnonzero(np.linalg.norm(P[active] - P[handle], axis=1) < UPWIND_SEED_EDGES * e)
+    f0, ok0, L0 = normal_curve_frames(P, N, t.arrays, handle, a1, active[near], MAX_CURVE_STEPS, stretch,
+                                      get_num_threads())
+    seed = near[ok0]
+    frames, ok, _ = _upwind_frames(P, N, t.arrays, handle, a1, active, local, seed, f0[ok0], L0[ok0])
+    settled = ~ok
+    if settled.any():
+        # Not reached over the region: the normal curve if it gets there, else the handle's frame.
+        rest = active[settled]
+        f2, ok2, _ = normal_curve_frames(P, N, t.arrays, handle, a1, rest, MAX_CURVE_STEPS, stretch,
+                                         get_num_threads())
+        frames[settled] = f2
+        ok[settled] = ok2
+        if not ok.all():
+            settle_from_neighbours(P, N, t.arrays, handle, a1, active, frames, ok)
+    return with_a2(N, active, frames), settled

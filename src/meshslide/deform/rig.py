@@ -44,7 +44,7 @@ from ..core.charts import CHARTS
 from ..core.falloff import FALLOFFS
 from ..core.region import REGIONS
 from ..core.space import BOUNDARY_MODES
-from ..core.transport import TRANSPORTS
+from ..core.transports import TRANSPORTS
 from ..errors import FormatError
 
 __all__ = ["Rig", "Slider", "Locator", "RigError", "load_rig", "parse_rig", "MODES"]

@@ -34,8 +34,7 @@ class PerRegion:
     What a stroke or a frame on the same region would otherwise make again although only
     the positions changed: which vertices each 1-ring chart holds, which normals a
     region reads.  Regions of more than ``max_ids`` ids are not kept, and older results
-    go once a topology's kept results pass ``max_bytes`` (a 77k-vertex region's chart
-    layout is 17 MB; making it again was 13 ms of a 120 ms frame, serial).
+    go once a topology's kept results pass ``max_bytes``.
     """
 
     def __init__(self, make, size: int = 4, max_ids: int = 250_000, max_bytes: int = 64 << 20):

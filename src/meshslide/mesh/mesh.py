@@ -138,8 +138,8 @@ class Mesh:
     ):
         # New positions on a shared topology (with_positions: the brush's and the deformer's
         # every stroke and frame) are checked for NaNs when first read, which a slide's
-        # ball does in its own pass over them (:meth:`_positions_to_check`): on a
-        # 221k-vertex mesh each pass is 0.2-0.5 ms, a sixth of a 500-vertex stroke.
+        # ball does in its own pass over them (:meth:`positions_to_check`), so that no
+        # stroke pays a pass over the whole mesh for it.
         self._vertices = _check_vertices(vertices, finite=_topology is None)
         self._unchecked = _topology is not None
         if _topology is None:
@@ -167,7 +167,7 @@ class Mesh:
         V = _check_vertices(vertices)
         topo = build_topology(V.shape[0], offsets, idx.astype(np.int64))
         mesh = cls(V, None, _topology=topo, **kw)
-        mesh._checked()  # checked above
+        mesh.mark_checked()  # checked above
         return mesh
 
     @staticmethod
@@ -178,8 +178,7 @@ class Mesh:
             if a.ndim == 0 or a.shape[0] != n:
                 raise MeshError(f"{what} attribute {name!r} must have {n} rows (one per {what}); got shape {a.shape}")
             # Shared when nobody can change it (read-only, owning its data: what this made
-            # before), as positions are; a stroke's with_positions copied the ICT head's
-            # UVs and normals every time (0.12 ms).
+            # before), as positions are, so that a stroke's with_positions copies none.
             if a.flags.writeable or not a.flags.owndata:
                 a = a.copy()
                 a.setflags(write=False)
@@ -201,12 +200,13 @@ class Mesh:
             self._unchecked = False
         return self._vertices
 
-    def _positions_to_check(self):
+    def positions_to_check(self):
         """The positions, and whether they still want the NaN check, for a kernel that
-        reads them all anyway and does it in the same pass (then :meth:`_checked`)."""
+        reads them all anyway and does it in the same pass (then :meth:`mark_checked`)."""
         return self._vertices, self._unchecked
 
-    def _checked(self) -> None:
+    def mark_checked(self) -> None:
+        """Say that the positions have had the NaN check (see :meth:`positions_to_check`)."""
         self._unchecked = False
 
     # ------------------------------------------------------------------ counts

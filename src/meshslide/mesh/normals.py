@@ -9,8 +9,7 @@ of its diagonals, as ``docs/contract.md`` states) and for a planar n-gon is its 
 
 Both are numba kernels parallel over faces and over vertices (each vertex gathers
 from its own fan, so no two threads write the same row): every brush stroke and every
-animation frame recomputes them for the moved positions, and in numpy the vertex
-normals of a 221k-vertex mesh took about 0.3 s, in these kernels a few milliseconds.
+animation frame recomputes them for the moved positions.
 """
 
 from __future__ import annotations
@@ -152,8 +151,7 @@ def _around(topo, seeds, n_vertices):
 
 
 # The same seeds on the same topology read the same normals: kept for the next stroke
-# or frame on the region (0.07 ms of a 512-vertex stroke on the ICT head, and two
-# (V,) flag arrays zeroed).
+# or frame on the region (making them again zeroes two (V,) flag arrays).
 _around_kept = PerRegion(lambda t, seeds: _around(t.arrays, seeds, t.n_vertices))
 
 
@@ -170,18 +168,17 @@ def _fill_normals(P, topo, verts, faces, N, FN):
 
 # Buffers for local normals, kept per topology: a fresh zeroed (V, 3) array is cheap to
 # ask for but not to write into (numpy backs large arrays with huge pages, and the first
-# write to each is a page fault that zeroes it: 1 ms a stroke on a 221k-vertex mesh,
-# a fifth of a 500-vertex stroke).  A buffer is handed back zeroed where it was filled
-# when the space that held it goes.
+# write to each is a page fault that zeroes it).  A buffer is handed back zeroed where it
+# was filled when the space that held it goes.
 _POOLS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 _POOL_LOCK = threading.Lock()
-POOL_MIN_VERTICES = 10_000  # below this a fresh array costs nothing worth keeping buffers for (koala, 50k: 0.22 ms a stroke)
+POOL_MIN_VERTICES = 10_000  # below this a fresh array costs nothing worth keeping buffers for
 POOL_SIZE = 4
 
 
 @kernel
 def _zero_rows(X, rows):
-    # A loop: numpy's fancy assignment took 2.3 ms for the 77k-vertex region's rows.
+    # A loop: numpy's fancy assignment of rows is slower than writing them.
     for i in range(rows.size):
         X[rows[i], 0] = 0.0
         X[rows[i], 1] = 0.0
@@ -216,8 +213,7 @@ def local_normals(P, topology, seeds, *, owner=None):
     those vertices; the values are bit for bit those of :func:`vertex_normals` and the
     unit rows of :func:`face_vector_areas`.  The kernels that walk beyond (normal curves,
     the locate walk) compute a zero row on the spot (:func:`vertex_normal_at`), so a
-    slide's cost follows its region, not the mesh: the whole mesh's normals were 80 of
-    the 110 ms of a 500-vertex stroke on a 221k-vertex sphere.
+    slide's cost follows its region, not the mesh.
 
     With ``owner`` (the object that keeps the arrays, a deformation space) on a large
     mesh, the arrays come from buffers kept for the topology and go back when the owner
