@@ -46,8 +46,7 @@ def test_weights_set_the_region_and_unreferenced_vertices_are_never_active():
 def test_surface_distances_follow_the_tube_and_bound_the_straight_line():
     m, h = _tube()
     t, P = m.topology, m.vertices
-    ids, dist = surface_distances(P, t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets,
-                                  t.vertex_corners, h, 0.5)
+    ids, dist = surface_distances(P, t.arrays, h, 0.5)
     assert ids[0] == h and dist[0] == 0.0 and np.all(dist < 0.5)
     # the exact distance on the unrolled tube
     phi = np.arctan2(P[ids, 1], P[ids, 0]) - np.arctan2(P[h, 1], P[h, 0])

@@ -8,7 +8,7 @@ import meshslide as ms
 import reference as R
 from meshslide.core.checks import handle_basis
 from meshslide.core.region import support_region
-from meshslide.core.transport import TRANSPORTS, carry_region_basis
+from meshslide.core.transports import TRANSPORTS, carry_region_basis
 
 pytestmark = pytest.mark.fast
 
@@ -19,7 +19,7 @@ def _carry(mesh, h, radius, mode):
     active, _ = support_region(mesh, h, radius, "cubic", None)
     N = mesh.vertex_normals
     a1, a2 = (np.asarray(a) for a in handle_basis(mesh.vertices, N[h], mesh.topology, h))
-    frames, settled = carry_region_basis(mesh, N, h, a1, a2, active, TRANSPORTS[mode])
+    frames, settled = carry_region_basis(mesh, N, h, a1, a2, active, mode)
     return active, a1, a2, np.asarray(frames), np.asarray(settled)
 
 

@@ -26,11 +26,14 @@ Two variants, chosen by ``chart=``:
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .._jit import kernel, prange
-from .geometry import (WALK_OK, dot3, norm3, normal_curve, row, tangent_basis_t, tarc_factor, tcross, tscale, tsub,
-                       vnormal)
+from .geometry import dot3, norm3, row, tangent_basis_t, tcross, tscale, tsub
+from ..mesh.normals import NormalsCache, vnormal
+from .normal_curve import STATUS_OK, normal_curve, tarc_factor
 
 CHART_PAPER = 0
 CHART_GEODESIC = 1
@@ -46,19 +49,48 @@ SHARP_COS = 0.766044443118978  # cos 40 degrees
 CREASE_COS = 0.6427876096865394  # cos 50 degrees
 
 
+class ChartStore(NamedTuple):
+    """The 1-ring charts of a space's active vertices, one bundle for the kernels that read
+    them (:func:`ring_layout` made the first four, :func:`build_ring_charts` the rest);
+    every array read-only, so that a kernel taking it compiles once."""
+
+    chart_offsets: np.ndarray  # (A + 1,) int64: active vertex i's chart is rows chart_offsets[i]:[i + 1]
+    chart_vertex: np.ndarray  # (K,) int64: the vertex of each row
+    chart_uv: np.ndarray  # (K, 2) float64: where it sits in its chart
+    ring_offsets: np.ndarray  # (A + 1,) int64
+    ring_slots: np.ndarray  # (R,) int64: the chart row of every corner of every face round vertex i
+    basis: np.ndarray  # (A, 2, 3) float64: each chart's tangent basis {b1, b2}
+
+
+class GrownCharts(NamedTuple):
+    """What the charts grew beyond the 1-ring (normal curves walked by a drag), kept for the
+    next drag: row ``i`` holds ``count[i]`` vertices of active vertex ``i``'s chart."""
+
+    vertex: np.ndarray  # (A, G) int64
+    uv: np.ndarray  # (A, G, 2) float64
+    ok: np.ndarray  # (A, G) bool: whether the vertex's normal curve arrived
+    count: np.ndarray  # (A,) int64
+
+
+def grown_charts(n_active: int, capacity: int) -> GrownCharts:
+    """An empty :class:`GrownCharts` for ``n_active`` charts of up to ``capacity`` vertices
+    each (only the first ``count[i]`` entries of row i are read, so the rest is left unwritten)."""
+    return GrownCharts(np.empty((n_active, capacity), np.int64), np.empty((n_active, capacity, 2)),
+                       np.empty((n_active, capacity), np.bool_), np.zeros(n_active, np.int64))
+
+
 @kernel(nrt=False)
-def is_sharp(N, face_normals, vertex_offsets, vertex_corners, corner_face, p):
+def is_sharp(N, face_normals, topo, p):
     """Whether vertex ``p`` sits on a crease (see ``SHARP_COS``)."""
-    for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
-        n = face_normals[corner_face[vertex_corners[k]]]
+    for k in range(topo.vertex_offsets[p], topo.vertex_offsets[p + 1]):
+        n = face_normals[topo.corner_face[topo.vertex_corners[k]]]
         if n[0] * N[p, 0] + n[1] * N[p, 1] + n[2] * N[p, 2] < SHARP_COS:
             return True
     return False
 
 
 @kernel(nrt=False)
-def _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offsets, vertex_corners, p,
-                chart_vertex, chart_uv, chart_ok, s, s_end):
+def _polar_ring(P, topo, p, chart_vertex, chart_uv, chart_ok, s, s_end):
     """The 1-ring of a crease vertex unfolded by its corner angles, into its chart's slots
     ``s`` to ``s_end`` (the layout's, :func:`ring_layout`).
 
@@ -70,21 +102,21 @@ def _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offset
     exponential map of Schmidt et al. at a cone point).  Angle 0 is the first fan edge,
     the direction the tangent basis ``b1`` takes.
     """
-    k0 = vertex_offsets[p]
-    k1 = vertex_offsets[p + 1]
+    k0 = topo.vertex_offsets[p]
+    k1 = topo.vertex_offsets[p + 1]
     total = 0.0
     for k in range(k0, k1):
-        h = vertex_corners[k]
-        f = corner_face[h]
-        st = face_offsets[f]
-        n = face_offsets[f + 1] - st
-        a = face_vertices[st + (h - st + 1) % n]
-        b = face_vertices[st + (h - st + n - 1) % n]
+        h = topo.vertex_corners[k]
+        f = topo.corner_face[h]
+        st = topo.face_offsets[f]
+        n = topo.face_offsets[f + 1] - st
+        a = topo.face_vertices[st + (h - st + 1) % n]
+        b = topo.face_vertices[st + (h - st + n - 1) % n]
         ea = tsub(row(P, a), row(P, p))
         eb = tsub(row(P, b), row(P, p))
         total += np.arctan2(norm3(tcross(ea, eb)), dot3(ea, eb))
     scale = 1.0
-    if twin[vertex_corners[k0]] >= 0 and total > 0.0:
+    if topo.twin[topo.vertex_corners[k0]] >= 0 and total > 0.0:
         scale = 2.0 * np.pi / total
     chart_uv[s, 0] = 0.0
     chart_uv[s, 1] = 0.0
@@ -93,15 +125,15 @@ def _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offset
         chart_ok[j] = False  # not placed yet: a corner shared by two faces takes its first place
     phi = 0.0
     for k in range(k0, k1):
-        h = vertex_corners[k]
-        f = corner_face[h]
-        st = face_offsets[f]
-        n = face_offsets[f + 1] - st
-        a = face_vertices[st + (h - st + 1) % n]
+        h = topo.vertex_corners[k]
+        f = topo.corner_face[h]
+        st = topo.face_offsets[f]
+        n = topo.face_offsets[f + 1] - st
+        a = topo.face_vertices[st + (h - st + 1) % n]
         ea = tsub(row(P, a), row(P, p))
         theta = 0.0
         for jj in range(1, n):
-            q = face_vertices[st + (h - st + jj) % n]
+            q = topo.face_vertices[st + (h - st + jj) % n]
             eq = tsub(row(P, q), row(P, p))
             alpha = np.arctan2(norm3(tcross(ea, eq)), dot3(ea, eq))
             if jj == n - 1:
@@ -134,49 +166,62 @@ def chart_direction(n, Nq, d, mode):
 
 
 @kernel(nrt=False)
-def chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                vertex_offsets, vertex_corners, p, q, b1, b2, mode, in_ring, cache_ids, cache_normals):
+def chart_point(P, N, topo, p, q, b1, b2, mode, in_ring, cache):
     """Chart coordinates ``(x, y, ok)`` of vertex ``q`` in the chart of vertex ``p``.
 
     ``ok`` is False where the normal curve did not reach ``q`` (an open boundary or a
     fold in between); the chord, arc-corrected in the geodesic mode, stands in for its
-    length then.  ``in_ring`` says that ``q`` is a corner of a face round ``p``: the
-    normal curve is then the chord itself, and the walk that would find that out is
-    skipped (it was half the cost of a ring chart).  ``cache_ids``, ``cache_normals``: the
-    calling thread's cache of normals computed on the spot (see ``normal_curve``).
+    length then (:func:`place_point`).  ``in_ring`` says that ``q`` is a corner of a face
+    round ``p``: the normal curve is then the chord itself, and the walk that would find
+    that out is skipped.  ``cache``: the calling thread's
+    :class:`~meshslide.mesh.normals.NormalsCache` (see ``normal_curve``).
     """
     if q == p:
         return 0.0, 0.0, True
-    n = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                vertex_corners, p)
-    Nq = vnormal(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                 vertex_corners, q)
-    d = tsub(row(P, q), row(P, p))
-    dirv = chart_direction(n, Nq, d, mode)
-    chord = norm3(d)
-    m = tcross(n, d)
-    Lm = norm3(m)
+    n = vnormal(P, N, topo, p)
     if in_ring:
-        # As normal_curve would: a degenerate plane fails, a face round p is the chord.
-        ok = not (Lm <= 1e-14 * chord or norm3(n) == 0.0)
-        L = chord
-    else:
-        L, status, _, _ = normal_curve(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                       twin, vertex_offsets, vertex_corners, p, q, mode == CHART_GEODESIC, d, d, 0,
-                                       MAX_CURVE_STEPS, MAX_CURVE_STRETCH * chord, cache_ids, cache_normals)
-        ok = status == WALK_OK
-        if not ok:
-            L = chord
-    if mode == CHART_GEODESIC and (in_ring or not ok) and Lm > 0.0:
-        L *= tarc_factor(n, Nq, tscale(1.0 / Lm, m), d)
+        x, y, placed, plane = place_point(P, N, topo, row(P, p), n, q, b1, b2, mode)
+        return x, y, plane and placed
+    d = tsub(row(P, q), row(P, p))
+    L, status, _, _ = normal_curve(P, N, topo, p, q, mode == CHART_GEODESIC, d, d, 0, MAX_CURVE_STEPS,
+                                   MAX_CURVE_STRETCH * norm3(d), cache)
+    if status != STATUS_OK:
+        x, y, _, _ = place_point(P, N, topo, row(P, p), n, q, b1, b2, mode)
+        return x, y, False
+    return chart_coords(chart_direction(n, vnormal(P, N, topo, q), d, mode), L, b1, b2)
+
+
+@kernel(nrt=False)
+def chart_coords(dirv, L, b1, b2):
+    """``(x, y, placed)``: the chart point at length ``L`` in the tangent direction ``dirv``
+    (basis ``b1, b2``); ``(0, 0, False)`` for a zero direction."""
     Ld = norm3(dirv)
     if Ld == 0.0:
         return 0.0, 0.0, False
-    return L * dot3(dirv, b1) / Ld, L * dot3(dirv, b2) / Ld, ok
+    return L * dot3(dirv, b1) / Ld, L * dot3(dirv, b2) / Ld, True
+
+
+@kernel(nrt=False)
+def place_point(P, N, topo, X, n, q, b1, b2, mode):
+    """Vertex ``q`` placed in the chart of the point ``X`` with unit normal ``n`` (3-tuples)
+    as a 1-ring vertex is placed: the chord, lengthened to the arc its end normals bound
+    in the geodesic mode, in the direction of :func:`chart_direction`.  Returns ``(x, y,
+    placed, plane)``: ``placed`` False for a zero direction, ``plane`` False where the
+    plane of ``n`` and the chord is degenerate (as :func:`normal_curve` fails there)."""
+    Nq = vnormal(P, N, topo, q)
+    d = (P[q, 0] - X[0], P[q, 1] - X[1], P[q, 2] - X[2])
+    L = norm3(d)
+    m = tcross(n, d)
+    Lm = norm3(m)
+    plane = not (Lm <= 1e-14 * L or norm3(n) == 0.0)
+    if mode == CHART_GEODESIC and Lm > 0.0:
+        L *= tarc_factor(n, Nq, tscale(1.0 / Lm, m), d)
+    x, y, placed = chart_coords(chart_direction(n, Nq, d, mode), L, b1, b2)
+    return x, y, placed, plane
 
 
 @kernel(parallel=True)
-def ring_layout(face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners, active):
+def ring_layout(topo, active):
     """Which vertices the 1-ring chart of each active vertex holds, and where: what the
     charts' shape is, from the connectivity alone (so a space can keep it for the next
     stroke or frame on the same region, :func:`meshslide.core.space._ring_layout`).
@@ -193,6 +238,8 @@ def ring_layout(face_offsets, face_vertices, corner_face, vertex_offsets, vertex
         For active vertex ``i``, the chart slot of every corner of every face round it, in
         fan order and each face's corner order.
     """
+    (face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners) = (
+        topo.face_offsets, topo.face_vertices, topo.corner_face, topo.vertex_offsets, topo.vertex_corners)
     A = active.size
     counts = np.empty(A, np.int64)
     for i in prange(A):
@@ -244,8 +291,7 @@ def ring_layout(face_offsets, face_vertices, corner_face, vertex_offsets, vertex
 
 
 @kernel(parallel=True)
-def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                      vertex_offsets, vertex_corners, active, mode, chart_offsets, chart_vertex):
+def build_ring_charts(P, N, face_normals, topo, active, mode, chart_offsets, chart_vertex):
     """The 1-ring charts of the active vertices, in the layout :func:`ring_layout` made.
 
     Returns
@@ -258,13 +304,14 @@ def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_fa
     chart_ok : (K,) bool
         False where the normal curve failed and the chord stood in.
     """
+    (face_vertices, next_corner, vertex_offsets, vertex_corners) = (
+        topo.face_vertices, topo.next_corner, topo.vertex_offsets, topo.vertex_corners)
     A = active.size
     K = chart_vertex.size
     chart_uv = np.zeros((K, 2))
     chart_ok = np.ones(K, np.bool_)
     basis = np.zeros((A, 2, 3))
-    no_ids = np.empty(0, np.int64)  # ring points walk no curve: no normals cache
-    no_normals = np.empty((0, 3))
+    no_cache = NormalsCache(np.empty(0, np.int64), np.empty((0, 3)))  # ring points walk no curve: no normals cache
     for i in prange(A):
         p = active[i]
         s = chart_offsets[i]
@@ -273,14 +320,11 @@ def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_fa
         b1, b2 = tangent_basis_t(row(N, p), tsub(row(P, face_vertices[next_corner[h0]]), row(P, p)))
         basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2] = b1
         basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2] = b2
-        if is_sharp(N, face_normals, vertex_offsets, vertex_corners, corner_face, p):
-            _polar_ring(P, face_offsets, face_vertices, corner_face, twin, vertex_offsets, vertex_corners, p,
-                        chart_vertex, chart_uv, chart_ok, s, chart_offsets[i + 1])
+        if is_sharp(N, face_normals, topo, p):
+            _polar_ring(P, topo, p, chart_vertex, chart_uv, chart_ok, s, chart_offsets[i + 1])
             continue
         for j in range(s + 1, chart_offsets[i + 1]):
-            x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                   twin, vertex_offsets, vertex_corners, p, chart_vertex[j], b1, b2, mode, True,
-                                   no_ids, no_normals)
+            x, y, ok = chart_point(P, N, topo, p, chart_vertex[j], b1, b2, mode, True, no_cache)
             chart_uv[j, 0] = x
             chart_uv[j, 1] = y
             chart_ok[j] = ok
@@ -288,8 +332,7 @@ def build_ring_charts(P, N, face_normals, face_offsets, face_vertices, corner_fa
 
 
 @kernel(parallel=True)
-def toward(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin, vertex_offsets,
-           vertex_corners, active, basis, target, mode):
+def toward(P, N, topo, active, basis, target, mode):
     """For each active vertex, the unit direction to vertex ``target`` in its chart (A, 2),
     the chart distance to it (A,), and that direction in 3D (A, 3) — zero for the target
     itself.  What gather and spread slide along."""
@@ -297,15 +340,12 @@ def toward(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_cor
     u2 = np.zeros((A, 2))
     dist = np.zeros(A)
     u3 = np.zeros((A, 3))
-    no_ids = np.empty(0, np.int64)
-    no_normals = np.empty((0, 3))
+    no_cache = NormalsCache(np.empty(0, np.int64), np.empty((0, 3)))
     for i in prange(A):
         p = active[i]
         if p == target:
             continue
-        x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                               vertex_offsets, vertex_corners, p, target, basis[i, 0], basis[i, 1], mode, False,
-                               no_ids, no_normals)
+        x, y, ok = chart_point(P, N, topo, p, target, basis[i, 0], basis[i, 1], mode, False, no_cache)
         L = np.sqrt(x * x + y * y)
         if L == 0.0:
             continue
@@ -320,9 +360,8 @@ def toward(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_cor
 @kernel
 def in_chart(frame_sets, basis):
     """Vectors ``frame_sets`` (H, A, 2, 3) in the chart coordinates of the active vertex
-    they belong to, (H, A, 2, 2): their dot products with its basis ``(A, 2, 3)``.
-    (``np.einsum`` took 0.6 us a vertex for these three-term sums, a tenth of a small
-    stroke.)"""
+    they belong to, (H, A, 2, 2): their dot products with its basis ``(A, 2, 3)`` (a loop:
+    three-term sums are below what ``np.einsum`` costs to set up)."""
     H, A = frame_sets.shape[0], frame_sets.shape[1]
     out = np.empty((H, A, 2, 2))
     for h in range(H):

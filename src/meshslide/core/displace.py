@@ -20,19 +20,56 @@ for both).  One that does not arrive within its face budget stops where it is
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .._jit import kernel, prange, slice_bounds, worker_slices
 from ..mesh.evaluate import point_on_face
 from .charts import CREASE_COS, chart_point
-from .geometry import barycentric, cross2, dot3, fnormal, inverse_bilinear, normals_cache
+from .geometry import cross2, dot3
+from ..mesh.normals import NormalsCache, fnormal, normals_cache
+from .locate import exit_edge, locate_in_face, near_face
+from .unfold import unfold_corner
+from .status import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED
 
-STATUS_OK = 0
-STATUS_BOUNDARY = 1
-STATUS_STALLED = 2
-
-EPS = 1e-10  # tolerance on face coordinates for "inside"
 GROW_CAPACITY = 256  # chart vertices a single walk remembers beyond the 1-ring
+
+
+class LocateRules(NamedTuple):
+    """How :func:`locate_targets` walks: the chart's kind (``charts.CHARTS``), the face
+    budget of a walk, and whether a walk that meets an open boundary slides along it."""
+
+    mode: int
+    max_faces: int
+    boundary_slide: bool
+
+
+class VertexChart(NamedTuple):
+    """The chart a walk grows: active vertex ``i`` (mesh vertex ``p``), its store rows
+    ``c0:c1``, its tangent basis ``b1, b2`` (3-tuples) and the chart's kind."""
+
+    i: int
+    p: int
+    c0: int
+    c1: int
+    b1: tuple
+    b2: tuple
+    mode: int
+
+
+class WalkScratch(NamedTuple):
+    """A worker's scratch for the walks: a face's chart corners (``cx, cy``), which of them
+    the walk computed (``fresh``) and whose normal curve failed (``failed``), the chart
+    vertices a walk grew (``grow_v``, ``grow_uv``) and the worker's normals cache."""
+
+    cx: np.ndarray
+    cy: np.ndarray
+    fresh: np.ndarray
+    failed: np.ndarray
+    grow_v: np.ndarray
+    grow_uv: np.ndarray
+    cache: NormalsCache
 
 
 @kernel(nrt=False)
@@ -56,126 +93,6 @@ def corner_coords(n, j):
 
 
 @kernel(nrt=False)
-def locate_in_face(n, cx, cy, tx, ty, clamp):
-    """Face coordinates ``(u, v, inside)`` of the chart point ``(tx, ty)`` in a projected face.
-
-    With ``clamp`` the coordinates are forced into the face even when the point is outside
-    (used where a walk stops on an edge or gives up).  Without, a point far outside the
-    face's bounding box (:func:`_beyond_box`) is ``(0, 0, False)`` at once: the coordinates
-    of a point outside are not read.
-    """
-    if not clamp and _beyond_box(n, cx, cy, tx, ty):
-        return 0.0, 0.0, False
-    if n == 3:
-        u, v = barycentric(tx, ty, cx[0], cy[0], cx[1], cy[1], cx[2], cy[2])
-        if not (u == u and v == v):
-            return 0.0, 0.0, False
-        inside = u >= -EPS and v >= -EPS and u + v <= 1.0 + EPS
-        if inside or clamp:
-            u = min(max(u, 0.0), 1.0)
-            v = min(max(v, 0.0), 1.0)
-            if u + v > 1.0:
-                s = u + v
-                u /= s
-                v /= s
-        return u, v, inside
-    if n == 4:
-        u, v = inverse_bilinear(tx, ty, cx[0], cy[0], cx[1], cy[1], cx[2], cy[2], cx[3], cy[3])
-        if not (u == u and v == v):
-            if clamp:
-                # Degenerate chart quad: fall back to its two triangles (c0 c1 c2), (c0 c2 c3).
-                a, b = barycentric(tx, ty, cx[0], cy[0], cx[1], cy[1], cx[2], cy[2])
-                if a == a:
-                    return min(max(a + b, 0.0), 1.0), min(max(b, 0.0), 1.0), False
-                return 0.5, 0.5, False
-            return 0.0, 0.0, False
-        inside = u >= -EPS and u <= 1.0 + EPS and v >= -EPS and v <= 1.0 + EPS
-        if inside or clamp:
-            u = min(max(u, 0.0), 1.0)
-            v = min(max(v, 0.0), 1.0)
-        return u, v, inside
-    mx = 0.0
-    my = 0.0
-    for k in range(n):
-        mx += cx[k]
-        my += cy[k]
-    mx /= n
-    my /= n
-    best_i = 0
-    best_a = 0.0
-    best_b = 0.0
-    best_out = np.inf
-    for i in range(n):
-        j = (i + 1) % n
-        a, b = barycentric(tx, ty, cx[i], cy[i], cx[j], cy[j], mx, my)
-        if not (a == a and b == b):
-            continue
-        c = 1.0 - a - b
-        out = max(max(-a, -b), max(-c, 0.0))
-        if out < best_out:
-            best_out = out
-            best_i = i
-            best_a = a
-            best_b = b
-    inside = best_out <= EPS
-    if inside or clamp:
-        a = min(max(best_a, 0.0), 1.0)
-        b = min(max(best_b, 0.0), 1.0)
-        if a + b > 1.0:
-            s = a + b
-            a /= s
-            b /= s
-        # Point = (1-a-b) c_i + a c_{i+1} + b m  ->  u = i + a / (1-b), v = b.
-        w = 1.0 - b
-        t = a / w if w > 0.0 else 0.0
-        return best_i + min(max(t, 0.0), 1.0), b, inside
-    return 0.0, 0.0, False
-
-
-@kernel(nrt=False)
-def unfold_corner(P, a, e3, L3, q, ax, ay, ex, ey, L2):
-    """Chart coordinates of vertex ``q`` of a face laid flat across its edge from vertex
-    ``a`` (3D edge vector ``e3``, length ``L3``; in the chart from ``(ax, ay)`` along
-    ``(ex, ey)``, length ``L2``): ``q`` keeps its 3D distances along and off the edge,
-    scaled to the chart's edge length, on the left of the edge as the face's interior is."""
-    w = (P[q, 0] - P[a, 0], P[q, 1] - P[a, 1], P[q, 2] - P[a, 2])
-    x = (w[0] * e3[0] + w[1] * e3[1] + w[2] * e3[2]) / L3
-    r0 = w[0] - x * e3[0] / L3
-    r1 = w[1] - x * e3[1] / L3
-    r2 = w[2] - x * e3[2] / L3
-    y = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-    k = L2 / L3
-    return ax + k * (x * ex - y * ey) / L2, ay + k * (x * ey + y * ex) / L2
-
-
-@kernel(nrt=False)
-def exit_edge(n, s, entry, t_entry, cx, cy, tx, ty):
-    """The halfedge of the projected face (corners ``cx, cy``, first corner ``s``) by which
-    the segment from the chart origin to ``(tx, ty)`` leaves it first beyond the entry
-    halfedge ``entry`` (at segment parameter ``t_entry``; -1 at the start), and that
-    parameter: ``(halfedge, t)``, ``(-1, inf)`` where it crosses none."""
-    best_e = -1
-    best_t = np.inf
-    for j in range(n):
-        e = s + j
-        if e == entry:
-            continue
-        j2 = (j + 1) % n
-        sa = cross2(tx, ty, cx[j], cy[j])
-        sb = cross2(tx, ty, cx[j2], cy[j2])
-        if (sa >= 0.0) == (sb >= 0.0):
-            continue
-        tau = sa / (sa - sb)
-        X = cx[j] + tau * (cx[j2] - cx[j])
-        Y = cy[j] + tau * (cy[j2] - cy[j])
-        t = (X * tx + Y * ty) / (tx * tx + ty * ty)
-        if t > t_entry - 1e-12 * (entry >= 0) and t < best_t and not (entry < 0 and t <= 0.0):
-            best_e = e
-            best_t = t
-    return best_e, best_t
-
-
-@kernel(nrt=False)
 def _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty):
     """Locate ``(tx, ty)`` in the ring face whose corners' chart slots start at ``r``."""
     for j in range(n):
@@ -185,64 +102,9 @@ def _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty):
 
 
 @kernel(nrt=False)
-def _beyond_box(n, cx, cy, tx, ty):
-    """Whether the chart point is so far outside the projected face's bounding box that
-    the face's own map cannot find it inside: by more than 1e-6 of the box's size.
-    Face coordinates within ``EPS`` of the face put a point within about ``10 EPS`` of the
-    box's size of the box, and a solver's answer further off fails its residual check, so
-    the answer is the same.  Most faces tried are the wrong ones (the ring's other faces,
-    the faces a walk crosses), and the box is a few comparisons where a quad's inverse
-    bilinear map is a square root and Newton steps (on triangles it saves nothing
-    measurable).  A face with a NaN corner holds nothing, turned away or not."""
-    x0 = cx[0]
-    x1 = cx[0]
-    y0 = cy[0]
-    y1 = cy[0]
-    for j in range(1, n):
-        x0 = min(x0, cx[j])
-        x1 = max(x1, cx[j])
-        y0 = min(y0, cy[j])
-        y1 = max(y1, cy[j])
-    m = 1e-6 * ((x1 - x0) + (y1 - y0))
-    return tx < x0 - m or tx > x1 + m or ty < y0 - m or ty > y1 + m
-
-
-@kernel(nrt=False)
-def _near_face(n, cx, cy, tx, ty):
-    """Whether the chart point lies within 1e-6 of the face's size of the projected face's
-    polygon (even-odd rule, so concave chart faces count right)."""
-    inside = False
-    size = 0.0
-    for j in range(n):
-        k = (j + 1) % n
-        size = max(size, abs(cx[k] - cx[j]) + abs(cy[k] - cy[j]))
-        if (cy[j] > ty) != (cy[k] > ty):
-            x = cx[j] + (ty - cy[j]) * (cx[k] - cx[j]) / (cy[k] - cy[j])
-            if x > tx:
-                inside = not inside
-    if inside:
-        return True
-    # On the rim: distance to the nearest edge.
-    tol = 1e-6 * size
-    for j in range(n):
-        k = (j + 1) % n
-        ex = cx[k] - cx[j]
-        ey = cy[k] - cy[j]
-        L2 = ex * ex + ey * ey
-        t = 0.0 if L2 == 0.0 else min(max(((tx - cx[j]) * ex + (ty - cy[j]) * ey) / L2, 0.0), 1.0)
-        dx = cx[j] + t * ex - tx
-        dy = cy[j] + t * ey - ty
-        if dx * dx + dy * dy <= tol * tol:
-            return True
-    return False
-
-
-@kernel(nrt=False)
-def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-               vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, chart_vertex, chart_uv, c0, c1,
-               grow_v, grow_uv, n_grow, cx, cy, fresh, failed, unfold, keep_v, keep_xy, keep_ok, keep_n, i,
-               cache_ids, cache_normals):
-    """Chart coordinates of the corners of face ``f`` into ``cx, cy``; returns the new ``n_grow``.
+def _fill_face(P, N, topo, store, grown, scratch, vc, f, entry, n_grow, unfold):
+    """Chart coordinates of the corners of face ``f`` into ``scratch.cx, scratch.cy`` in the
+    chart ``vc`` (a :class:`VertexChart`) of the store; returns the new ``n_grow``.
 
     A corner new to the chart gets its coordinates from its normal curve.  Where that
     curve fails, or lands on the wrong side of the edge ``entry`` the walk came in by
@@ -253,13 +115,17 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
     unfolded across that edge instead: the corner keeps its 3D distances to the edge's
     ends, scaled to the chart's edge length.
     """
-    s = face_offsets[f]
-    n = face_offsets[f + 1] - s
+    chart_vertex, chart_uv = store.chart_vertex, store.chart_uv
+    keep_v, keep_xy, keep_ok, keep_n = grown.vertex, grown.uv, grown.ok, grown.count
+    cx, cy, fresh, failed, grow_v, grow_uv, cache = scratch
+    i, p, c0, c1, b1, b2, mode = vc
+    s = topo.face_offsets[f]
+    n = topo.face_offsets[f + 1] - s
     # Corners computed here: their grow-table slot (-2 when the table is full), -1 otherwise.
     fresh[:n] = -1
     failed[:n] = False
     for j in range(n):
-        q = face_vertices[s + j]
+        q = topo.face_vertices[s + j]
         found = False
         for k in range(c0, c1):
             if chart_vertex[k] == q:
@@ -290,9 +156,7 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
                     hit = True
                     break
             if not hit:
-                x, y, ok = chart_point(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner,
-                                       twin, vertex_offsets, vertex_corners, p, q, b1, b2, mode, False,
-                                       cache_ids, cache_normals)
+                x, y, ok = chart_point(P, N, topo, p, q, b1, b2, mode, False, cache)
                 kn = keep_n[i]
                 if kn < keep_v.shape[1]:
                     keep_v[i, kn] = q
@@ -319,8 +183,8 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
     ex = cx[jb] - ax
     ey = cy[jb] - ay
     L2 = np.sqrt(ex * ex + ey * ey)
-    a = face_vertices[s + ja]
-    b = face_vertices[s + jb]
+    a = topo.face_vertices[s + ja]
+    b = topo.face_vertices[s + jb]
     e3 = (P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2])
     L3 = np.sqrt(e3[0] * e3[0] + e3[1] * e3[1] + e3[2] * e3[2])
     if L2 == 0.0 or L3 == 0.0:
@@ -330,7 +194,7 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
             continue
         if not unfold and not failed[j] and cross2(ex, ey, cx[j] - ax, cy[j] - ay) > 0.0:
             continue
-        cx[j], cy[j] = unfold_corner(P, a, e3, L3, face_vertices[s + j], ax, ay, ex, ey, L2)
+        cx[j], cy[j] = unfold_corner(P, a, e3, L3, topo.face_vertices[s + j], ax, ay, ex, ey, L2)
         if fresh[j] >= 0:
             grow_uv[fresh[j], 0] = cx[j]
             grow_uv[fresh[j], 1] = cy[j]
@@ -338,25 +202,21 @@ def _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev
 
 
 @kernel(nrt=False)
-def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                    vertex_offsets, vertex_corners, p, b1, b2, mode, chart_vertex, chart_uv, c0, c1, grow_v,
-                    grow_uv, n_grow, cx, cy, fresh, failed, e, xx, xy, rem, max_faces, keep_v, keep_xy, keep_ok,
-                    keep_n, i, cache_ids, cache_normals):
+def _along_boundary(P, N, topo, store, grown, scratch, vc, n_grow, start, rem, max_faces):
     """Slide along the open boundary from the chart point ``(xx, xy)`` on boundary halfedge
-    ``e`` by the signed length ``rem`` (positive: the halfedge's own direction, the loop's
+    ``e`` (``start = (e, xx, xy)``) by the signed length ``rem`` (positive: the halfedge's own direction, the loop's
     order; negative: against it), crossing from boundary edge to boundary edge.
 
     Returns ``(face, u, v, n_grow)``: where it ends, on a boundary edge.
     """
+    e, xx, xy = start
+    cx, cy = scratch.cx, scratch.cy
     steps = 0
     while True:
-        f = corner_face[e]
-        s = face_offsets[f]
-        n = face_offsets[f + 1] - s
-        n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                            vertex_offsets, vertex_corners, p, b1, b2, mode, f, -1, chart_vertex, chart_uv, c0, c1,
-                            grow_v, grow_uv, n_grow, cx, cy, fresh, failed, False, keep_v, keep_xy, keep_ok,
-                            keep_n, i, cache_ids, cache_normals)
+        f = topo.corner_face[e]
+        s = topo.face_offsets[f]
+        n = topo.face_offsets[f + 1] - s
+        n_grow = _fill_face(P, N, topo, store, grown, scratch, vc, f, -1, n_grow, False)
         ja = e - s
         jb = (ja + 1) % n
         ax = cx[ja]
@@ -379,8 +239,8 @@ def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
             rem -= left
             xx = bx
             xy = by
-            b = face_vertices[s + jb]
-            e = vertex_corners[vertex_offsets[b]]  # the boundary halfedge leaving b
+            b = topo.face_vertices[s + jb]
+            e = topo.vertex_corners[topo.vertex_offsets[b]]  # the boundary halfedge leaving b
         else:
             left = np.sqrt((xx - ax) ** 2 + (xy - ay) ** 2)
             if -rem <= left or steps >= max_faces:
@@ -390,11 +250,11 @@ def _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
             rem += left
             xx = ax
             xy = ay
-            a = face_vertices[s + ja]
-            e = prev_corner[vertex_corners[vertex_offsets[a + 1] - 1]]  # the boundary halfedge into a
+            a = topo.face_vertices[s + ja]
+            e = topo.prev_corner[topo.vertex_corners[topo.vertex_offsets[a + 1] - 1]]  # the boundary halfedge into a
         steps += 1
-    f = corner_face[e]
-    n = face_offsets[f + 1] - face_offsets[f]
+    f = topo.corner_face[e]
+    n = topo.face_offsets[f + 1] - topo.face_offsets[f]
     u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
     return f, u, v, n_grow
 
@@ -405,7 +265,7 @@ def vertex_displacements(d, region_bases, falloffs, frames2d, frames3d):
     displacement ``d[h]`` read in its region basis, ``(s, t) = (d·a1, d·a2)``, then
     ``falloff × (s a1' + t a2')`` in the vertex's chart coordinates (``frames2d``,
     (H, A, 2, 2)) and in 3D (``frames3d``, (H, A, 2, 3)).  Returns (A, 2) and (A, 3).
-    (One pass: the same in numpy took a dozen temporaries, about the floor's cost again.)"""
+    (One pass, where numpy would make a dozen temporaries.)"""
     H, A = falloffs.shape[0], falloffs.shape[1]
     targets = np.zeros((A, 2))
     dp = np.zeros((A, 3))
@@ -421,18 +281,163 @@ def vertex_displacements(d, region_bases, falloffs, frames2d, frames3d):
     return targets, dp
 
 
-@kernel(parallel=True)
-def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                   vertex_offsets, vertex_corners, max_face_size, active, basis,
-                   chart_offsets, chart_vertex, chart_uv, ring_offsets, ring_slots, targets, mode, max_faces,
-                   boundary_slide, keep_v, keep_xy, keep_ok, keep_n, n_threads):
-    """Locate every active vertex's target ``targets[i]`` (chart coordinates) on the mesh,
-    on ``n_threads`` threads.
+@kernel(nrt=False)
+def _along_own_boundary(P, N, topo, store, grown, scratch, vc, tx, ty, max_faces):
+    """A vertex on an open boundary: along the boundary by the target's part along its
+    tangent (the bisector of its two boundary edges in the chart).  Returns ``(face, u, v)``."""
+    p = vc.p
+    h0 = topo.vertex_corners[topo.vertex_offsets[p]]
+    a = topo.face_vertices[topo.next_corner[h0]]
+    h_in = topo.prev_corner[topo.vertex_corners[topo.vertex_offsets[p + 1] - 1]]
+    c = topo.face_vertices[h_in]
+    ax = 0.0
+    ay = 0.0
+    qx = 0.0
+    qy = 0.0
+    for k in range(vc.c0, vc.c1):
+        if store.chart_vertex[k] == a:
+            ax = store.chart_uv[k, 0]
+            ay = store.chart_uv[k, 1]
+        if store.chart_vertex[k] == c:
+            qx = store.chart_uv[k, 0]
+            qy = store.chart_uv[k, 1]
+    la = np.sqrt(ax * ax + ay * ay)
+    lc = np.sqrt(qx * qx + qy * qy)
+    gx = (ax / la if la > 0.0 else 0.0) - (qx / lc if lc > 0.0 else 0.0)
+    gy = (ay / la if la > 0.0 else 0.0) - (qy / lc if lc > 0.0 else 0.0)
+    lg = np.sqrt(gx * gx + gy * gy)
+    rem = (tx * gx + ty * gy) / lg if lg > 0.0 else 0.0
+    e0 = h0 if rem >= 0.0 else h_in
+    f, u, v, _ = _along_boundary(P, N, topo, store, grown, scratch, vc, 0, (e0, 0.0, 0.0), rem, max_faces)
+    return f, u, v
 
-    A vertex on an open boundary moves along the boundary by its target's component
-    along the boundary's tangent (so the outline stays an outline).  A target beyond
-    the boundary stops on it, or with ``boundary_slide`` goes on along it by what is
-    left of the segment, projected on the boundary edge it met.
+
+@kernel(nrt=False)
+def _in_ring(topo, store, i, p, tx, ty, cx, cy):
+    """The face round vertex ``p`` (active ``i``) that holds the target ``(tx, ty)`` in its
+    1-ring chart: ``(face or -1, u, v, start)``, ``start`` the face a walk starts from.
+
+    The face whose corner sector holds the target's direction is tried first: the sector
+    test is a few cross products, locating in a face (for a quad an inverse bilinear map)
+    is not, and the target is nearly always in that face."""
+    chart_uv, ring_slots = store.chart_uv, store.ring_slots
+    found = -1
+    fu = 0.0
+    fv = 0.0
+    start_f = -1
+    start_k = -1
+    r = store.ring_offsets[i]
+    for k in range(topo.vertex_offsets[p], topo.vertex_offsets[p + 1]):
+        h = topo.vertex_corners[k]
+        f = topo.corner_face[h]
+        s = topo.face_offsets[f]
+        n = topo.face_offsets[f + 1] - s
+        j = h - s
+        sa = ring_slots[r + (j + 1) % n]
+        sb = ring_slots[r + (j + n - 1) % n]
+        ax, ay = chart_uv[sa, 0], chart_uv[sa, 1]
+        bx, by = chart_uv[sb, 0], chart_uv[sb, 1]
+        ca = cross2(ax, ay, tx, ty)
+        cb = cross2(tx, ty, bx, by)
+        if cross2(ax, ay, bx, by) >= 0.0:
+            in_sector = ca >= 0.0 and cb >= 0.0
+        else:
+            in_sector = ca >= 0.0 or cb >= 0.0
+        if in_sector:
+            start_f = f
+            start_k = k
+            fu, fv, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
+            found = f if inside else -1
+            break
+        r += n
+    if found < 0:
+        # Not in the sector's face (a chart that folds): any other ring face.
+        r = store.ring_offsets[i]
+        for k in range(topo.vertex_offsets[p], topo.vertex_offsets[p + 1]):
+            f = topo.corner_face[topo.vertex_corners[k]]
+            n = topo.face_offsets[f + 1] - topo.face_offsets[f]
+            if k != start_k:
+                fu, fv, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
+                if inside:
+                    found = f
+                    break
+            r += n
+    if start_f < 0:
+        start_f = topo.corner_face[topo.vertex_corners[topo.vertex_offsets[p]]]
+    return found, fu, fv, start_f
+
+
+@kernel(nrt=False)
+def _walk(P, N, face_normals, topo, store, grown, scratch, vc, start_f, tx, ty, rules):
+    """Walk the segment from the chart origin to the target ``(tx, ty)`` through projected
+    faces from face ``start_f``, growing the chart: ``(face, u, v, status, faces crossed)``."""
+    cx, cy = scratch.cx, scratch.cy
+    max_faces, boundary_slide = rules.max_faces, rules.boundary_slide
+    f = start_f
+    entry = -1
+    t_entry = 0.0
+    creased = False
+    n_grow = 0
+    steps = 0
+    nf = fnormal(P, face_normals, topo.face_offsets, topo.face_vertices, f)  # the face's normal, handed on
+    while True:
+        s = topo.face_offsets[f]
+        n = topo.face_offsets[f + 1] - s
+        n_grow = _fill_face(P, N, topo, store, grown, scratch, vc, f, entry, n_grow, creased)
+        if entry >= 0:
+            u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
+            if inside:
+                return f, u, v, STATUS_OK, steps
+        # The exit: the edge the line 0 -> T crosses first beyond the entry.
+        best_e, best_t = exit_edge(n, s, entry, t_entry, cx, cy, tx, ty)
+        if best_e < 0 or best_t >= 1.0 or steps >= max_faces:
+            # Numerically the target is here (or no way on): put it on this face.
+            u, v, inside = locate_in_face(n, cx, cy, tx, ty, True)
+            # Inside, or the segment ends before its next exit (so the target is in
+            # this face and only the face coordinates failed to say so exactly).
+            near = inside or (best_e >= 0 and best_t >= 1.0 and near_face(n, cx, cy, tx, ty))
+            return f, u, v, STATUS_OK if near else STATUS_STALLED, steps
+        tw = topo.twin[best_e]
+        if tw < 0:
+            xx = best_t * tx
+            xy = best_t * ty
+            if boundary_slide:
+                # What is left of the segment, projected on the boundary edge.
+                j = best_e - s
+                j2 = (j + 1) % n
+                ex = cx[j2] - cx[j]
+                ey = cy[j2] - cy[j]
+                le = np.sqrt(ex * ex + ey * ey)
+                rem = ((tx - xx) * ex + (ty - xy) * ey) / le if le > 0.0 else 0.0
+                f, u, v, n_grow = _along_boundary(P, N, topo, store, grown, scratch, vc, n_grow, (best_e, xx, xy),
+                                                  rem, max_faces)
+            else:
+                u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
+            return f, u, v, STATUS_BOUNDARY, steps
+        g = topo.corner_face[tw]
+        ng = fnormal(P, face_normals, topo.face_offsets, topo.face_vertices, g)
+        if dot3(nf, ng) < CREASE_COS:
+            creased = True
+        f = g
+        nf = ng
+        entry = tw
+        t_entry = best_t
+        steps += 1
+
+
+@kernel(parallel=True)
+def locate_targets(P, N, face_normals, topo, max_face_size, active, store, targets, rules, grown, n_threads):
+    """Locate every active vertex's target ``targets[i]`` (chart coordinates) on the mesh,
+    on ``n_threads`` threads: in the charts of ``store`` (a :class:`~meshslide.core.charts.ChartStore`),
+    growing them into ``grown`` (a :class:`~meshslide.core.charts.GrownCharts`), by the
+    ``rules`` (a :class:`LocateRules`).
+
+    Three cases: a vertex on an open boundary moves along the boundary by its target's
+    component along the boundary's tangent, so the outline stays an outline
+    (:func:`_along_own_boundary`); a target in the 1-ring chart is located there
+    (:func:`_in_ring`); any other is walked to (:func:`_walk`).  A target beyond the
+    boundary stops on it, or with ``boundary_slide`` goes on along it by what is left of
+    the segment, projected on the boundary edge it met.
 
     Returns
     -------
@@ -444,6 +449,10 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
     moved : (A, 3) float64
         The points on the mesh (``face``, ``coords`` evaluated).
     """
+    face_offsets, face_vertices, corner_face, twin = topo.face_offsets, topo.face_vertices, topo.corner_face, topo.twin
+    vertex_offsets, vertex_corners = topo.vertex_offsets, topo.vertex_corners
+    chart_offsets, basis = store.chart_offsets, store.basis
+    mode, max_faces = rules.mode, rules.max_faces
     A = active.size
     face_out = np.empty(A, np.int64)
     coords_out = np.empty((A, 2))
@@ -459,7 +468,8 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
         failed = np.empty(max_face_size, np.bool_)
         grow_v = np.empty(GROW_CAPACITY, np.int64)
         grow_uv = np.empty((GROW_CAPACITY, 2))
-        cache_ids, cache_normals = normals_cache()  # normals computed on the spot, this worker's
+        cache = normals_cache()  # normals computed on the spot, this worker's
+        scratch = WalkScratch(cx, cy, fresh, failed, grow_v, grow_uv, cache)
         for sl in range(worker, n_slices, n_workers):
             lo, hi = slice_bounds(sl, A, n_slices)
             for i in range(lo, hi):
@@ -467,10 +477,8 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                 tx = targets[i, 0]
                 ty = targets[i, 1]
                 h0 = vertex_corners[vertex_offsets[p]]
-                # The chart's vertices and coordinates are rows c0 to c1, passed as bounds:
-                # a view of them, and of the basis, costs an atomic reference count each in
-                # a parallel loop (four views a vertex, with the bounding boxes below: a drag
-                # on a quad mesh 10 % faster).
+                # The chart's rows are c0 to c1, passed as bounds: a view of them, and of
+                # the basis, costs an atomic reference count each in a parallel loop.
                 c0 = chart_offsets[i]
                 c1 = chart_offsets[i + 1]
                 if tx == 0.0 and ty == 0.0:
@@ -480,169 +488,30 @@ def locate_targets(P, N, face_normals, face_offsets, face_vertices, corner_face,
                     coords_out[i, 0] = u
                     coords_out[i, 1] = v
                     continue
-                n_grow = 0
                 if twin[h0] < 0:
                     b1 = (basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2])
                     b2 = (basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2])
-                    # A boundary vertex: along the boundary, by the target's part along its
-                    # tangent (the bisector of its two boundary edges in the chart).
-                    a = face_vertices[next_corner[h0]]
-                    h_in = prev_corner[vertex_corners[vertex_offsets[p + 1] - 1]]
-                    c = face_vertices[h_in]
-                    ax = 0.0
-                    ay = 0.0
-                    qx = 0.0
-                    qy = 0.0
-                    for k in range(c0, c1):
-                        if chart_vertex[k] == a:
-                            ax = chart_uv[k, 0]
-                            ay = chart_uv[k, 1]
-                        if chart_vertex[k] == c:
-                            qx = chart_uv[k, 0]
-                            qy = chart_uv[k, 1]
-                    la = np.sqrt(ax * ax + ay * ay)
-                    lc = np.sqrt(qx * qx + qy * qy)
-                    gx = (ax / la if la > 0.0 else 0.0) - (qx / lc if lc > 0.0 else 0.0)
-                    gy = (ay / la if la > 0.0 else 0.0) - (qy / lc if lc > 0.0 else 0.0)
-                    lg = np.sqrt(gx * gx + gy * gy)
-                    rem = (tx * gx + ty * gy) / lg if lg > 0.0 else 0.0
-                    e0 = h0 if rem >= 0.0 else h_in
-                    f, u, v, n_grow = _along_boundary(P, N, face_offsets, face_vertices, corner_face, next_corner,
-                                                      prev_corner, twin, vertex_offsets, vertex_corners, p, b1, b2,
-                                                      mode, chart_vertex, chart_uv, c0, c1, grow_v, grow_uv, n_grow,
-                                                      cx, cy, fresh, failed, e0, 0.0, 0.0, rem, max_faces, keep_v,
-                                                      keep_xy, keep_ok, keep_n, i, cache_ids, cache_normals)
+                    vc = VertexChart(i, p, c0, c1, b1, b2, mode)
+                    f, u, v = _along_own_boundary(P, N, topo, store, grown, scratch, vc, tx, ty, max_faces)
                     face_out[i] = f
                     coords_out[i, 0] = u
                     coords_out[i, 1] = v
                     status[i] = STATUS_BOUNDARY
                     continue
-                # 1. The faces around P, the one whose corner sector holds the target's
-                # direction first: the sector test is a few cross products, locating in a face
-                # (for a quad an inverse bilinear map) is not, and the target is nearly always
-                # in that face (this order took a third off the drag on the ICT head).
-                found = -1  # the ring face holding the target, and its face coordinates
-                fu = 0.0
-                fv = 0.0
-                start_f = -1
-                start_k = -1
-                r = ring_offsets[i]
-                for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
-                    h = vertex_corners[k]
-                    f = corner_face[h]
-                    s = face_offsets[f]
-                    n = face_offsets[f + 1] - s
-                    j = h - s
-                    sa = ring_slots[r + (j + 1) % n]
-                    sb = ring_slots[r + (j + n - 1) % n]
-                    ax, ay = chart_uv[sa, 0], chart_uv[sa, 1]
-                    bx, by = chart_uv[sb, 0], chart_uv[sb, 1]
-                    ca = cross2(ax, ay, tx, ty)
-                    cb = cross2(tx, ty, bx, by)
-                    if cross2(ax, ay, bx, by) >= 0.0:
-                        in_sector = ca >= 0.0 and cb >= 0.0
-                    else:
-                        in_sector = ca >= 0.0 or cb >= 0.0
-                    if in_sector:
-                        start_f = f
-                        start_k = k
-                        fu, fv, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
-                        found = f if inside else -1
-                        break
-                    r += n
-                if found < 0:
-                    # Not in the sector's face (a chart that folds): any other ring face.
-                    r = ring_offsets[i]
-                    for k in range(vertex_offsets[p], vertex_offsets[p + 1]):
-                        f = corner_face[vertex_corners[k]]
-                        n = face_offsets[f + 1] - face_offsets[f]
-                        if k != start_k:
-                            fu, fv, inside = _in_ring_face(chart_uv, ring_slots, r, n, cx, cy, tx, ty)
-                            if inside:
-                                found = f
-                                break
-                        r += n
+                found, fu, fv, start_f = _in_ring(topo, store, i, p, tx, ty, cx, cy)
                 if found >= 0:
                     face_out[i] = found
                     coords_out[i, 0] = fu
                     coords_out[i, 1] = fv
                     continue
-                if start_f < 0:
-                    start_f = corner_face[h0]
-                # 2. Walk the segment 0 -> T through projected faces, growing the chart.
                 b1 = (basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2])
                 b2 = (basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2])
-                f = start_f
-                entry = -1
-                t_entry = 0.0
-                creased = False
-                result_status = STATUS_STALLED
-                steps = 0
-                nf = fnormal(P, face_normals, face_offsets, face_vertices, f)  # the face's normal, handed on
-                while True:
-                    s = face_offsets[f]
-                    n = face_offsets[f + 1] - s
-                    n_grow = _fill_face(P, N, face_offsets, face_vertices, corner_face, next_corner, prev_corner, twin,
-                                        vertex_offsets, vertex_corners, p, b1, b2, mode, f, entry, chart_vertex,
-                                        chart_uv, c0, c1, grow_v, grow_uv, n_grow, cx, cy, fresh, failed, creased,
-                                        keep_v, keep_xy, keep_ok, keep_n, i, cache_ids, cache_normals)
-                    if entry >= 0:
-                        u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
-                        if inside:
-                            face_out[i] = f
-                            coords_out[i, 0] = u
-                            coords_out[i, 1] = v
-                            result_status = STATUS_OK
-                            break
-                    # The exit: the edge the line 0 -> T crosses first beyond the entry.
-                    best_e, best_t = exit_edge(n, s, entry, t_entry, cx, cy, tx, ty)
-                    if best_e < 0 or best_t >= 1.0 or steps >= max_faces:
-                        # Numerically the target is here (or no way on): put it on this face.
-                        u, v, inside = locate_in_face(n, cx, cy, tx, ty, True)
-                        face_out[i] = f
-                        coords_out[i, 0] = u
-                        coords_out[i, 1] = v
-                        # Inside, or the segment ends before its next exit (so the target is in
-                        # this face and only the face coordinates failed to say so exactly).
-                        near = inside or (best_e >= 0 and best_t >= 1.0 and _near_face(n, cx, cy, tx, ty))
-                        result_status = STATUS_OK if near else STATUS_STALLED
-                        break
-                    tw = twin[best_e]
-                    if tw < 0:
-                        xx = best_t * tx
-                        xy = best_t * ty
-                        if boundary_slide:
-                            # What is left of the segment, projected on the boundary edge.
-                            j = best_e - s
-                            j2 = (j + 1) % n
-                            ex = cx[j2] - cx[j]
-                            ey = cy[j2] - cy[j]
-                            le = np.sqrt(ex * ex + ey * ey)
-                            rem = ((tx - xx) * ex + (ty - xy) * ey) / le if le > 0.0 else 0.0
-                            f, u, v, n_grow = _along_boundary(P, N, face_offsets, face_vertices, corner_face,
-                                                              next_corner, prev_corner, twin, vertex_offsets,
-                                                              vertex_corners, p, b1, b2, mode, chart_vertex,
-                                                              chart_uv, c0, c1, grow_v, grow_uv, n_grow, cx, cy,
-                                                              fresh, failed, best_e, xx, xy, rem, max_faces,
-                                                              keep_v, keep_xy, keep_ok, keep_n, i, cache_ids,
-                                                              cache_normals)
-                        else:
-                            u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
-                        face_out[i] = f
-                        coords_out[i, 0] = u
-                        coords_out[i, 1] = v
-                        result_status = STATUS_BOUNDARY
-                        break
-                    g = corner_face[tw]
-                    ng = fnormal(P, face_normals, face_offsets, face_vertices, g)
-                    if dot3(nf, ng) < CREASE_COS:
-                        creased = True
-                    f = g
-                    nf = ng
-                    entry = tw
-                    t_entry = best_t
-                    steps += 1
-                status[i] = result_status
+                vc = VertexChart(i, p, c0, c1, b1, b2, mode)
+                f, u, v, st, steps = _walk(P, N, face_normals, topo, store, grown, scratch, vc, start_f, tx, ty, rules)
+                face_out[i] = f
+                coords_out[i, 0] = u
+                coords_out[i, 1] = v
+                status[i] = st
                 walked[i] = steps
             # The points on the mesh, here while the slice is at hand (a pass and a
             # kernel call fewer).

@@ -94,8 +94,7 @@ def _handle_basis(P, mesh, v) -> np.ndarray:
     bit the row :mod:`meshslide.mesh.normals` computes for the whole mesh)."""
     t = mesh.topology
     P = np.ascontiguousarray(P, dtype=np.float64)
-    normal = np.array(vertex_normal_at(P, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
-                                       t.prev_corner, t.vertex_offsets, t.vertex_corners, int(v)))
+    normal = np.array(vertex_normal_at(P, t.arrays, int(v)))
     return np.array(handle_basis(P, normal, t, int(v)))
 
 

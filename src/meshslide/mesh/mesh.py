@@ -8,8 +8,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import MeshError, first_ids
-from .connectivity import Topology, build_topology
-from .._jit import kernel, threads_for
+from .connectivity import Topology, build_topology, union_find
+from .._jit import threads_for
 from .evaluate import evaluate_points
 from .normals import face_vector_areas, unit_rows, vertex_normals
 
@@ -138,8 +138,8 @@ class Mesh:
     ):
         # New positions on a shared topology (with_positions: the brush's and the deformer's
         # every stroke and frame) are checked for NaNs when first read, which a slide's
-        # ball does in its own pass over them (:meth:`_positions_to_check`): on a
-        # 221k-vertex mesh each pass is 0.2-0.5 ms, a sixth of a 500-vertex stroke.
+        # ball does in its own pass over them (:meth:`positions_to_check`), so that no
+        # stroke pays a pass over the whole mesh for it.
         self._vertices = _check_vertices(vertices, finite=_topology is None)
         self._unchecked = _topology is not None
         if _topology is None:
@@ -167,7 +167,7 @@ class Mesh:
         V = _check_vertices(vertices)
         topo = build_topology(V.shape[0], offsets, idx.astype(np.int64))
         mesh = cls(V, None, _topology=topo, **kw)
-        mesh._checked()  # checked above
+        mesh.mark_checked()  # checked above
         return mesh
 
     @staticmethod
@@ -178,8 +178,7 @@ class Mesh:
             if a.ndim == 0 or a.shape[0] != n:
                 raise MeshError(f"{what} attribute {name!r} must have {n} rows (one per {what}); got shape {a.shape}")
             # Shared when nobody can change it (read-only, owning its data: what this made
-            # before), as positions are; a stroke's with_positions copied the ICT head's
-            # UVs and normals every time (0.12 ms).
+            # before), as positions are, so that a stroke's with_positions copies none.
             if a.flags.writeable or not a.flags.owndata:
                 a = a.copy()
                 a.setflags(write=False)
@@ -201,12 +200,13 @@ class Mesh:
             self._unchecked = False
         return self._vertices
 
-    def _positions_to_check(self):
+    def positions_to_check(self):
         """The positions, and whether they still want the NaN check, for a kernel that
-        reads them all anyway and does it in the same pass (then :meth:`_checked`)."""
+        reads them all anyway and does it in the same pass (then :meth:`mark_checked`)."""
         return self._vertices, self._unchecked
 
-    def _checked(self) -> None:
+    def mark_checked(self) -> None:
+        """Say that the positions have had the NaN check (see :meth:`positions_to_check`)."""
         self._unchecked = False
 
     # ------------------------------------------------------------------ counts
@@ -331,7 +331,7 @@ class Mesh:
         # Halfedge h runs a -> b in its face; its twin runs b -> a: compare the values at a and b.
         same = (np.abs(X[h] - X[t.next_corner[tw]]).max(axis=1) <= tol) & (
             np.abs(X[t.next_corner[h]] - X[tw]).max(axis=1) <= tol)
-        return _union_faces(self.n_faces, t.corner_face[h[same]], t.corner_face[tw[same]])
+        return union_find(self.n_faces, t.corner_face[h[same]], t.corner_face[tw[same]])
 
     def evaluate(self, face, face_coords) -> np.ndarray:
         """Points on the mesh given by faces and face coordinates (the sliding map).
@@ -375,23 +375,3 @@ class Mesh:
         )
 
 
-@kernel
-def _union_faces(F, a, b):
-    parent = np.arange(F)
-    for k in range(a.size):
-        x = a[k]
-        y = b[k]
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        while parent[y] != y:
-            parent[y] = parent[parent[y]]
-            y = parent[y]
-        if x != y:
-            parent[max(x, y)] = min(x, y)
-    for f in range(F):
-        r = f
-        while parent[r] != r:
-            r = parent[r]
-        parent[f] = r
-    return parent
