@@ -53,6 +53,72 @@ ICT = ROOT / "src" / "meshslide" / "data" / "ict_face.obj"
 # --------------------------------------------------------------------------- the child
 
 
+def _watch_stages() -> dict:
+    """Where numba's time goes, by stage: each compiler pass's own seconds (``numba:run_pass``
+    events, the nested compiles of callees and the LLVM calls taken out), the seconds spent
+    in LLVM (``numba:llvm_lock``: every llvmlite call holds the lock: optimisation, machine
+    code, linking, IR parsing) and in the kernel cache's saves and loads (pickling the
+    compiled objects).  Returns the dict the listeners fill (stage -> seconds)."""
+    from numba.core import caching, event
+
+    totals: dict = {}
+    local = threading.local()
+
+    def stack():
+        s = getattr(local, "s", None)
+        if s is None:
+            s = local.s = []
+        return s
+
+    def begin():
+        stack().append([time.perf_counter(), 0.0])
+
+    def finish(stage):
+        t0, inner = stack().pop()
+        dt = time.perf_counter() - t0
+        if stack():
+            stack()[-1][1] += dt
+        totals[stage] = totals.get(stage, 0.0) + dt - inner
+
+    class Passes(event.Listener):
+        def on_start(self, ev):
+            begin()
+
+        def on_end(self, ev):
+            finish("pass: " + ev.data["name"].split(" [")[0])
+
+    class Compiles(event.Listener):
+        def on_start(self, ev):
+            begin()
+
+        def on_end(self, ev):
+            finish("dispatcher, outside the passes")
+
+    class Llvm(event.Listener):
+        def on_start(self, ev):
+            begin()
+
+        def on_end(self, ev):
+            finish("LLVM calls")
+
+    event.register("numba:run_pass", Passes())
+    event.register("numba:compile", Compiles())
+    event.register("numba:llvm_lock", Llvm())
+
+    def timed(name, fn):
+        def wrapper(*a, **k):
+            begin()
+            try:
+                return fn(*a, **k)
+            finally:
+                finish(name)
+        return wrapper
+
+    caching.Cache.save_overload = timed("cache: save (serialise, pickle, write)", caching.Cache.save_overload)
+    caching.Cache.load_overload = timed("cache: load", caching.Cache.load_overload)
+    return totals
+
+
 def _child(out_json: str, what: str, argv: list[str]) -> int:
     """Run one measurement in this (fresh) process and write what numba compiled."""
     from numba.core import event
@@ -77,6 +143,7 @@ def _child(out_json: str, what: str, argv: list[str]) -> int:
                             "args": str(ev.data.get("args")), "nested": bool(stack.s)})
 
     event.register("numba:compile", Compiles())
+    stages = _watch_stages()
     t0 = time.perf_counter()
     status = 0
     extra = {}
@@ -110,7 +177,7 @@ def _child(out_json: str, what: str, argv: list[str]) -> int:
     import meshslide
 
     pathlib.Path(out_json).write_text(json.dumps({"seconds_in_child": seconds, "compiles": records,
-                                                  "package": meshslide.__file__, **extra}))
+                                                  "stages": stages, "package": meshslide.__file__, **extra}))
     return status
 
 
@@ -176,7 +243,7 @@ def _measure(src: pathlib.Path, cache: pathlib.Path, kind: str, argv: list[str],
     return {"wall": wall, "cpu": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
             "load": load1, "n_compiled": len(child["compiles"]), "compiles": child["compiles"],
             "cache_files": sum(1 for _ in cache.rglob("*.nbi")),
-            **{k: v for k, v in child.items() if k == "warm_up_steps"}}
+            **{k: v for k, v in child.items() if k in ("warm_up_steps", "stages")}}
 
 
 def _commit(src: pathlib.Path) -> str:
@@ -289,6 +356,22 @@ def write_table(folder: pathlib.Path) -> pathlib.Path:
         lines.append(f"| `{k.removeprefix('meshslide.')}` | " + " | ".join(cells) + " |")
     if len(keys) > 40:
         lines.append(f"| ({len(keys) - 40} more) | " + " | ".join("| | " for _ in per) + " |")
+    staged = [r for r in runs if r["runs"].get("cold demo", {}).get("stages")]
+    if staged:
+        lines += ["", "## Where inside numba the cold demo's compile goes", "",
+                  "Seconds of the cold demo's child by numba stage (`numba:run_pass` events, each pass's own",
+                  "time with the nested compiles and the LLVM calls taken out; `numba:llvm_lock` for every",
+                  "call into LLVM; the kernel cache's saves and loads timed around numba's methods). Wall",
+                  "seconds in the child; the share of their sum beside each.", ""]
+        st = [r["runs"]["cold demo"]["stages"] for r in staged]
+        order = sorted(set().union(*st), key=lambda k: -max(s.get(k, 0.0) for s in st))
+        lines += ["| stage | " + " | ".join(f"{r['label']}: s | share" for r in staged) + " |",
+                  "| --- |" + " ---: | ---: |" * len(staged)]
+        sums = [sum(s.values()) for s in st]
+        lines.append("| **all** | " + " | ".join(f"**{t:.1f}** | " for t in sums) + " |")
+        for k in order[:25]:
+            lines.append(f"| {k} | " + " | ".join(
+                f"{s.get(k, 0.0):.1f} | {100 * s.get(k, 0.0) / max(t, 1e-9):.0f} %" for s, t in zip(st, sums)) + " |")
     for r in runs:
         steps = r["runs"].get("cold warm_up", {}).get("warm_up_steps")
         if steps:
