@@ -1,6 +1,8 @@
 """The first run: what a fresh install spends compiling kernels, and where.
 
-Run: ``python benchmarks/coldstart.py [--src DIR] [--label NAME] [--only NAMES] [--out DIR]``.
+Run: ``python benchmarks/coldstart.py [--src DIR] [--label NAME] [--only NAMES] [--out DIR]``;
+``python benchmarks/coldstart.py --write-plan`` records the compile plan the cold path's
+worker processes follow (``meshslide.warmup.PLAN_FILE``) after the kernels change.
 
 Every measurement runs in a fresh subprocess (``python coldstart.py --child ...``, which
 runs the ``meshslide`` command line or a few lines of the API), with ``NUMBA_CACHE_DIR``
@@ -176,6 +178,12 @@ def _child(out_json: str, what: str, argv: list[str]) -> int:
     seconds = time.perf_counter() - t0
     import meshslide
 
+    pool = getattr(sys.modules.get("meshslide.warmup"), "last_compile", None) or {}
+    extra["in_processes"] = {k: pool.get(k) for k in ("compiled", "processes", "seconds", "failed")}
+    # What the compile processes compiled, as records of their own (a job's callees are
+    # compiled before it, so its seconds are its own).
+    records += [{"name": j["name"], "seconds": j["seconds"], "self": j["seconds"], "args": j["args"],
+                 "nested": False, "process": j["process"]} for j in pool.get("jobs", [])]
     pathlib.Path(out_json).write_text(json.dumps({"seconds_in_child": seconds, "compiles": records,
                                                   "stages": stages, "package": meshslide.__file__, **extra}))
     return status
@@ -243,7 +251,8 @@ def _measure(src: pathlib.Path, cache: pathlib.Path, kind: str, argv: list[str],
     return {"wall": wall, "cpu": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
             "load": load1, "n_compiled": len(child["compiles"]), "compiles": child["compiles"],
             "cache_files": sum(1 for _ in cache.rglob("*.nbi")),
-            **{k: v for k, v in child.items() if k in ("warm_up_steps", "stages")}}
+            "in_this_process": sum(1 for c in child["compiles"] if "process" not in c),
+            **{k: v for k, v in child.items() if k in ("warm_up_steps", "stages", "in_processes")}}
 
 
 def _commit(src: pathlib.Path) -> str:
@@ -312,6 +321,11 @@ def _per_kernel(run: dict) -> dict:
     return agg
 
 
+def _compiled_cell(m: dict) -> str:
+    here = m.get("in_this_process", m["n_compiled"])
+    return str(m["n_compiled"]) if here == m["n_compiled"] else f"{m['n_compiled']} ({here} here)"
+
+
 def write_table(folder: pathlib.Path) -> pathlib.Path:
     runs = [json.loads(p.read_text()) for p in sorted(folder.glob("coldstart-*.json"))]
     runs.sort(key=lambda r: (r["label"] != "before", r["label"]))
@@ -319,7 +333,9 @@ def write_table(folder: pathlib.Path) -> pathlib.Path:
              "From `python benchmarks/coldstart.py` (each row a fresh process; `NUMBA_CACHE_DIR` a folder of its",
              "own, empty for the cold rows). Wall is the child's time from outside, CPU its user + system time;",
              "the machine has 2 cores shared with other work, so the load (1-minute average at the end of",
-             "each row) says how far wall exceeds CPU. \"compiled\" counts the functions numba compiled.", ""]
+             "each row) says how far wall exceeds CPU (the compile processes' CPU included). \"compiled\" counts",
+             "the functions numba compiled, \"(k here)\" those of them the command's own process compiled when",
+             "compile processes did the rest.", ""]
     for r in runs:
         lines.append(f"- **{r['label']}**: commit {r['commit']}, {r['date']}, {r['cpus']} CPUs")
     lines.append("")
@@ -335,7 +351,7 @@ def write_table(folder: pathlib.Path) -> pathlib.Path:
         for r in runs:
             m = r["runs"].get(n)
             cells.append("| | | " if m is None else
-                         f"{m['wall']:.1f} | {m['cpu']:.1f} | {m['n_compiled']} | {m['load']:.1f}")
+                         f"{m['wall']:.1f} | {m['cpu']:.1f} | {_compiled_cell(m)} | {m['load']:.1f}")
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
     lines += ["", "## Where the cold demo's compile goes", "",
               "Per function numba compiled in the cold demo: specializations, seconds of its own (its callees'",
@@ -394,7 +410,14 @@ def main(argv=None) -> int:
     ap.add_argument("--commit", help="the commit the measured src is at (default: asked of git in --src)")
     ap.add_argument("--out", default=str(HERE / "results"))
     ap.add_argument("--table-only", action="store_true", help="write coldstart.md from the JSON files already there")
+    ap.add_argument("--write-plan", action="store_true",
+                    help="record what each warm-up step compiles into src/meshslide/compile_plan.json (after kernel edits)")
     a = ap.parse_args(argv)
+    if a.write_plan:
+        sys.path.insert(0, a.src)
+        from meshslide.warmup import _write_plan
+
+        return _write_plan()
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     if not a.table_only:

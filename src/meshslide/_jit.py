@@ -192,6 +192,37 @@ class _KernelCacheImpl(_caching.CompileResultCacheImpl):
 class _KernelCache(_caching.FunctionCache):
     _impl_class = _KernelCacheImpl
 
+    def save_overload(self, sig, data):
+        # numba saves a specialization by reading the function's index, adding it, writing
+        # the index whole and naming the data file by the count: two processes saving
+        # specializations of one function at once (the compile processes of a cold run,
+        # or two tools started together) could drop one from the index or, interleaved,
+        # leave one's data under the other's name.  One lock a cache folder orders them.
+        with _folder_lock(Path(self._cache_path)):
+            super().save_overload(sig, data)
+
+
+@contextmanager
+def _folder_lock(folder: Path):
+    """An exclusive lock between processes on ``folder`` (its ``.lock`` file), where the
+    platform has one (POSIX ``flock``); elsewhere none."""
+    fd = None
+    try:
+        import fcntl
+
+        folder.mkdir(parents=True, exist_ok=True)
+        fd = os.open(folder / ".lock", os.O_RDWR | os.O_CREAT, 0o666)
+        fcntl.flock(fd, fcntl.LOCK_EX)
+    except (ImportError, OSError):
+        # Not POSIX, or a folder that cannot be written (numba's save then fails quietly on
+        # its own): numba's behaviour, unlocked.
+        pass
+    try:
+        yield
+    finally:
+        if fd is not None:
+            os.close(fd)
+
 
 def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
     """Compile ``fn`` with meshslide's flags; ``parallel=True`` enables ``prange``.

@@ -18,6 +18,7 @@ import os
 import re
 import signal
 import sys
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -278,6 +279,49 @@ class _Out:
 
                 self.print(f"compiled {self.compiled} kernels in {time.perf_counter() - self._compile_t0:.0f} s, once: "
                            f"the next runs load them from {kernel_cache_dir()}")
+
+    def compile_ahead(self, steps) -> None:
+        """Compile what the command's kernels need and the kernel cache lacks, in worker
+        processes (:func:`meshslide.warmup.compile_in_processes`), before the command runs:
+        on a first run the command starts compiling at once, on every core, before it reads
+        its input, and the spinner shows how far it is; with the cache warm it returns at once."""
+        from .warmup import compile_in_processes, compile_processes, pending_jobs
+
+        if compile_processes() < 2 or not pending_jobs(steps):
+            return
+        t0 = time.perf_counter()
+        lock = threading.Lock()
+        processes = [0]
+
+        def show(done, total):
+            if not self._terminal:
+                return
+            from rich.text import Text
+
+            text = Text(f"compiling kernels (first run only) in {processes[0]} processes: {done}/{total} compiled, "
+                        f"{time.perf_counter() - t0:.0f} s")
+            with lock:
+                if self._live is None:
+                    self._live = self.console.status(text)
+                    self._live.start()
+                else:
+                    self._live.update(text)
+
+        def started(n, total):
+            processes[0] = n
+            show(0, total)
+
+        try:
+            r = compile_in_processes(steps, on_progress=show, started=started)
+        finally:
+            with lock:
+                self._hide()
+        self.compiled += r["compiled"]
+        if self._compile_t0 is None:
+            self._compile_t0 = t0
+        if r["processes"] and not self._terminal:  # on a terminal watch_compiles says it at the end
+            self.print(f"compiled {r['compiled']} kernels in {r['processes']} processes ... "
+                       f"{time.perf_counter() - t0:.2f} s")
 
     def table(self, title: str, rows: list[tuple[str, str]]):
         if self.quiet:
@@ -822,6 +866,34 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _kernel_steps(args) -> list[str] | None:
+    """The warm-up steps (:func:`meshslide.warm_up`) whose kernels the command runs: what a
+    cold first run compiles in processes before it starts (None: none ahead)."""
+    command = getattr(args, "command", None)
+    if command == "demo":
+        return ["mesh", "slide", "fold-free slide", "files", "picture"]
+    if command == "render":
+        return ["mesh", "files", "picture"]
+    if command not in ("slide", "gather", "spread"):
+        return None
+    steps = ["mesh", "slide", "files"]
+    if command == "slide" and not getattr(args, "paper", False):
+        steps.append("fold-free slide")
+    if command == "slide" and getattr(args, "paper", False) and getattr(args, "steps", "auto") not in ("auto", 1):
+        steps.append("slide in parts")
+    if command in ("gather", "spread"):
+        steps.append("gather and spread")
+    for value, step in [(getattr(args, "region", None) == "surface", "surface region"),
+                        (getattr(args, "boundary", None) == "slide", "boundary slide"),
+                        (getattr(args, "transport", None) == "normal-curve", "normal-curve transport"),
+                        (getattr(args, "transport", None) == "upwind", "upwind transport"),
+                        ("paper" in (getattr(args, "transport", None), getattr(args, "chart", None)), "paper's steps"),
+                        (getattr(args, "handles", None) is not None, "several handles")]:
+        if value:
+            steps.append(step)
+    return steps
+
+
 def main(argv=None) -> int:
     """Run the command line; returns the exit status (0, 2 for bad input, 130 on Ctrl+C, 143 on SIGTERM)."""
     from .io._atomic import replaced
@@ -836,6 +908,9 @@ def main(argv=None) -> int:
             args = _parser().parse_args(argv)
             out = _Out(args.quiet)
             with out.watch_compiles():
+                steps = _kernel_steps(args)
+                if steps:
+                    out.compile_ahead(steps)
                 return args.run(args, out)
     except MeshslideError as exc:
         print(f"meshslide: error: {exc}", file=sys.stderr)

@@ -11,6 +11,12 @@ loads the compiled code and returns in a fraction of a second.
 
 from __future__ import annotations
 
+import base64
+import json
+import os
+import pickle
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -18,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["WarmUp", "warm_up", "warm_up_mesh"]
+__all__ = ["WarmUp", "warm_up", "warm_up_mesh", "compile_in_processes", "compile_processes", "PLAN_FILE"]
 
 
 def warm_up_mesh():
@@ -51,6 +57,9 @@ def warm_up_mesh():
     return Mesh(V, faces)
 
 
+_HANDLE = 4 * 9 + 4  # the warm-up patch's centre vertex
+
+
 class WarmUp:
     """The state of a :func:`warm_up`: read it from any thread.
 
@@ -79,6 +88,8 @@ class WarmUp:
         self.seconds = 0.0
         self.step_seconds: dict[str, float] = {}  # what each step took
         self.thread: threading.Thread | None = None
+        self.processes = 0  # compile processes started (0: compiled in this process)
+        self._stop = threading.Event()
 
     @property
     def ready(self) -> bool:
@@ -207,7 +218,378 @@ def _steps():
     ]
 
 
-def _run(state: WarmUp, steps) -> None:
+# --------------------------------------------------------------------------- compiling in processes
+#
+# numba compiles one function at a time in a process (its compiler lock and LLVM's lock
+# serialise threads), and a cold demo is two minutes of one core compiling.  Processes
+# compile in parallel: each worker compiles a disjoint share of the specializations a run
+# needs into the kernel cache folder, and the process that needs them then loads them
+# from the cache.  Which specializations a feature needs is only known by running it (a
+# kernel called from a kernel is compiled for the caller's argument types), so the plan
+# (PLAN_FILE) is recorded once from a cold warm-up (``python benchmarks/coldstart.py
+# --write-plan``): every meshslide kernel specialization it compiled, with its argument
+# types, the warm-up step that first needed it, its own compile seconds and the
+# specializations it calls.  A worker compiles one by ``dispatcher.compile(types)``,
+# after the ones it calls (they are then loaded from the cache, not compiled again), the
+# longest chain of compiles first.  An entry that no longer types (the kernel's
+# arguments changed since the plan was written) is skipped: the run compiles it on
+# first use, as without the plan.
+PLAN_FILE = Path(__file__).with_name("compile_plan.json")
+last_compile: dict | None = None  # what the last compile_in_processes did (for the benchmarks)
+PROCESS_SHARE = 0.9  # the share of a cold warm-up's progress bar the compile processes take
+_plan_cache: dict | None = None
+
+
+def _load_plan() -> dict:
+    global _plan_cache
+    if _plan_cache is None:
+        try:
+            _plan_cache = json.loads(PLAN_FILE.read_text())
+        except (OSError, ValueError):
+            _plan_cache = {"jobs": []}
+    return _plan_cache
+
+
+def compile_processes() -> int:
+    """How many worker processes compile a cold run's kernels: ``MESHSLIDE_COMPILE_PROCESSES``
+    when set (0 or 1: compile in the process itself, as numba does), else the machine's cores."""
+    env = os.environ.get("MESHSLIDE_COMPILE_PROCESSES", "").strip()
+    if env:
+        try:
+            return max(0, int(env))
+        except ValueError:
+            pass
+    return os.cpu_count() or 1
+
+
+def _dispatcher(name: str):
+    import importlib
+
+    module, _, attr = name.rpartition(".")
+    return getattr(importlib.import_module(module), attr)
+
+
+def _job_types(job: dict) -> tuple:
+    return pickle.loads(base64.b64decode(job["types"]))
+
+
+def _is_cached(dispatcher, types: tuple) -> bool:
+    """Whether the kernel cache holds ``dispatcher``'s code for ``types`` (or the process has it)."""
+    if types in getattr(dispatcher, "overloads", {}):
+        return True
+    cache = getattr(dispatcher, "_cache", None)
+    cache_file = getattr(cache, "_cache_file", None)
+    if cache_file is None:
+        return False
+    try:
+        return any(key[0] == types for key in cache_file._load_index())
+    except Exception:  # an unreadable index is a miss: the worker compiles it again
+        return False
+
+
+def pending_jobs(steps=None) -> list[int]:
+    """The plan's specializations that ``steps`` (warm-up step names; None: all) need and the
+    kernel cache does not hold yet, with the ones they call, in the plan's order."""
+    jobs = _load_plan()["jobs"]
+    want = set()
+    stack = [i for i, j in enumerate(jobs) if steps is None or j["step"] in steps]
+    while stack:
+        i = stack.pop()
+        if i not in want:
+            want.add(i)
+            stack.extend(jobs[i]["callees"])
+    out = []
+    for i in sorted(want):
+        try:
+            if not _is_cached(_dispatcher(jobs[i]["kernel"]), _job_types(jobs[i])):
+                out.append(i)
+        except Exception:  # a kernel the plan names that is gone, or types that no longer unpickle
+            continue
+    return out
+
+
+class _Schedule:
+    """Which job a free worker takes next: one whose callees are all done, the one with the
+    longest chain of compile seconds above it first, never two specializations of one
+    kernel at once (numba's cache index of a function is read, updated and written whole)."""
+
+    def __init__(self, jobs: list[dict], pending: list[int]):
+        self.jobs = jobs
+        self.todo = set(pending)
+        self.running: set[int] = set()
+        self.done: set[int] = set()
+        self.failed: dict[int, str] = {}
+        self.cond = threading.Condition()
+        callers: dict[int, list[int]] = {i: [] for i in pending}
+        for i in pending:
+            for c in jobs[i]["callees"]:
+                if c in callers:
+                    callers[c].append(i)
+        self.rank: dict[int, float] = {}
+        for i in sorted(pending, reverse=True):  # callers come after their callees in the plan
+            self.rank[i] = jobs[i]["seconds"] + max((self.rank.get(c, 0.0) for c in callers[i]), default=0.0)
+
+    def _ready(self, i: int) -> bool:
+        busy = {self.jobs[r]["kernel"] for r in self.running}
+        return (self.jobs[i]["kernel"] not in busy and
+                all(c not in self.todo and c not in self.running for c in self.jobs[i]["callees"]))
+
+    def take(self, stop: threading.Event | None = None) -> int | None:
+        """The next job for a worker, waiting while the ready ones wait for running ones;
+        None when nothing is left (or ``stop`` is set)."""
+        with self.cond:
+            while True:
+                if not self.todo or (stop is not None and stop.is_set()):
+                    return None
+                ready = [i for i in self.todo if self._ready(i)]
+                if ready:
+                    i = max(ready, key=lambda k: (self.rank[k], -k))
+                    self.todo.discard(i)
+                    self.running.add(i)
+                    return i
+                self.cond.wait(0.5)
+
+    def finish(self, i: int, error: str | None = None) -> None:
+        with self.cond:
+            self.running.discard(i)
+            self.done.add(i)
+            if error is not None:
+                self.failed[i] = error
+            self.cond.notify_all()
+
+
+def _start_worker() -> subprocess.Popen:
+    env = dict(os.environ)
+    # The worker imports this very package (not another install on its path) and compiles
+    # into the same cache folder: NUMBA_CACHE_DIR and the folder's digest come with it.
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parent.parent) + os.pathsep + env.get("PYTHONPATH", "")
+    return subprocess.Popen([sys.executable, "-c", "import sys; from meshslide.warmup import _worker; "
+                             f"sys.exit(_worker({os.getpid()}))"],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env,
+                            text=True, bufsize=1)
+
+
+def compile_in_processes(steps=None, processes: int | None = None, on_progress=None, stop=None, started=None) -> dict:
+    """Compile what ``steps`` need (warm-up step names, see :func:`warm_up`; None: every
+    feature) into the kernel cache, in ``processes`` worker processes (default
+    :func:`compile_processes`), and return when they are there.
+
+    ``started(n, total)`` is called with the processes started and the specializations
+    to compile, ``on_progress(done,
+    total)`` (from a worker's thread) after each specialization; ``stop`` (a
+    ``threading.Event``) ends it early.  Nothing is loaded into this process:
+    its kernels load from the cache on their first call.  Returns ``{"compiled": n,
+    "failed": {kernel: message}, "seconds": s, "processes": p, "total": n, "jobs": [{"name",
+    "args", "seconds", "process"}]}``; with the cache already
+    holding everything, or fewer than two processes, it starts none.
+    """
+    t0 = time.perf_counter()
+    processes = compile_processes() if processes is None else processes
+    jobs = _load_plan()["jobs"]
+    pending = pending_jobs(steps)
+    global last_compile
+    result = {"compiled": 0, "failed": {}, "seconds": 0.0, "processes": 0, "total": len(pending), "jobs": []}
+    last_compile = result
+    if not pending or processes < 2:
+        result["seconds"] = time.perf_counter() - t0
+        return result
+    schedule = _Schedule(jobs, pending)
+    procs = [_start_worker() for _ in range(min(processes, len(pending)))]
+    result["processes"] = len(procs)
+    if started is not None:
+        started(len(procs), len(pending))
+    lock = threading.Lock()
+
+    def feed(proc: subprocess.Popen) -> None:
+        while True:
+            i = schedule.take(stop)
+            if i is None:
+                return
+            try:
+                proc.stdin.write(f"{i}\n")
+                proc.stdin.flush()
+                reply = proc.stdout.readline()
+            except (OSError, ValueError):
+                reply = ""
+            if not reply:  # the worker died: its job is left to the run itself
+                schedule.finish(i, "the worker process ended")
+                return
+            ok = reply.split(" ", 2)
+            schedule.finish(i, None if ok[1] == "ok" else ok[2].strip())
+            with lock:
+                result["compiled"] += 1
+                if ok[1] == "ok":
+                    result["jobs"].append({"name": jobs[i]["kernel"], "args": jobs[i]["args"],
+                                           "seconds": float(ok[2]), "process": procs.index(proc)})
+            if on_progress is not None:
+                on_progress(len(schedule.done), len(pending))
+
+    threads = [threading.Thread(target=feed, args=(p,), name="meshslide-compile-feed", daemon=True) for p in procs]
+    killed = False
+    try:
+        for t in threads:
+            t.start()
+        for t in threads:
+            while t.is_alive():
+                t.join(0.2)
+    except BaseException:
+        killed = True
+        raise
+    finally:
+        for p in procs:
+            try:
+                p.stdin.close()
+            except OSError:
+                pass
+        for p in procs:
+            try:
+                p.wait(timeout=0 if killed else 30)
+            except subprocess.TimeoutExpired:
+                killed = True
+                p.kill()
+                p.wait()
+        if killed:
+            _sweep_partial_writes()
+    result["failed"] = {jobs[i]["kernel"]: msg for i, msg in schedule.failed.items()}
+    result["seconds"] = time.perf_counter() - t0
+    return result
+
+
+def _sweep_partial_writes() -> None:
+    """Remove the temporary files a killed worker may have left in the cache folder (numba
+    writes ``NAME.tmp.UID`` and renames it); a minute old, no writer is still on them."""
+    from ._jit import kernel_cache_dir
+
+    now = time.time()
+    for p in kernel_cache_dir().rglob("*.tmp.*"):
+        try:
+            if now - p.stat().st_mtime > 60:
+                p.unlink()
+        except OSError:
+            pass
+
+
+def _worker(parent: int) -> int:
+    """A compile worker: reads job numbers on stdin, compiles each, answers ``N ok SECONDS``
+    or ``N fail MESSAGE`` on its own line; ends at the end of its input or when its parent
+    process is gone."""
+    proto = os.fdopen(os.dup(1), "w", buffering=1)
+    os.dup2(2, 1)  # whatever else prints goes to stderr, not into the answers
+
+    def watchdog():
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            time.sleep(0.5)
+
+    threading.Thread(target=watchdog, daemon=True).start()
+    jobs = _load_plan()["jobs"]
+    for line in sys.stdin:
+        i = int(line)
+        t = time.perf_counter()
+        try:
+            _dispatcher(jobs[i]["kernel"]).compile(_job_types(jobs[i]))
+            answer = f"{i} ok {time.perf_counter() - t:.3f}"
+        except Exception as exc:  # reported to the parent, which goes on without this one
+            answer = f"{i} fail {type(exc).__name__}: {exc}".replace("\n", " ")[:500]
+        proto.write(answer + "\n")
+        proto.flush()
+    return 0
+
+
+def _record_plan() -> dict:
+    """Run the warm-up's steps in this process (its cache folder empty) and record what
+    each compiles: the plan of :data:`PLAN_FILE`."""
+    from numba.core import event
+
+    from ._jit import kernel_sources_digest
+
+    jobs: list[dict] = []
+    seen: dict[tuple, int] = {}
+    libraries: dict[int, tuple] = {}  # id of a specialization's code library -> (its job, the library)
+
+    def _linked(lib) -> set:
+        """The jobs whose code ``lib`` links in: the kernels it calls, also those compiled
+        before it (which compile no nested event), through the libraries of its parallel
+        loops' bodies."""
+        found, stack, visited = set(), list(getattr(lib, "_linking_libraries", ())), set()
+        while stack:
+            other = stack.pop()
+            if id(other) in visited:
+                continue
+            visited.add(id(other))
+            if id(other) in libraries:
+                found.add(libraries[id(other)][0])
+            else:
+                stack.extend(getattr(other, "_linking_libraries", ()))
+        return found
+    local = threading.local()
+    current = {"step": None}
+
+    class Record(event.Listener):
+        def on_start(self, ev):
+            s = getattr(local, "s", None)
+            if s is None:
+                s = local.s = []
+            s.append([time.perf_counter(), 0.0, []])
+
+        def on_end(self, ev):
+            t0, inner, callees = local.s.pop()
+            dt = time.perf_counter() - t0
+            d = ev.data["dispatcher"]
+            f = d.py_func
+            name = f"{f.__module__}.{f.__name__}"
+            mine = f.__module__.startswith("meshslide") and getattr(d, "_cache", None) is not None
+            if mine:
+                key = (name, str(ev.data["args"]))
+                i = seen.get(key)
+                if i is None:
+                    i = seen[key] = len(jobs)
+                    cres = d.overloads.get(tuple(ev.data["args"]))
+                    lib = getattr(cres, "library", None)
+                    if lib is not None:
+                        libraries[id(lib)] = (i, lib)
+                    jobs.append({"kernel": name, "args": str(ev.data["args"]), "step": current["step"],
+                                 "seconds": round(dt - inner, 3), "callees": sorted(set(callees) | _linked(lib)),
+                                 "types": base64.b64encode(pickle.dumps(tuple(ev.data["args"]))).decode()})
+            if local.s:
+                local.s[-1][1] += dt
+                local.s[-1][2].extend([i] if mine else callees)
+
+    listener = Record()
+    event.register("numba:compile", listener)
+    try:
+        steps = _steps()
+        current["step"] = steps[0][0]  # building the patch runs the first step's kernels
+        mesh = warm_up_mesh()
+        for name, _, fn in steps:
+            current["step"] = name
+            fn(mesh, _HANDLE)
+    finally:
+        event.unregister("numba:compile", listener)
+    import numba
+
+    return {"about": "what each warm-up step compiles (python benchmarks/coldstart.py --write-plan)",
+            "digest": kernel_sources_digest(), "numba": numba.__version__, "jobs": jobs}
+
+
+def _write_plan() -> int:
+    """Record the plan in a fresh process with an empty cache folder, and write it whole."""
+    with tempfile.TemporaryDirectory(prefix="meshslide-plan-") as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=tmp, MESHSLIDE_COMPILE_PROCESSES="0")
+        env["PYTHONPATH"] = str(Path(__file__).resolve().parent.parent) + os.pathsep + env.get("PYTHONPATH", "")
+        out = Path(tmp) / "plan.json"
+        code = ("import json, pathlib; from meshslide.warmup import _record_plan; "
+                f"pathlib.Path({str(out)!r}).write_text(json.dumps(_record_plan(), indent=1) + '\\n')")
+        subprocess.run([sys.executable, "-c", code], env=env, check=True)
+        partial = PLAN_FILE.with_name(PLAN_FILE.name + ".partial")
+        partial.write_text(out.read_text())
+        partial.replace(PLAN_FILE)
+    print(f"wrote {PLAN_FILE} ({len(json.loads(PLAN_FILE.read_text())['jobs'])} specializations)")
+    return 0
+
+
+def _run(state: WarmUp, steps, processes: int = 0) -> None:
     from numba.core import event
 
     class _Count(event.Listener):  # counts the functions numba compiles while warming up
@@ -221,9 +603,25 @@ def _run(state: WarmUp, steps) -> None:
     event.register("numba:compile", listener)
     t0 = time.perf_counter()
     try:
+        share = 0.0
+        if processes >= 2:
+            # The workers compile into the cache; the steps below then load what they made.
+            share = PROCESS_SHARE
+
+            def progress(done, total):
+                state.message = f"compiling kernels in {state.processes} processes: {done}/{total}"
+                state._weight_done = share * done / max(total, 1)
+
+            state.message = "compiling kernels: starting the compile processes"
+            t = time.perf_counter()
+            pool = compile_in_processes([name for name, _, _ in steps], processes, on_progress=progress,
+                                        stop=state._stop, started=lambda n, total: setattr(state, "processes", n))
+            state.compiled += pool["compiled"]
+            state.step_seconds["compile processes"] = time.perf_counter() - t
+            state._weight_done = share
         mesh = warm_up_mesh()
-        handle = 4 * 9 + 4  # the patch's centre
-        total = sum(w for _, w, _ in steps)
+        handle = _HANDLE
+        total = sum(w for _, w, _ in steps) / (1.0 - share)
         for k, (name, weight, fn) in enumerate(steps):
             state.message = f"compiling kernels {k + 1}/{len(steps)}: {name}"
             t = time.perf_counter()
@@ -231,6 +629,7 @@ def _run(state: WarmUp, steps) -> None:
             state.step_seconds[name] = time.perf_counter() - t
             state._weight_done += weight / total
         state.message = "kernels ready"
+        state._weight_done = 1.0
     except BaseException as exc:  # reported on the state, never raised in a thread
         state.error = exc
         state.message = f"warm-up failed: {type(exc).__name__}: {exc}"
@@ -240,7 +639,7 @@ def _run(state: WarmUp, steps) -> None:
         state._done.set()
 
 
-def warm_up(*, background: bool = False) -> WarmUp:
+def warm_up(*, background: bool = False, processes: int | None = None) -> WarmUp:
     """Compile (or load from the kernel cache) the kernels meshslide's features need.
 
     Runs a slide, a drag, the other regions, transports and boundary modes, gather and
@@ -254,6 +653,12 @@ def warm_up(*, background: bool = False) -> WarmUp:
         False (default): return when done.  True: run in a daemon thread and return at
         once (the kernels release the GIL; the caller polls :attr:`WarmUp.ready` or
         :attr:`WarmUp.progress`, or calls :meth:`WarmUp.wait`).
+    processes : int, optional
+        Compile what the kernel cache lacks in this many worker processes first (see
+        :func:`compile_in_processes`); 0 or 1 compiles in this process.  Default:
+        :func:`compile_processes` (the machine's cores, or ``MESHSLIDE_COMPILE_PROCESSES``).
+        The workers hold neither this process's GIL nor its compiler lock, so an
+        interface warming up in the background stays responsive.
 
     Returns
     -------
@@ -263,9 +668,12 @@ def warm_up(*, background: bool = False) -> WarmUp:
     """
     steps = _steps()
     state = WarmUp(len(steps))
+    processes = compile_processes() if processes is None else int(processes)
     if background:
-        state.thread = threading.Thread(target=_run, args=(state, steps), name="meshslide-warm-up", daemon=True)
+        state.thread = threading.Thread(target=_run, args=(state, steps, processes), name="meshslide-warm-up",
+                                        daemon=True)
         state.thread.start()
     else:
-        _run(state, steps)
+        _run(state, steps, processes)
     return state
+
