@@ -133,15 +133,11 @@ def test_the_command_line_compiles_ahead_what_its_command_runs():
     def steps(*argv):
         return _kernel_steps(_parser().parse_args(list(argv)))
 
-    names = {name for name, _, _ in warmup._steps()}
-    demo = steps("demo")
-    assert set(demo) <= names and {"slide", "fold-free slide", "picture"} <= set(demo)
-    plain = steps("slide", "a.obj", "b.obj", "--handle", "3", "-d", "0", "0", "1")
-    assert "fold-free slide" in plain and "surface region" not in plain
-    surface = steps("slide", "a.obj", "b.obj", "--handle", "3", "-d", "0", "0", "1", "--region", "surface",
-                    "--transport", "upwind", "--boundary", "slide")
-    assert {"surface region", "upwind transport", "boundary slide"} <= set(surface) <= names
-    assert "gather and spread" in steps("gather", "a.obj", "b.obj", "--handle", "3")
+    names = warmup.step_names()
+    assert steps("demo") == names  # the fold-free slide runs nearly every step's kernels
+    assert steps("slide", "a.obj", "b.obj", "--handle", "3", "-d", "0", "0", "1") == names
+    assert steps("gather", "a.obj", "b.obj", "--handle", "3") == names
+    assert set(steps("render", "a.obj", "b.png")) == {"mesh", "files", "picture"}
     assert steps("view", "a.obj") is None
 
 

@@ -868,30 +868,18 @@ def _parser() -> argparse.ArgumentParser:
 
 def _kernel_steps(args) -> list[str] | None:
     """The warm-up steps (:func:`meshslide.warm_up`) whose kernels the command runs: what a
-    cold first run compiles in processes before it starts (None: none ahead)."""
+    cold first run compiles in processes before it starts (None: none ahead).  A slide
+    needs nearly all of them (the fold-free flow runs the slide in parts, the transports'
+    curves and the strokes' take-back), so the commands that slide compile every step's,
+    and the next feature a user tries then starts at once."""
+    from .warmup import step_names
+
     command = getattr(args, "command", None)
-    if command == "demo":
-        return ["mesh", "slide", "fold-free slide", "files", "picture"]
+    if command in ("demo", "slide", "gather", "spread"):
+        return step_names()
     if command == "render":
         return ["mesh", "files", "picture"]
-    if command not in ("slide", "gather", "spread"):
-        return None
-    steps = ["mesh", "slide", "files"]
-    if command == "slide" and not getattr(args, "paper", False):
-        steps.append("fold-free slide")
-    if command == "slide" and getattr(args, "paper", False) and getattr(args, "steps", "auto") not in ("auto", 1):
-        steps.append("slide in parts")
-    if command in ("gather", "spread"):
-        steps.append("gather and spread")
-    for value, step in [(getattr(args, "region", None) == "surface", "surface region"),
-                        (getattr(args, "boundary", None) == "slide", "boundary slide"),
-                        (getattr(args, "transport", None) == "normal-curve", "normal-curve transport"),
-                        (getattr(args, "transport", None) == "upwind", "upwind transport"),
-                        ("paper" in (getattr(args, "transport", None), getattr(args, "chart", None)), "paper's steps"),
-                        (getattr(args, "handles", None) is not None, "several handles")]:
-        if value:
-            steps.append(step)
-    return steps
+    return None
 
 
 def main(argv=None) -> int:

@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["WarmUp", "warm_up", "warm_up_mesh", "compile_in_processes", "compile_processes", "PLAN_FILE"]
+__all__ = ["WarmUp", "warm_up", "warm_up_mesh", "compile_in_processes", "compile_processes", "pending_jobs", "step_names",
+           "PLAN_FILE"]
 
 
 def warm_up_mesh():
@@ -125,7 +126,10 @@ def _steps():
     from .viewer.session import BrushSession
 
     def mesh_facts(m, h):
+        from ._jit import launch_seconds
+
         m.vertex_normals, m.mean_edge_length, m.topology.boundary_loops()
+        launch_seconds()  # what a parallel loop's launch costs: a kernel of its own, run by larger slides
 
     def files(m, h):
         from .io import load, save
@@ -587,6 +591,11 @@ def _write_plan() -> int:
         partial.replace(PLAN_FILE)
     print(f"wrote {PLAN_FILE} ({len(json.loads(PLAN_FILE.read_text())['jobs'])} specializations)")
     return 0
+
+
+def step_names() -> list[str]:
+    """The warm-up's steps, in order (what :func:`compile_in_processes` takes)."""
+    return [name for name, _, _ in _steps()]
 
 
 def _run(state: WarmUp, steps, processes: int = 0) -> None:
