@@ -328,7 +328,7 @@ def _compiled_cell(m: dict) -> str:
 
 def write_table(folder: pathlib.Path) -> pathlib.Path:
     runs = [json.loads(p.read_text()) for p in sorted(folder.glob("coldstart-*.json"))]
-    runs.sort(key=lambda r: (r["label"] != "before", r["label"]))
+    runs.sort(key=lambda r: ({"before": 0, "after": 2}.get(r["label"], 1), r["label"]))
     lines = ["# The first run: compile times", "",
              "From `python benchmarks/coldstart.py` (each row a fresh process; `NUMBA_CACHE_DIR` a folder of its",
              "own, empty for the cold rows). Wall is the child's time from outside, CPU its user + system time;",
