@@ -357,7 +357,9 @@ def write_table(folder: pathlib.Path) -> pathlib.Path:
               "Per function numba compiled in the cold demo: specializations, seconds of its own (its callees'",
               "compiles taken out) summed over them, and its longest compile including callees. These are",
               "wall seconds in the child, so the load stretches them (compare a column's rows with each",
-              "other, the columns by their CPU totals above). Sorted by the first column's own time.", ""]
+              "other, the columns by their CPU totals above). Sorted by the first column's own time.",
+              "Where compile processes compiled, their seconds are in the column too (they run at once:",
+              "the split is below the table).", ""]
     per = [_per_kernel(r["runs"]["cold demo"]) if "cold demo" in r["runs"] else {} for r in runs]
     keys = sorted(set().union(*per), key=lambda k: -max(p.get(k, {"self": 0})["self"] for p in per))
     lines += ["| kernel | " + " | ".join(f"{r['label']}: n | self s | incl s" for r in runs) + " |",
@@ -372,7 +374,10 @@ def write_table(folder: pathlib.Path) -> pathlib.Path:
         lines.append(f"| `{k.removeprefix('meshslide.')}` | " + " | ".join(cells) + " |")
     if len(keys) > 40:
         lines.append(f"| ({len(keys) - 40} more) | " + " | ".join("| | " for _ in per) + " |")
-    staged = [r for r in runs if r["runs"].get("cold demo", {}).get("stages")]
+    # The stages are recorded in the command's own process: a run whose compile processes
+    # did the compiling has none worth a column.
+    staged = [r for r in runs if r["runs"].get("cold demo", {}).get("stages")
+              and not (r["runs"]["cold demo"].get("in_processes") or {}).get("processes")]
     if staged:
         lines += ["", "## Where inside numba the cold demo's compile goes", "",
                   "Seconds of the cold demo's child by numba stage (`numba:run_pass` events, each pass's own",
@@ -388,6 +393,18 @@ def write_table(folder: pathlib.Path) -> pathlib.Path:
         for k in order[:25]:
             lines.append(f"| {k} | " + " | ".join(
                 f"{s.get(k, 0.0):.1f} | {100 * s.get(k, 0.0) / max(t, 1e-9):.0f} %" for s, t in zip(st, sums)) + " |")
+    for r in runs:
+        demo = r["runs"].get("cold demo", {})
+        pool = demo.get("in_processes") or {}
+        if pool.get("processes"):
+            split = {}
+            for c in demo["compiles"]:
+                if "process" in c:
+                    split[c["process"]] = split.get(c["process"], 0.0) + c["seconds"]
+            here = sum(c["self"] for c in demo["compiles"] if "process" not in c)
+            lines += ["", f"{r['label']}: the cold demo's compile processes: " + ", ".join(
+                f"process {k + 1} {v:.1f} s" for k, v in sorted(split.items())) +
+                f" of compiling (wall, in the process); the demo's own process {here:.1f} s."]
     for r in runs:
         steps = r["runs"].get("cold warm_up", {}).get("warm_up_steps")
         if steps:
