@@ -24,6 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
+# This module defines no kernel: taking the module itself rather than names from it, it
+# stays out of the digest naming the kernel cache (meshslide._jit.kernel_sources_digest),
+# so that editing it does not throw the compiled kernels away.
+from . import _jit
+
 __all__ = ["WarmUp", "warm_up", "warm_up_mesh", "compile_in_processes", "compile_processes", "pending_jobs", "step_names",
            "PLAN_FILE"]
 
@@ -126,10 +131,8 @@ def _steps():
     from .viewer.session import BrushSession
 
     def mesh_facts(m, h):
-        from ._jit import launch_seconds
-
         m.vertex_normals, m.mean_edge_length, m.topology.boundary_loops()
-        launch_seconds()  # what a parallel loop's launch costs: a kernel of its own, run by larger slides
+        _jit.launch_seconds()  # what a parallel loop's launch costs: a kernel of its own, run by larger slides
 
     def files(m, h):
         from .io import load, save
@@ -462,10 +465,8 @@ def compile_in_processes(steps=None, processes: int | None = None, on_progress=N
 def _sweep_partial_writes() -> None:
     """Remove the temporary files a killed worker may have left in the cache folder (numba
     writes ``NAME.tmp.UID`` and renames it); a minute old, no writer is still on them."""
-    from ._jit import kernel_cache_dir
-
     now = time.time()
-    for p in kernel_cache_dir().rglob("*.tmp.*"):
+    for p in _jit.kernel_cache_dir().rglob("*.tmp.*"):
         try:
             if now - p.stat().st_mtime > 60:
                 p.unlink()
@@ -505,8 +506,6 @@ def _record_plan() -> dict:
     """Run the warm-up's steps in this process (its cache folder empty) and record what
     each compiles: the plan of :data:`PLAN_FILE`."""
     from numba.core import event
-
-    from ._jit import kernel_sources_digest
 
     jobs: list[dict] = []
     seen: dict[tuple, int] = {}
@@ -574,7 +573,7 @@ def _record_plan() -> dict:
     import numba
 
     return {"about": "what each warm-up step compiles (python benchmarks/coldstart.py --write-plan)",
-            "digest": kernel_sources_digest(), "numba": numba.__version__, "jobs": jobs}
+            "digest": _jit.kernel_sources_digest(), "numba": numba.__version__, "jobs": jobs}
 
 
 def _write_plan() -> int:
@@ -626,7 +625,10 @@ def _run(state: WarmUp, steps, processes: int = 0) -> None:
             pool = compile_in_processes([name for name, _, _ in steps], processes, on_progress=progress,
                                         stop=state._stop, started=lambda n, total: setattr(state, "processes", n))
             state.compiled += pool["compiled"]
-            state.step_seconds["compile processes"] = time.perf_counter() - t
+            if pool["processes"]:
+                state.step_seconds["compile processes"] = time.perf_counter() - t
+            else:  # the cache held everything: the steps below are the whole warm-up
+                share = 0.0
             state._weight_done = share
         mesh = warm_up_mesh()
         handle = _HANDLE
