@@ -1,6 +1,8 @@
 """The first run: what a fresh install spends compiling kernels, and where.
 
-Run: ``python benchmarks/coldstart.py [--src DIR] [--label NAME] [--only NAMES] [--out DIR]``.
+Run: ``python benchmarks/coldstart.py [--src DIR] [--label NAME] [--only NAMES] [--out DIR]``;
+``python benchmarks/coldstart.py --write-plan`` records the compile plan the cold path's
+worker processes follow (``meshslide.warmup.PLAN_FILE``) after the kernels change.
 
 Every measurement runs in a fresh subprocess (``python coldstart.py --child ...``, which
 runs the ``meshslide`` command line or a few lines of the API), with ``NUMBA_CACHE_DIR``
@@ -53,6 +55,72 @@ ICT = ROOT / "src" / "meshslide" / "data" / "ict_face.obj"
 # --------------------------------------------------------------------------- the child
 
 
+def _watch_stages() -> dict:
+    """Where numba's time goes, by stage: each compiler pass's own seconds (``numba:run_pass``
+    events, the nested compiles of callees and the LLVM calls taken out), the seconds spent
+    in LLVM (``numba:llvm_lock``: every llvmlite call holds the lock: optimisation, machine
+    code, linking, IR parsing) and in the kernel cache's saves and loads (pickling the
+    compiled objects).  Returns the dict the listeners fill (stage -> seconds)."""
+    from numba.core import caching, event
+
+    totals: dict = {}
+    local = threading.local()
+
+    def stack():
+        s = getattr(local, "s", None)
+        if s is None:
+            s = local.s = []
+        return s
+
+    def begin():
+        stack().append([time.perf_counter(), 0.0])
+
+    def finish(stage):
+        t0, inner = stack().pop()
+        dt = time.perf_counter() - t0
+        if stack():
+            stack()[-1][1] += dt
+        totals[stage] = totals.get(stage, 0.0) + dt - inner
+
+    class Passes(event.Listener):
+        def on_start(self, ev):
+            begin()
+
+        def on_end(self, ev):
+            finish("pass: " + ev.data["name"].split(" [")[0])
+
+    class Compiles(event.Listener):
+        def on_start(self, ev):
+            begin()
+
+        def on_end(self, ev):
+            finish("dispatcher, outside the passes")
+
+    class Llvm(event.Listener):
+        def on_start(self, ev):
+            begin()
+
+        def on_end(self, ev):
+            finish("LLVM calls")
+
+    event.register("numba:run_pass", Passes())
+    event.register("numba:compile", Compiles())
+    event.register("numba:llvm_lock", Llvm())
+
+    def timed(name, fn):
+        def wrapper(*a, **k):
+            begin()
+            try:
+                return fn(*a, **k)
+            finally:
+                finish(name)
+        return wrapper
+
+    caching.Cache.save_overload = timed("cache: save (serialise, pickle, write)", caching.Cache.save_overload)
+    caching.Cache.load_overload = timed("cache: load", caching.Cache.load_overload)
+    return totals
+
+
 def _child(out_json: str, what: str, argv: list[str]) -> int:
     """Run one measurement in this (fresh) process and write what numba compiled."""
     from numba.core import event
@@ -77,6 +145,7 @@ def _child(out_json: str, what: str, argv: list[str]) -> int:
                             "args": str(ev.data.get("args")), "nested": bool(stack.s)})
 
     event.register("numba:compile", Compiles())
+    stages = _watch_stages()
     t0 = time.perf_counter()
     status = 0
     extra = {}
@@ -109,8 +178,14 @@ def _child(out_json: str, what: str, argv: list[str]) -> int:
     seconds = time.perf_counter() - t0
     import meshslide
 
+    pool = getattr(sys.modules.get("meshslide.warmup"), "last_compile", None) or {}
+    extra["in_processes"] = {k: pool.get(k) for k in ("compiled", "processes", "seconds", "failed")}
+    # What the compile processes compiled, as records of their own (a job's callees are
+    # compiled before it, so its seconds are its own).
+    records += [{"name": j["name"], "seconds": j["seconds"], "self": j["seconds"], "args": j["args"],
+                 "nested": False, "process": j["process"]} for j in pool.get("jobs", [])]
     pathlib.Path(out_json).write_text(json.dumps({"seconds_in_child": seconds, "compiles": records,
-                                                  "package": meshslide.__file__, **extra}))
+                                                  "stages": stages, "package": meshslide.__file__, **extra}))
     return status
 
 
@@ -176,7 +251,8 @@ def _measure(src: pathlib.Path, cache: pathlib.Path, kind: str, argv: list[str],
     return {"wall": wall, "cpu": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
             "load": load1, "n_compiled": len(child["compiles"]), "compiles": child["compiles"],
             "cache_files": sum(1 for _ in cache.rglob("*.nbi")),
-            **{k: v for k, v in child.items() if k == "warm_up_steps"}}
+            "in_this_process": sum(1 for c in child["compiles"] if "process" not in c),
+            **{k: v for k, v in child.items() if k in ("warm_up_steps", "stages", "in_processes")}}
 
 
 def _commit(src: pathlib.Path) -> str:
@@ -245,14 +321,21 @@ def _per_kernel(run: dict) -> dict:
     return agg
 
 
+def _compiled_cell(m: dict) -> str:
+    here = m.get("in_this_process", m["n_compiled"])
+    return str(m["n_compiled"]) if here == m["n_compiled"] else f"{m['n_compiled']} ({here} here)"
+
+
 def write_table(folder: pathlib.Path) -> pathlib.Path:
     runs = [json.loads(p.read_text()) for p in sorted(folder.glob("coldstart-*.json"))]
-    runs.sort(key=lambda r: (r["label"] != "before", r["label"]))
+    runs.sort(key=lambda r: ({"before": 0, "after": 2}.get(r["label"], 1), r["label"]))
     lines = ["# The first run: compile times", "",
              "From `python benchmarks/coldstart.py` (each row a fresh process; `NUMBA_CACHE_DIR` a folder of its",
              "own, empty for the cold rows). Wall is the child's time from outside, CPU its user + system time;",
              "the machine has 2 cores shared with other work, so the load (1-minute average at the end of",
-             "each row) says how far wall exceeds CPU. \"compiled\" counts the functions numba compiled.", ""]
+             "each row) says how far wall exceeds CPU (the compile processes' CPU included). \"compiled\" counts",
+             "the functions numba compiled, \"(k here)\" those of them the command's own process compiled when",
+             "compile processes did the rest.", ""]
     for r in runs:
         lines.append(f"- **{r['label']}**: commit {r['commit']}, {r['date']}, {r['cpus']} CPUs")
     lines.append("")
@@ -268,13 +351,15 @@ def write_table(folder: pathlib.Path) -> pathlib.Path:
         for r in runs:
             m = r["runs"].get(n)
             cells.append("| | | " if m is None else
-                         f"{m['wall']:.1f} | {m['cpu']:.1f} | {m['n_compiled']} | {m['load']:.1f}")
+                         f"{m['wall']:.1f} | {m['cpu']:.1f} | {_compiled_cell(m)} | {m['load']:.1f}")
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
     lines += ["", "## Where the cold demo's compile goes", "",
               "Per function numba compiled in the cold demo: specializations, seconds of its own (its callees'",
               "compiles taken out) summed over them, and its longest compile including callees. These are",
               "wall seconds in the child, so the load stretches them (compare a column's rows with each",
-              "other, the columns by their CPU totals above). Sorted by the first column's own time.", ""]
+              "other, the columns by their CPU totals above). Sorted by the first column's own time.",
+              "Where compile processes compiled, their seconds are in the column too (they run at once:",
+              "the split is below the table).", ""]
     per = [_per_kernel(r["runs"]["cold demo"]) if "cold demo" in r["runs"] else {} for r in runs]
     keys = sorted(set().union(*per), key=lambda k: -max(p.get(k, {"self": 0})["self"] for p in per))
     lines += ["| kernel | " + " | ".join(f"{r['label']}: n | self s | incl s" for r in runs) + " |",
@@ -289,6 +374,37 @@ def write_table(folder: pathlib.Path) -> pathlib.Path:
         lines.append(f"| `{k.removeprefix('meshslide.')}` | " + " | ".join(cells) + " |")
     if len(keys) > 40:
         lines.append(f"| ({len(keys) - 40} more) | " + " | ".join("| | " for _ in per) + " |")
+    # The stages are recorded in the command's own process: a run whose compile processes
+    # did the compiling has none worth a column.
+    staged = [r for r in runs if r["runs"].get("cold demo", {}).get("stages")
+              and not (r["runs"]["cold demo"].get("in_processes") or {}).get("processes")]
+    if staged:
+        lines += ["", "## Where inside numba the cold demo's compile goes", "",
+                  "Seconds of the cold demo's child by numba stage (`numba:run_pass` events, each pass's own",
+                  "time with the nested compiles and the LLVM calls taken out; `numba:llvm_lock` for every",
+                  "call into LLVM; the kernel cache's saves and loads timed around numba's methods). Wall",
+                  "seconds in the child; the share of their sum beside each.", ""]
+        st = [r["runs"]["cold demo"]["stages"] for r in staged]
+        order = sorted(set().union(*st), key=lambda k: -max(s.get(k, 0.0) for s in st))
+        lines += ["| stage | " + " | ".join(f"{r['label']}: s | share" for r in staged) + " |",
+                  "| --- |" + " ---: | ---: |" * len(staged)]
+        sums = [sum(s.values()) for s in st]
+        lines.append("| **all** | " + " | ".join(f"**{t:.1f}** | " for t in sums) + " |")
+        for k in order[:25]:
+            lines.append(f"| {k} | " + " | ".join(
+                f"{s.get(k, 0.0):.1f} | {100 * s.get(k, 0.0) / max(t, 1e-9):.0f} %" for s, t in zip(st, sums)) + " |")
+    for r in runs:
+        demo = r["runs"].get("cold demo", {})
+        pool = demo.get("in_processes") or {}
+        if pool.get("processes"):
+            split = {}
+            for c in demo["compiles"]:
+                if "process" in c:
+                    split[c["process"]] = split.get(c["process"], 0.0) + c["seconds"]
+            here = sum(c["self"] for c in demo["compiles"] if "process" not in c)
+            lines += ["", f"{r['label']}: the cold demo's compile processes: " + ", ".join(
+                f"process {k + 1} {v:.1f} s" for k, v in sorted(split.items())) +
+                f" of compiling (wall, in the process); the demo's own process {here:.1f} s."]
     for r in runs:
         steps = r["runs"].get("cold warm_up", {}).get("warm_up_steps")
         if steps:
@@ -311,7 +427,14 @@ def main(argv=None) -> int:
     ap.add_argument("--commit", help="the commit the measured src is at (default: asked of git in --src)")
     ap.add_argument("--out", default=str(HERE / "results"))
     ap.add_argument("--table-only", action="store_true", help="write coldstart.md from the JSON files already there")
+    ap.add_argument("--write-plan", action="store_true",
+                    help="record what each warm-up step compiles into src/meshslide/compile_plan.json (after kernel edits)")
     a = ap.parse_args(argv)
+    if a.write_plan:
+        sys.path.insert(0, a.src)
+        from meshslide.warmup import _write_plan
+
+        return _write_plan()
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     if not a.table_only:
