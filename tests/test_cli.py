@@ -245,15 +245,22 @@ def test_view_refuses_a_bad_file_before_serving(tmp_path, capsys):
     assert code == 2 and "no such file" in err and err.count("\n") == 1
 
 
-def test_the_transport_option_offers_the_engines_transports_and_its_default():
-    """The parser is built without importing the kernels, so it names the transports
-    itself: they must be the engine's, default first among equals."""
-    from meshslide.cli import _parser
+def test_the_mode_options_offer_the_engines_own_tables_and_defaults(capsys):
+    """The command line's choices are read from the engine's tables: a new transport,
+    chart, region or boundary mode is offered without editing the parser."""
+    from meshslide.core.charts import CHARTS
+    from meshslide.core.region import REGIONS
+    from meshslide.core.space import BOUNDARY_MODES
     from meshslide.core.transport import DEFAULT_TRANSPORT, TRANSPORTS
 
-    sub = next(a for a in _parser()._actions if a.dest == "command").choices["slide"]
-    opt = next(a for a in sub._actions if a.dest == "transport")
-    assert sorted(opt.choices) == sorted(TRANSPORTS) and opt.default == DEFAULT_TRANSPORT
+    with pytest.raises(SystemExit) as info:
+        main(["slide", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert info.value.code == 0
+    for option, table in (("--transport", TRANSPORTS), ("--chart", CHARTS), ("--region", REGIONS),
+                          ("--boundary", BOUNDARY_MODES)):
+        assert f"{option} {{{','.join(table)}}}" in text, option
+    assert f"default: {DEFAULT_TRANSPORT}" in text
 
 
 def _on_a_terminal(argv, env, timeout=600):
