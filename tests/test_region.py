@@ -82,3 +82,25 @@ def test_bad_regions_are_refused_with_what_is_wrong(kwargs, words):
     args = {"radius": 0.5, "falloff": "cubic", "weights": None, "region": "ball"} | kwargs
     with pytest.raises(SlideError, match=re.escape(words)):
         support_region(m, 0, args["radius"], args["falloff"], args["weights"], args["region"])
+
+
+def test_a_registered_falloff_is_taken_by_name_and_its_slope_measured_when_not_given():
+    from meshslide.core.falloff import SLOPES, check_falloff, falloff_slope, register_falloff
+
+    m = ms.Mesh(*Z.icosphere(3))
+    try:
+        register_falloff("quartic", lambda x: (1.0 - x**2) ** 2)
+        assert check_falloff("quartic") == "quartic" and "quartic" not in SLOPES
+        active, f = support_region(m, 17, 0.7, "quartic", None)
+        dist = np.linalg.norm(m.vertices[active] - m.vertices[17], axis=1)
+        assert np.array_equal(f, (1.0 - (dist / 0.7) ** 2) ** 2)
+        assert abs(falloff_slope("quartic") - 8.0 / (3.0 * np.sqrt(3.0))) < 1e-3  # max |f'| at x = 1/sqrt(3)
+        register_falloff("quartic", lambda x: (1.0 - x**2) ** 2, slope=8.0 / (3.0 * np.sqrt(3.0)))
+        assert SLOPES["quartic"] == falloff_slope("quartic")
+    finally:
+        FALLOFFS.pop("quartic", None)
+        SLOPES.pop("quartic", None)
+    with pytest.raises(SlideError, match="unknown falloff 'quartic'"):
+        check_falloff("quartic")
+    with pytest.raises(SlideError, match="must be a callable"):
+        register_falloff("bad", 3.0)
