@@ -251,7 +251,7 @@ def test_the_mode_options_offer_the_engines_own_tables_and_defaults(capsys):
     from meshslide.core.charts import CHARTS
     from meshslide.core.region import REGIONS
     from meshslide.core.space import BOUNDARY_MODES
-    from meshslide.core.transport import DEFAULT_TRANSPORT, TRANSPORTS
+    from meshslide.core.transports import DEFAULT_TRANSPORT, TRANSPORTS
 
     with pytest.raises(SystemExit) as info:
         main(["slide", "--help"])

@@ -803,7 +803,7 @@ def _region_options(s, displacement=True) -> None:
     from .core.charts import CHARTS
     from .core.region import REGIONS
     from .core.space import BOUNDARY_MODES
-    from .core.transport import TRANSPORTS
+    from .core.transports import DEFAULT_TRANSPORT, TRANSPORTS
 
     g = s.add_mutually_exclusive_group()
     g.add_argument("--handle", type=_whole(), metavar="ID", help="the handle vertex")
@@ -820,7 +820,7 @@ def _region_options(s, displacement=True) -> None:
     s.add_argument("--boundary", default="stop", choices=list(BOUNDARY_MODES),
                    help="at an open boundary: stop on it (default) or slide along it")
     s.add_argument("--chart", default="geodesic", choices=list(CHARTS), help="default: geodesic")
-    s.add_argument("--transport", default="geodesic", choices=list(TRANSPORTS),
+    s.add_argument("--transport", default=DEFAULT_TRANSPORT, choices=list(TRANSPORTS),
                    help="default: geodesic")
     s.add_argument("--sliding-map", metavar="OUT.npz", help="also write the sliding map (active, face, face_coords)")
     s.add_argument("--carry-uv", action="store_true",

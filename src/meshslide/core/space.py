@@ -28,14 +28,14 @@ from ..errors import SlideError, first_ids
 from ..mesh import Mesh
 from ..mesh.connectivity import PerRegion
 from ..mesh.normals import local_normals, rows_without_normal
-from .charts import CHARTS, build_ring_charts, in_chart, ring_layout, toward
-from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, locate_targets, vertex_displacements
+from .charts import CHARTS, ChartStore, build_ring_charts, grown_charts, in_chart, ring_layout, toward
+from .displace import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, LocateRules, locate_targets, vertex_displacements
 from .falloff import Falloff
 from .checks import check_handle, handle_basis
 from .region import REGIONS, support_region
-from .transport import DEFAULT_TRANSPORT, TRANSPORTS, carry_region_basis
+from .transports import DEFAULT_TRANSPORT, TRANSPORTS, carry_region_basis
 
-__all__ = ["DeformationSpace", "Handle", "SlideResult", "slide", "STATUS_OK", "STATUS_BOUNDARY", "STATUS_STALLED",
+__all__ = ["DeformationSpace", "Handle", "SlideResult", "STATUS_OK", "STATUS_BOUNDARY", "STATUS_STALLED",
            "BOUNDARY_MODES", "MAX_SLIDE_EDGES", "MAX_STEPS"]
 
 # Faces a single located point may cross beyond its 1-ring before it stops.
@@ -56,8 +56,7 @@ GROWN_KEPT = 16
 # connectivity and the region only: the last few are kept per topology, so that a frame
 # of the deformer, or a stroke over the same region, builds only the charts'
 # coordinates (a 512-vertex region of the ICT head: 0.15 ms of 0.53).
-_ring_layout = PerRegion(lambda t, active: ring_layout(t.face_offsets, t.face_vertices, t.corner_face,
-                                                       t.vertex_offsets, t.vertex_corners, active))
+_ring_layout = PerRegion(lambda t, active: ring_layout(t.arrays, active))
 
 
 class Handle(NamedTuple):
@@ -252,7 +251,7 @@ def _normals_near(mesh: Mesh, handles, active, owner=None):
     return local_normals(mesh.vertices, mesh.topology, seeds, owner=owner)
 
 
-def _check_displacements(displacement, n_handles: int) -> np.ndarray:
+def check_displacements(displacement, n_handles: int) -> np.ndarray:
     try:
         d = np.asarray(displacement, dtype=np.float64)
     except (TypeError, ValueError):
@@ -266,6 +265,17 @@ def _check_displacements(displacement, n_handles: int) -> np.ndarray:
     if not all(math.isfinite(x) for row in d.tolist() for x in row):
         raise SlideError(f"displacement must be finite; got {d.tolist()}")
     return d
+
+
+def check_steps(steps) -> int | None:
+    """A slide's part count: ``None`` for ``"auto"``, else a whole number from 1 to MAX_STEPS."""
+    if isinstance(steps, str) and steps == "auto":
+        return None
+    if isinstance(steps, (bool, np.bool_)) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise SlideError(f"steps must be a whole number >= 1 or 'auto'; got {steps!r}")
+    if steps > MAX_STEPS:
+        raise SlideError(f"steps must be at most MAX_STEPS = {MAX_STEPS} (the bound on a slide's work); got {steps!r}")
+    return int(steps)
 
 
 def _check_amounts(amount, n_handles: int) -> np.ndarray:
@@ -402,14 +412,14 @@ class DeformationSpace:
         self._max_face = t.max_face_size
         self.chart_offsets, self.chart_vertex, self._ring_offsets, self._ring_slots = _ring_layout(t, self.active)
         self.basis, self.chart_uv, self.chart_ok = build_ring_charts(
-            P, N, FN, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner, t.twin,
-            t.vertex_offsets, t.vertex_corners, self.active, self._mode, self.chart_offsets, self.chart_vertex)
+            P, N, FN, t.arrays, self.active, self._mode, self.chart_offsets, self.chart_vertex)
+        self._charts = self._chart_store()
         self.region_bases = np.zeros((H, 2, 3))
         carried = []
         for k, (v, act, f) in enumerate(regions):
             a1, a2 = handle_basis(P, N[v], t, v)
             self.region_bases[k] = (a1, a2)
-            carried.append((act, f) + carry_region_basis(mesh, N, v, a1, a2, act, TRANSPORTS[transport]))
+            carried.append((act, f) + carry_region_basis(mesh, N, v, a1, a2, act, transport))
         if H == 1:
             # One region is the active set itself: its arrays are taken as they are (the
             # zeroed (1, A, ...) arrays and scattered copies were 3 ms of a 77k-vertex stroke).
@@ -433,8 +443,7 @@ class DeformationSpace:
         # for the next drag: up to GROWN_KEPT vertices a chart.  Only the first
         # ``count[i]`` entries of row i are ever read, so the rest is left unwritten
         # (at 77k active vertices, filling it was 31 MB written a stroke).
-        self._grown = (np.empty((A, GROWN_KEPT), np.int64), np.empty((A, GROWN_KEPT, 2)),
-                       np.empty((A, GROWN_KEPT), np.bool_), np.zeros(A, np.int64))
+        self._grown = grown_charts(A, GROWN_KEPT)
         self._grow_lock = threading.Lock()  # displace from several threads at once: one at a time
         for a in (self.active, self.falloffs, self.frame_sets, self.region_bases):
             a.setflags(write=False)
@@ -452,6 +461,16 @@ class DeformationSpace:
     def __setstate__(self, state):
         self.__dict__.update(state)
         self._grow_lock = threading.Lock()
+        if "_charts" in state:
+            self._charts = self._chart_store()  # unpickled arrays are writable: read-only again
+
+    def _chart_store(self) -> ChartStore:
+        """The charts as the locate reads them, every array read-only (one specialization)."""
+        for a in (self.chart_offsets, self.chart_vertex, self.chart_uv, self._ring_offsets, self._ring_slots,
+                  self.basis):
+            a.setflags(write=False)
+        return ChartStore(self.chart_offsets, self.chart_vertex, self.chart_uv, self._ring_offsets,
+                          self._ring_slots, self.basis)
 
     # ------------------------------------------------------------------ single-handle views
     @property
@@ -480,6 +499,11 @@ class DeformationSpace:
         return self._settled[0]
 
     @property
+    def normals(self) -> np.ndarray:
+        """(V, 3): the vertex normals the space computed round its region (zero rows elsewhere)."""
+        return self._N
+
+    @property
     def n_active(self) -> int:
         return int(self.active.size)
 
@@ -494,7 +518,7 @@ class DeformationSpace:
     def reach(self, displacement) -> float:
         """The longest move ``displacement`` asks of an active vertex: the tangential part of
         each handle's displacement times its largest falloff, summed over the handles."""
-        d = _check_displacements(displacement, len(self.handles))
+        d = check_displacements(displacement, len(self.handles))
         longest = 0.0
         for k, dk in enumerate(d.tolist()):  # Python floats: a drag's few handles
             (a1, a2) = self.region_bases[k].tolist()
@@ -549,13 +573,12 @@ class DeformationSpace:
             A displacement that is not a finite 3-vector (one per handle), or that moves a
             vertex farther than ``MAX_SLIDE_EDGES`` edge lengths of the region.
         """
-        d = _check_displacements(displacement, len(self.handles))
+        d = check_displacements(displacement, len(self.handles))
         self.check_reach(self.reach(d))
         if fold_free:
             from .flow import flow, home_state
-            from .strokes import _check_steps
 
-            k = None if steps is None else _check_steps(steps)
+            k = None if steps is None else check_steps(steps)
             return flow(self.mesh, home_state(self.mesh), self._handle_specs, d, self._options, k, first=self)[0]
         if steps not in (None, 1):
             raise SlideError("DeformationSpace.displace is one part; steps is for fold_free=True (or use meshslide.slide)")
@@ -601,9 +624,7 @@ class DeformationSpace:
         t = m.topology
         # A normal curve a vertex and handle (about 2 us), one parallel loop a handle.
         with threads_for(self.active.size * len(self.handles), 2e-6, len(self.handles)):
-            out = [toward(m.vertices, self._N, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner,
-                          t.prev_corner, t.twin, t.vertex_offsets, t.vertex_corners, self.active, self.basis, h,
-                          self._mode) for h in self.handles]
+            out = [toward(m.vertices, self._N, t.arrays, self.active, self.basis, h, self._mode) for h in self.handles]
         return tuple(np.stack([o[k] for o in out]) for k in range(3))
 
     def _locate(self, targets, dp) -> SlideResult:
@@ -616,32 +637,6 @@ class DeformationSpace:
 
     def _locate_kernel(self, m, tp, targets, n_threads):
         return locate_targets(
-            m.vertices, self._N, self._FN, tp.face_offsets, tp.face_vertices, tp.corner_face, tp.next_corner,
-            tp.prev_corner, tp.twin, tp.vertex_offsets, tp.vertex_corners, self._max_face, self.active,
-            self.basis, self.chart_offsets, self.chart_vertex, self.chart_uv, self._ring_offsets, self._ring_slots,
-            np.ascontiguousarray(targets),
-            self._mode, MAX_WALK_FACES, self.boundary == "slide", *self._grown, n_threads)
-
-
-def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, *, steps="auto",
-          fold_free: bool = False, **options) -> SlideResult:
-    """Slide the vertices around ``handle`` over the surface by ``displacement``.
-
-    ``DeformationSpace(mesh, handle, radius, falloff, weights, **options).displace(displacement)``
-    (see :class:`DeformationSpace` for the parameters) when one part does; ``steps=k``
-    makes the slide in ``k`` parts, each from where the last one landed
-    (:mod:`~meshslide.core.trace`), converging as ``k`` grows.  ``"auto"`` (the default)
-    takes one part while the longest vertex displacement is within four edge lengths
-    (:func:`~meshslide.core.strokes.auto_steps`), and one more for every four beyond.
-
-    ``fold_free=True`` slides by the flow of the same construction instead
-    (:mod:`~meshslide.core.flow`): no face turns over at any ``|d|``; ``steps=k`` is then the
-    least number of its sub-steps.
-    """
-    from .strokes import _check_steps, displace_in_parts
-
-    space = DeformationSpace(mesh, handle, radius, falloff, weights, **options)
-    if fold_free:
-        k = _check_steps(steps)
-        return space.displace(displacement, fold_free=True, steps=k)
-    return displace_in_parts(space, displacement, steps)
+            m.vertices, self._N, self._FN, tp.arrays, self._max_face, self.active, self._charts,
+            np.ascontiguousarray(targets), LocateRules(self._mode, MAX_WALK_FACES, self.boundary == "slide"),
+            self._grown, n_threads)

@@ -45,7 +45,7 @@ from ..core.checks import check_radius
 from ..core.falloff import check_falloff
 from ..core.region import REGIONS
 from ..core.space import BOUNDARY_MODES
-from ..core.transport import TRANSPORTS
+from ..core.transports import TRANSPORTS
 from ..errors import FormatError, SlideError
 
 __all__ = ["Rig", "Slider", "Locator", "RigError", "load_rig", "parse_rig", "MODES"]

@@ -34,8 +34,7 @@ class PerRegion:
     What a stroke or a frame on the same region would otherwise make again although only
     the positions changed: which vertices each 1-ring chart holds, which normals a
     region reads.  Regions of more than ``max_ids`` ids are not kept, and older results
-    go once a topology's kept results pass ``max_bytes`` (a 77k-vertex region's chart
-    layout is 17 MB; making it again was 13 ms of a 120 ms frame, serial).
+    go once a topology's kept results pass ``max_bytes``.
     """
 
     def __init__(self, make, size: int = 4, max_ids: int = 250_000, max_bytes: int = 64 << 20):
@@ -352,28 +351,36 @@ def _boundary_loops(face_vertices, next_corner, twin, vertex_offsets, vertex_cor
 
 
 @kernel
+def union_find(n, a, b):
+    """(n,) int64: the root of each of ``n`` items after joining ``a[k]`` and ``b[k]`` for
+    every ``k`` in order (path halving; a root is its set's least item)."""
+    parent = np.arange(n)
+    for k in range(a.size):
+        x = a[k]
+        y = b[k]
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        while parent[y] != y:
+            parent[y] = parent[parent[y]]
+            y = parent[y]
+        if x != y:
+            parent[max(x, y)] = min(x, y)
+    for f in range(n):
+        r = f
+        while parent[r] != r:
+            r = parent[r]
+        parent[f] = r
+    return parent
+
+
+@kernel
 def _components(V, face_vertices, next_corner):
-    parent = np.arange(V)
-    for h in range(face_vertices.size):
-        a = face_vertices[h]
-        b = face_vertices[next_corner[h]]
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        while parent[b] != b:
-            parent[b] = parent[parent[b]]
-            b = parent[b]
-        if a != b:
-            if a < b:
-                parent[b] = a
-            else:
-                parent[a] = b
+    root = union_find(V, face_vertices, face_vertices[next_corner])
     label = np.full(V, -1, np.int64)
     n = 0
     for v in range(V):
-        r = v
-        while parent[r] != r:
-            r = parent[r]
+        r = root[v]
         if label[r] < 0:
             label[r] = n
             n += 1

@@ -9,8 +9,7 @@ of its diagonals, as ``docs/contract.md`` states) and for a planar n-gon is its 
 
 Both are numba kernels parallel over faces and over vertices (each vertex gathers
 from its own fan, so no two threads write the same row): every brush stroke and every
-animation frame recomputes them for the moved positions, and in numpy the vertex
-normals of a 221k-vertex mesh took about 0.3 s, in these kernels a few milliseconds.
+animation frame recomputes them for the moved positions.
 """
 
 from __future__ import annotations
@@ -18,6 +17,7 @@ from __future__ import annotations
 import math
 import threading
 import weakref
+from typing import NamedTuple
 
 import numpy as np
 
@@ -65,26 +65,25 @@ def face_normal_at(P, face_offsets, face_vertices, f):
 
 
 @kernel(nrt=False)
-def _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                vertex_corners, face_normals, v, inline):
+def _fan_normal(P, topo, face_normals, v, inline):
     """Vertex ``v``'s unit normal from its fan; ``inline`` computes the face normals on the
     spot instead of reading ``face_normals`` (same arithmetic, so the same bits)."""
     x = 0.0
     y = 0.0
     z = 0.0
-    for k in range(vertex_offsets[v], vertex_offsets[v + 1]):
-        h = vertex_corners[k]
-        a = face_vertices[next_corner[h]]
-        b = face_vertices[prev_corner[h]]
+    for k in range(topo.vertex_offsets[v], topo.vertex_offsets[v + 1]):
+        h = topo.vertex_corners[k]
+        a = topo.face_vertices[topo.next_corner[h]]
+        b = topo.face_vertices[topo.prev_corner[h]]
         e1x, e1y, e1z = P[a, 0] - P[v, 0], P[a, 1] - P[v, 1], P[a, 2] - P[v, 2]
         e2x, e2y, e2z = P[b, 0] - P[v, 0], P[b, 1] - P[v, 1], P[b, 2] - P[v, 2]
         cx = e1y * e2z - e1z * e2y
         cy = e1z * e2x - e1x * e2z
         cz = e1x * e2y - e1y * e2x
         w = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), e1x * e2x + e1y * e2y + e1z * e2z)
-        f = corner_face[h]
+        f = topo.corner_face[h]
         if inline:
-            fx, fy, fz = face_normal_at(P, face_offsets, face_vertices, f)
+            fx, fy, fz = face_normal_at(P, topo.face_offsets, topo.face_vertices, f)
         else:
             fx, fy, fz = face_normals[f, 0], face_normals[f, 1], face_normals[f, 2]
         x += w * fx
@@ -94,12 +93,10 @@ def _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner, prev_c
 
 
 @kernel(nrt=False)
-def vertex_normal_at(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                     vertex_corners, v):
+def vertex_normal_at(P, topo, v):
     """Vertex ``v``'s unit normal computed from the positions alone, bit for bit the row of
     :func:`vertex_normals`."""
-    return _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                       vertex_corners, P, v, True)  # P stands in for the face normals it does not read
+    return _fan_normal(P, topo, P, v, True)  # P stands in for the face normals it does not read
 
 
 @kernel(parallel=True)
@@ -112,21 +109,21 @@ def _face_vector_areas(P, face_offsets, face_vertices):
 
 
 @kernel(parallel=True)
-def _vertex_normals(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                    vertex_corners, face_normals):
+def _vertex_normals(P, topo, face_normals):
+    vertex_offsets = topo.vertex_offsets
     V = vertex_offsets.size - 1
     out = np.zeros((V, 3))
     for v in prange(V):
-        out[v, 0], out[v, 1], out[v, 2] = _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner,
-                                                      prev_corner, vertex_offsets, vertex_corners, face_normals,
-                                                      v, False)
+        out[v, 0], out[v, 1], out[v, 2] = _fan_normal(P, topo, face_normals, v, False)
     return out
 
 
 @kernel
-def _around(face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners, seeds, n_vertices):
+def _around(topo, seeds, n_vertices):
     """The vertices of every face round the seed vertices (seeds included), and every face
     round those vertices (what their normals are made of)."""
+    (face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners) = (
+        topo.face_offsets, topo.face_vertices, topo.corner_face, topo.vertex_offsets, topo.vertex_corners)
     seen_v = np.zeros(n_vertices, np.bool_)
     seen_f = np.zeros(face_offsets.size - 1, np.bool_)
     verts = []
@@ -154,38 +151,34 @@ def _around(face_offsets, face_vertices, corner_face, vertex_offsets, vertex_cor
 
 
 # The same seeds on the same topology read the same normals: kept for the next stroke
-# or frame on the region (0.07 ms of a 512-vertex stroke on the ICT head, and two
-# (V,) flag arrays zeroed).
-_around_kept = PerRegion(lambda t, seeds: _around(t.face_offsets, t.face_vertices, t.corner_face, t.vertex_offsets,
-                                                  t.vertex_corners, seeds, t.n_vertices))
+# or frame on the region (making them again zeroes two (V,) flag arrays).
+_around_kept = PerRegion(lambda t, seeds: _around(t.arrays, seeds, t.n_vertices))
 
 
 @kernel(parallel=True)
-def _fill_normals(P, face_offsets, face_vertices, corner_face, next_corner, prev_corner, vertex_offsets,
-                  vertex_corners, verts, faces, N, FN):
+def _fill_normals(P, topo, verts, faces, N, FN):
+    face_offsets, face_vertices = topo.face_offsets, topo.face_vertices
     for i in prange(faces.size):
         f = faces[i]
         FN[f, 0], FN[f, 1], FN[f, 2] = face_normal_at(P, face_offsets, face_vertices, f)
     for i in prange(verts.size):
         v = verts[i]
-        N[v, 0], N[v, 1], N[v, 2] = _fan_normal(P, face_offsets, face_vertices, corner_face, next_corner,
-                                                prev_corner, vertex_offsets, vertex_corners, FN, v, False)
+        N[v, 0], N[v, 1], N[v, 2] = _fan_normal(P, topo, FN, v, False)
 
 
 # Buffers for local normals, kept per topology: a fresh zeroed (V, 3) array is cheap to
 # ask for but not to write into (numpy backs large arrays with huge pages, and the first
-# write to each is a page fault that zeroes it: 1 ms a stroke on a 221k-vertex mesh,
-# a fifth of a 500-vertex stroke).  A buffer is handed back zeroed where it was filled
-# when the space that held it goes.
+# write to each is a page fault that zeroes it).  A buffer is handed back zeroed where it
+# was filled when the space that held it goes.
 _POOLS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 _POOL_LOCK = threading.Lock()
-POOL_MIN_VERTICES = 10_000  # below this a fresh array costs nothing worth keeping buffers for (koala, 50k: 0.22 ms a stroke)
+POOL_MIN_VERTICES = 10_000  # below this a fresh array costs nothing worth keeping buffers for
 POOL_SIZE = 4
 
 
 @kernel
 def _zero_rows(X, rows):
-    # A loop: numpy's fancy assignment took 2.3 ms for the 77k-vertex region's rows.
+    # A loop: numpy's fancy assignment of rows is slower than writing them.
     for i in range(rows.size):
         X[rows[i], 0] = 0.0
         X[rows[i], 1] = 0.0
@@ -220,8 +213,7 @@ def local_normals(P, topology, seeds, *, owner=None):
     those vertices; the values are bit for bit those of :func:`vertex_normals` and the
     unit rows of :func:`face_vector_areas`.  The kernels that walk beyond (normal curves,
     the locate walk) compute a zero row on the spot (:func:`vertex_normal_at`), so a
-    slide's cost follows its region, not the mesh: the whole mesh's normals were 80 of
-    the 110 ms of a 500-vertex stroke on a 221k-vertex sphere.
+    slide's cost follows its region, not the mesh.
 
     With ``owner`` (the object that keeps the arrays, a deformation space) on a large
     mesh, the arrays come from buffers kept for the topology and go back when the owner
@@ -239,8 +231,7 @@ def local_normals(P, topology, seeds, *, owner=None):
         N = np.zeros((t.n_vertices, 3))
         FN = np.zeros((t.n_faces, 3))
     if faces.size:
-        _fill_normals(P, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
-                      t.vertex_offsets, t.vertex_corners, verts, faces, N, FN)
+        _fill_normals(P, t.arrays, verts, faces, N, FN)
     if pooled:
         weakref.finalize(owner, _give_back, pool, N, FN, verts, faces)
         N, FN = N.view(), FN.view()
@@ -280,7 +271,70 @@ def face_vector_areas(P, face_offsets, face_vertices):
 def vertex_normals(P, topology, face_normals):
     """(V, 3): unit angle-weighted vertex normals; zero where no face gives one."""
     t = topology
-    out = _vertex_normals(P, t.face_offsets, t.face_vertices, t.corner_face, t.next_corner, t.prev_corner,
-                          t.vertex_offsets, t.vertex_corners, np.ascontiguousarray(face_normals))
+    out = _vertex_normals(P, t.arrays, np.ascontiguousarray(face_normals))
     out.setflags(write=False)
     return out
+
+
+# Slots of a thread's cache of vertex normals computed on the spot (vnormal_cached): a
+# power of two; 512 take 16 KB a worker.
+NORMALS_CACHE = 512
+
+
+@kernel(nrt=False)
+def vnormal(P, N, topo, v):
+    """Vertex ``v``'s normal as a tuple: its row of ``N``, or, where the row is zero (a
+    space fills the normals round its region only, :func:`meshslide.mesh.normals.local_normals`),
+    computed on the spot from the positions, to the same bits."""
+    x = N[v, 0]
+    y = N[v, 1]
+    z = N[v, 2]
+    if x == 0.0 and y == 0.0 and z == 0.0:
+        return vertex_normal_at(P, topo, v)
+    return (x, y, z)
+
+
+@kernel(nrt=False)
+def vnormal_cached(P, N, topo, v, cache):
+    """:func:`vnormal`, keeping the normals it computes in a small direct-mapped cache
+    (a :class:`NormalsCache`: ``ids`` (C,), -1 where empty, C a power of two; ``normals``
+    (C, 3)) that one thread owns; C = 0 keeps none.  Normal curves that stray beyond the filled normals
+    (into an eye socket) pass the same few vertices again and again, and computing their
+    normals each time was half their cost on the ICT brow."""
+    C = cache.ids.size
+    if C == 0 or not (N[v, 0] == 0.0 and N[v, 1] == 0.0 and N[v, 2] == 0.0):
+        return vnormal(P, N, topo, v)
+    slot = v & (C - 1)
+    if cache.ids[slot] == v:
+        return (cache.normals[slot, 0], cache.normals[slot, 1], cache.normals[slot, 2])
+    n = vertex_normal_at(P, topo, v)
+    cache.ids[slot] = v
+    cache.normals[slot, 0] = n[0]
+    cache.normals[slot, 1] = n[1]
+    cache.normals[slot, 2] = n[2]
+    return n
+
+
+class NormalsCache(NamedTuple):
+    """A thread's cache of vertex normals computed on the spot (:func:`vnormal_cached`)."""
+
+    ids: np.ndarray  # (C,) int64: the vertex in each slot, -1 where empty
+    normals: np.ndarray  # (C, 3) float64
+
+
+@kernel
+def normals_cache():
+    """An empty cache for :func:`vnormal_cached`: ``(cache)``, one a
+    worker of a walking kernel."""
+    return NormalsCache(np.full(NORMALS_CACHE, -1, np.int64), np.empty((NORMALS_CACHE, 3)))
+
+
+@kernel(nrt=False)
+def fnormal(P, FN, face_offsets, face_vertices, f):
+    """Face ``f``'s unit normal as a tuple: its row of ``FN``, or computed where that is zero."""
+    x = FN[f, 0]
+    y = FN[f, 1]
+    z = FN[f, 2]
+    if x == 0.0 and y == 0.0 and z == 0.0:
+        return face_normal_at(P, face_offsets, face_vertices, f)
+    return (x, y, z)
