@@ -49,13 +49,18 @@ def workloads():
     yield "koala, 1k active", np.array(m.vertices), m, BM.nearest_vertex(m.vertices, point), 1000
 
 
-def stroke_fn(pkg, V, faces, handle, count, options):
+def _setup(pkg, V, faces, handle, count):
+    """The workload's mesh in ``pkg``, the region's radius and the drag vector."""
     mesh = pkg.Mesh(V, faces) if not isinstance(faces, ms.Mesh) else pkg.Mesh.from_arrays(
         V, np.diff(faces.face_offsets), faces.face_vertices)
     r = BM.radius_for_count(V, handle, count)
     n = mesh.vertex_normals[handle]
     t = np.array([1.0, 0.3, -0.2]) - (np.array([1.0, 0.3, -0.2]) @ n) * n
-    d = 1.5 * mesh.mean_edge_length * t / np.linalg.norm(t)
+    return mesh, r, 1.5 * mesh.mean_edge_length * t / np.linalg.norm(t)
+
+
+def stroke_fn(pkg, V, faces, handle, count, options):
+    mesh, r, d = _setup(pkg, V, faces, handle, count)
     frames = BM.stroke_frames(V)
     calls = [0]
 
@@ -69,12 +74,7 @@ def stroke_fn(pkg, V, faces, handle, count, options):
 def drag_fn(pkg, V, faces, handle, count):
     """A drag: one space, displaced again and again (two displacements in turn), as the
     brush does between mouse-down and mouse-up."""
-    mesh = pkg.Mesh(V, faces) if not isinstance(faces, ms.Mesh) else pkg.Mesh.from_arrays(
-        V, np.diff(faces.face_offsets), faces.face_vertices)
-    r = BM.radius_for_count(V, handle, count)
-    n = mesh.vertex_normals[handle]
-    t = np.array([1.0, 0.3, -0.2]) - (np.array([1.0, 0.3, -0.2]) @ n) * n
-    d = 1.5 * mesh.mean_edge_length * t / np.linalg.norm(t)
+    mesh, r, d = _setup(pkg, V, faces, handle, count)
     space = pkg.DeformationSpace(mesh, handle, r)
     calls = [0]
 

@@ -119,19 +119,6 @@ EPS = 1e-10  # tolerance on face coordinates for "inside"
 
 
 @kernel(nrt=False)
-def _into_triangle(u, v):
-    """Barycentric ``(u, v)`` clamped into the triangle: each into [0, 1], then scaled back
-    onto the far edge where they sum past 1."""
-    u = min(max(u, 0.0), 1.0)
-    v = min(max(v, 0.0), 1.0)
-    if u + v > 1.0:
-        s = u + v
-        u /= s
-        v /= s
-    return u, v
-
-
-@kernel(nrt=False)
 def locate_in_face(n, cx, cy, tx, ty, clamp):
     """Face coordinates ``(u, v, inside)`` of the chart point ``(tx, ty)`` in a projected face.
 
@@ -148,7 +135,12 @@ def locate_in_face(n, cx, cy, tx, ty, clamp):
             return 0.0, 0.0, False
         inside = u >= -EPS and v >= -EPS and u + v <= 1.0 + EPS
         if inside or clamp:
-            u, v = _into_triangle(u, v)
+            u = min(max(u, 0.0), 1.0)
+            v = min(max(v, 0.0), 1.0)
+            if u + v > 1.0:
+                s = u + v
+                u /= s
+                v /= s
         return u, v, inside
     if n == 4:
         u, v = inverse_bilinear(tx, ty, cx[0], cy[0], cx[1], cy[1], cx[2], cy[2], cx[3], cy[3])
@@ -190,7 +182,12 @@ def locate_in_face(n, cx, cy, tx, ty, clamp):
             best_b = b
     inside = best_out <= EPS
     if inside or clamp:
-        a, b = _into_triangle(best_a, best_b)
+        a = min(max(best_a, 0.0), 1.0)
+        b = min(max(best_b, 0.0), 1.0)
+        if a + b > 1.0:
+            s = a + b
+            a /= s
+            b /= s
         # Point = (1-a-b) c_i + a c_{i+1} + b m  ->  u = i + a / (1-b), v = b.
         w = 1.0 - b
         t = a / w if w > 0.0 else 0.0
