@@ -210,9 +210,14 @@ def _lighting(nx, ny, nz, back, light, halfway):
 
 
 @kernel(nrt=False)
-def _wire_cover(flags, l0, l1, l2, ax, ay, bx, by, cx, cy, area, wire_half, wire_fade, ss):
+def _wire_cover(flags, lam, corners, area, wire):
     """How much of a pixel the nearest polygon edge of its triangle covers, in [0, 1]:
-    ``l0, l1, l2`` are its barycentric coordinates, ``a, b, c`` the corners on screen."""
+    ``lam`` is the pixel's barycentric coordinates ``(l0, l1, l2)``, ``corners`` the
+    triangle's corners on screen ``(ax, ay, bx, by, cx, cy)``, ``wire`` the line's
+    ``(half width, fade length, supersampling step)``."""
+    l0, l1, l2 = lam
+    ax, ay, bx, by, cx, cy = corners
+    wire_half, wire_fade, ss = wire
     cover = 0.0
     aa = abs(area)
     for k in range(3):
@@ -330,7 +335,7 @@ def _shade(raster, screen, shading, look, ss, out):
             # wireframe: screen distance to the nearest polygon edge of this triangle
             cover = 0.0
             if wire_half > 0.0:
-                cover = _wire_cover(tri_flags[t], l0, l1, l2, ax, ay, bx, by, cx, cy, area, wire_half, wire_fade, ss)
+                cover = _wire_cover(tri_flags[t], (l0, l1, l2), (ax, ay, bx, by, cx, cy), area, (wire_half, wire_fade, ss))
             r = (neutral[0] * (1.0 - m) + ((1.0 - f) * lut[i0, 0] + f * lut[i0 + 1, 0]) * m) * shade + spec
             g = (neutral[1] * (1.0 - m) + ((1.0 - f) * lut[i0, 1] + f * lut[i0 + 1, 1]) * m) * shade + spec
             bl = (neutral[2] * (1.0 - m) + ((1.0 - f) * lut[i0, 2] + f * lut[i0 + 1, 2]) * m) * shade + spec
