@@ -30,12 +30,16 @@ thin; where the region wraps round a tight feature, shortest geodesics to neighb
 vertices pass either side of it and carry the frame up to 180° apart.  So every step is
 guarded (:func:`turned_corners`, ``_guarded``): the faces a step would turn over (their
 area against the surface's normals where their corners lie, as ``SlideResult.quality``
-measures it, or more than ``n - 3`` corners turned reflex) first move as patches, each
+measures it, or more than ``n - 3`` corners turned reflex) first have their corners'
+steps smoothed (each the mean of its faces' mean steps), then move as patches, each
 translated by the mean of its vertices' moves (a handle's where it holds one); then the
 steps of their vertices are taken back by halves (a line search on each vertex's step,
-as injectivity-preserving parameterizations do), the handles last, down to none; after
+as injectivity-preserving parameterizations do), down to none.  A handle is not held
+back: where only its step would mend a face, the whole step is taken at half its length
+(up to ``STEP_HALVINGS`` times; only the shortest may hold a handle), and further steps
+make up the rest, so the handle's path stays the paper's slide of the handle.  After
 ``GUARD_ROUNDS`` the step is not taken.  The vertices the guard touched are reported
-(``SlideResult.held``), and a handle held back catches up with further steps.
+(``SlideResult.held``).
 """
 
 from __future__ import annotations
@@ -76,6 +80,13 @@ MAX_FLOW_STEPS = 96
 TAKE_BACK_RINGS = 1
 # The line search's rounds before a step is given up (not taken at all).
 GUARD_ROUNDS = 24
+# The guard's rounds of smoothing the steps of the faces that would turn over.
+GUARD_SMOOTHINGS = 16
+# A step the guard cannot mend without holding a handle back is taken at half its
+# length, down to 2^-STEP_HALVINGS of it (then the guard may hold the handle).
+STEP_HALVINGS = 3
+# The steps a flow may add to catch its handles up, in multiples of its step count.
+CATCH_UP = 3
 # The guard's rounds of moving the faces that would turn over as patches.
 GUARD_PATCHES = 8
 # The line search on a guarded vertex's step: halved this many times, then no step.
@@ -288,10 +299,11 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
     home = (state[1], state[2]) if P0 is reference.vertices else home_locations(reference)
     full = np.linalg.norm(step, axis=1)
     left = full * k  # what each handle has still to travel
-    j = 0
-    while j < k or (guard and j < k + max(k, 1) and np.any(left > 1e-9 * full * k)):
-        # A step the guard held back leaves its handle short; the flow takes more steps
-        # (up to as many again) until every handle has travelled the whole way.
+    j = stuck = 0
+    while j < k or (guard and j < k + CATCH_UP * max(k, 1) and np.any(left > 1e-9 * full * k)):
+        # A step taken shorter or held back leaves its handle short; the flow takes more
+        # steps (up to CATCH_UP times as many again) until every handle has travelled the
+        # whole way.
         if j:
             space = DeformationSpace.from_handles(reference.with_positions(state[0]),
                                                   _step_handles(reference, state, handles), **options)
@@ -309,10 +321,29 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
         hl = np.searchsorted(act, hv)
         planned = np.linalg.norm(dp[hl], axis=1)
         if guard:
-            back, new_state, dp, changed = _guarded(reference, state, space, targets, dp, back, new_state, home)
+            # The guard mends a step without holding a handle back; where it cannot, the
+            # whole step is taken shorter (the flow's own step size, adapted: on a curved
+            # mesh neighbours' traced steps diverge in proportion to their length), down
+            # to 2^-STEP_HALVINGS of it, and only then may the guard hold a handle back.
+            ctx = _guard_context(reference, act, home)
+            scale = 1.0
+            for tries in range(STEP_HALVINGS + 1):
+                if tries:
+                    scale *= 0.5
+                    back, new_state = _step(reference, state, space, targets * scale, dp * scale, t)
+                got = _guarded(reference, state, space, targets * scale, dp * scale, back, new_state, home, ctx,
+                               hold_handles=tries == STEP_HALVINGS)
+                if got is not None:
+                    break
+            back, new_state, dp, changed = got
             held[act[changed]] = True
         taken = np.where(planned > 0, np.linalg.norm(dp[hl], axis=1) / np.maximum(planned, 1e-300), 1.0)
         left -= taken * want
+        # Handles that did not move in two steps running are jammed (the skin in front of
+        # them compressed as far as the mesh lets it): further steps would repeat this one.
+        stuck = stuck + 1 if np.all(taken == 0.0) else 0
+        if stuck >= 2:
+            break
         ever[act] = True
         fall[act] = np.maximum(fall[act], space.falloff)
         dsum[act] += dp
@@ -458,9 +489,28 @@ def _move_patches(reference, state, new_state, act, local, is_handle, fixed, pat
     return _state_after(new_state, v, reference.evaluate(face, coords), face, coords), i[go]
 
 
-def _guarded(reference, state, space, targets, dp, back, new_state, home):
-    """The guard of one step: where it would turn a face over, the faces that turn move
-    as patches, then the steps are taken back by halves, down to none.
+def _guard_context(reference, act, home):
+    """The faces round the region's vertices ``act``, their corners (:func:`face_corners`) and
+    the corners' orientations on the input (``home`` the vertices' own places)."""
+    faces = _touched_faces(reference, act)
+    corners = face_corners(reference, faces)
+    rest = turned_corners(reference, reference.vertices, home[0], home[1], faces)[0]
+    return faces, corners, rest
+
+
+def _guarded(reference, state, space, targets, dp, back, new_state, home, ctx=None, hold_handles=True):
+    """The guard of one step: where it would turn a face over, the steps of the faces that
+    turn are smoothed, then those faces move as patches, then the steps are taken back by
+    halves, down to none.
+
+    Smoothing: each movable corner (not a handle, not on a boundary) of a face that would
+    turn over takes the mean of those faces' mean steps (a vertex outside the region
+    counting as still), and is traced again, up to ``GUARD_SMOOTHINGS`` times.  In front
+    of the handle, where the flow compresses the skin, this pushes the vertices along
+    with it rather than holding them in its way (which turns the faces between them and
+    the handle over next, until the handle itself is held: on the koala at |d| = r the
+    handle then landed 29-47 % of |d| short); at the rim it shrinks a moving corner's
+    step toward its still neighbours'.
 
     Patches: the faces the step turns over, joined where they meet, each move as one
     piece, translated in space by the mean of their vertices' traced moves (a handle's,
@@ -473,16 +523,16 @@ def _guarded(reference, state, space, targets, dp, back, new_state, home):
     Then the line search: the steps of the vertices of every face still turned over are
     halved, ``GUARD_HALVINGS`` times, then set to none (those vertices keep their place
     exactly).  The handles give way last: a face is first mended by its other corners, so
-    that the region's path stays the handle's.
+    that the region's path stays the handle's; with ``hold_handles=False`` they do not
+    give way at all, and where only a handle's step would mend a face the guard returns
+    None (:func:`flow` then takes the whole step shorter).
 
     Returns the step's result and state, the (A, 3) steps taken and which vertices the
-    guard changed.
+    guard changed; or None.
     """
     act = space.active
     tp = reference.topology
-    faces = _touched_faces(reference, act)
-    corners = face_corners(reference, faces)
-    rest = turned_corners(reference, reference.vertices, home[0], home[1], faces)[0]
+    faces, corners, rest = _guard_context(reference, act, home) if ctx is None else ctx
     bad = _bad_faces(reference, state, new_state, faces, corners, rest)
     t = np.ones(act.size)
     changed = np.zeros(act.size, bool)
@@ -493,6 +543,36 @@ def _guarded(reference, state, space, targets, dp, back, new_state, home):
     is_handle = np.zeros(act.size, bool)
     is_handle[local[np.asarray(space.handles)]] = True
     fixed = tp.boundary_vertex[act]
+    movable = ~(is_handle | tp.boundary_vertex[act])
+    ones = np.ones(act.size)
+    step = dp.copy()
+    for _ in range(GUARD_SMOOTHINGS):
+        # Each movable corner of a face that would turn over takes the mean of its faces'
+        # mean steps (a vertex outside the region counts as still, a handle keeps its
+        # step): the field smoothed where the mesh cannot follow it.  Ahead of the handle
+        # the skin is pushed along with it instead of held in its way; at the rim the
+        # moving corner's step shrinks toward its still neighbours'.
+        bc, bo = face_corners(reference, bad)
+        i = local[tp.face_vertices[bc]]
+        inside = i >= 0
+        vals = np.where(inside[:, None], step[np.maximum(i, 0)], 0.0)
+        count = np.bincount(bo, minlength=bad.size)[:, None]
+        means = np.stack([np.bincount(bo, vals[:, c], bad.size) for c in range(3)], axis=1) / count
+        sel = inside & movable[np.maximum(i, 0)]
+        acc = np.zeros((act.size, 3))
+        n = np.zeros(act.size)
+        np.add.at(acc, i[sel], means[bo[sel]])
+        np.add.at(n, i[sel], 1.0)
+        redo = np.flatnonzero(n > 0)
+        if redo.size == 0:
+            break
+        step[redo] = acc[redo] / n[redo, None]
+        changed[redo] = True
+        back, new_state = _step(reference, state, space, targets, step, ones, prev=(back, new_state), redo=redo)
+        bad = _bad_faces(reference, state, new_state, faces, corners, rest)
+        if bad.size == 0:
+            return back, new_state, step, changed
+    dp = step
     traced = new_state
     patch = np.zeros(tp.face_offsets.size - 1, bool)
     for _ in range(GUARD_PATCHES):
@@ -525,6 +605,8 @@ def _guarded(reference, state, space, targets, dp, back, new_state, home):
         others = live & ~is_handle[np.maximum(i, 0)]
         has_other = np.zeros(bad.size, bool)
         has_other[bad_owner[others]] = True
+        if not hold_handles and not has_other.all():
+            return None  # a face's only step left to take back is a handle's
         pick = np.where(has_other[bad_owner], others, live)
         i = np.unique(i[pick])
         if i.size == 0:
@@ -536,6 +618,8 @@ def _guarded(reference, state, space, targets, dp, back, new_state, home):
         if bad.size == 0:
             break
     else:
+        if not hold_handles:
+            return None
         t[:] = 0.0
         changed[:] = True
         back, new_state = _step(reference, state, space, targets, dp, t)
