@@ -249,3 +249,55 @@ def test_a_brush_drag_fold_free_commits_onto_the_reference():
     assert np.array_equal(m.evaluate(strokes.face, strokes.face_coords), strokes.positions)
     assert np.abs(strokes.positions - before).max() > e
     assert strokes.undo() and np.array_equal(strokes.positions, before)
+
+
+def _koala():
+    """The koala with the handle and tangent directions of ``benchmarks/folds.py``."""
+    m = ms.load(DATA / "koala.obj")
+    h = _nearest(m, [0.0, 0.5, 5.2])
+    n = m.vertex_normals[h]
+    a = np.cross(n, [0.0, 1.0, 0.0] if abs(n[1]) < 0.9 else [0.0, 0.0, 1.0])
+    a /= np.linalg.norm(a)
+    return m, h, [a, np.cross(n, a)]
+
+
+def test_on_the_koala_the_handle_lands_on_the_papers_path():
+    """The koala's slivers and the skin the flow bunches in front of the handle: a guard
+    that held those vertices back turned the faces between them and the handle over next,
+    until the handle itself was held (29-47 % of |d| short at |d| = r).  Now the handle's
+    steps are never held back while a shorter step mends the faces: it lands within 3 % of
+    |d| of the paper's slide in 16 parts, and no face turns over."""
+    m, h, dirs = _koala()
+    r = 7 * m.mean_edge_length
+    for a in dirs:
+        d = r * a
+        res = ms.slide(m, h, d, radius=r, fold_free=True)
+        assert res.quality()["flipped_faces"].size == 0
+        in16 = ms.slide(m, h, d, radius=r, steps=16)
+        assert np.linalg.norm(res.positions[h] - in16.positions[h]) < 0.03 * np.linalg.norm(d)
+
+
+def test_a_guarded_gather_turns_no_face_over_where_the_papers_gather_does():
+    """The gather's map keeps the rings' order on a plane, but on the ICT head, by the eye's
+    rim, a gather of 0.6 turns 188 faces over (each vertex's direction to the handle is
+    its own chart's); with ``fold_free=True`` none turns, every vertex lies on the
+    surface, and the region still gathers toward the handle (less: the guard holds back
+    the vertices whose step would turn a face)."""
+    m = ms.load(DATA / "generic_neutral_mesh.obj")
+    e = m.mean_edge_length
+    h = _nearest(m, [2.965, 2.487, 9.850])
+    space = ms.DeformationSpace(m, h, 8 * e)
+    paper = space.displace_radial(0.6)
+    assert paper.quality()["flipped_faces"].size > 0
+    res = space.displace_radial(0.6, fold_free=True)
+    q = res.quality()
+    assert q["flipped_faces"].size == 0
+    assert q["surface_distance"] <= 1e-9 * e
+    assert np.array_equal(res.held, q["held_back"])
+    before = np.linalg.norm(m.vertices[res.active] - m.vertices[h], axis=1)
+    after = np.linalg.norm(res.positions[res.active] - m.vertices[h], axis=1)
+    assert after.mean() < 0.95 * before.mean()
+    assert np.array_equal(res.positions[h], m.vertices[h])
+    spread = space.displace_radial(-0.8, fold_free=True)
+    assert spread.quality()["flipped_faces"].size == 0
+    assert np.linalg.norm(spread.positions[res.active] - m.vertices[h], axis=1).mean() > before.mean()

@@ -236,6 +236,25 @@ def test_gather_and_spread_go_through_the_engine_or_say_they_are_unavailable(mod
     assert strengths[0] < strengths[1] < strengths[2] and strengths[2] == strengths[3]
 
 
+def test_a_fold_free_gather_drag_turns_no_face_over_where_the_papers_does():
+    """On the ICT head, by the eye's rim, a gather drag of the strongest amount folds faces
+    with the paper's map; fold-free (the brush's default) none turns over, the stroke
+    commits onto the original surface and undo restores exactly."""
+    m = ms.load(DATA / "generic_neutral_mesh.obj")
+    h = int(np.argmin(np.linalg.norm(m.vertices - [2.965, 2.487, 9.850], axis=1)))
+    r = 8 * m.mean_edge_length
+    folds = {}
+    for fold_free in (False, True):
+        s = BrushSession(m, radius=r, mode="gather", fold_free=fold_free)
+        s.press_vertex(h)
+        upd = s.drag([2 * r, 0.0, 0.0])  # capped at AMOUNT_CAP
+        folds[fold_free] = upd.result.quality()["flipped_faces"].size
+        assert s.release()
+        assert np.array_equal(m.evaluate(s.strokes.face, s.strokes.face_coords), s.mesh.vertices)
+        assert s.undo() and np.array_equal(s.mesh.vertices, m.vertices)
+    assert folds[False] > 0 and folds[True] == 0
+
+
 def test_a_drag_is_a_gather_amount_below_one_a_fraction_of_the_radius():
     n = np.array([0.0, 0.0, 1.0])
     assert drag_amount([0.2, 0.0, 7.0], n, 0.8) == pytest.approx(0.25)  # the normal part is dropped
@@ -907,7 +926,9 @@ def screenshot(path, mesh_path=None):
     lo, hi = P.min(axis=0), P.max(axis=0)
     look = np.array([(lo[0] + hi[0]) / 2 + 0.08 * (hi[0] - lo[0]), lo[1] + 0.80 * (hi[1] - lo[1]), hi[2]])
     camera = (look + [0.0, 0.0, 0.42 * (hi[1] - lo[1])], look)
-    p = _Page(mesh, exe, size=(1280, 760), smoothing=0.0, max_rate=4.0, radius=3.2, camera=camera)
+    # The Save box shows where a user's save would go, not this checkout's folder.
+    p = _Page(mesh, exe, size=(1280, 760), smoothing=0.0, max_rate=4.0, radius=3.2, camera=camera,
+              save_path="~/face_slid.obj")
     try:
         app, page = p.app, p.page
         _wait(lambda: _teal(p.pixels()).mean() > 0.05, 60, 1.0)

@@ -23,23 +23,13 @@ path is the surface's straightest.  With painted weights, the weight at a vertex
 painted map interpolated where the vertex lies on the input surface (the map is a field
 on the surface, not a label on the vertex), so the field, and its flow, stay smooth.
 
-A mesh cannot always follow the smooth flow: a sliver (the koala's, of height 0.07 of
-its longest edge) turns over when its corners' traced steps differ by a tenth of an
-edge; the flow bunches the skin in front of the handle (a snowplow) until its faces are
-thin; where the region wraps round a tight feature, shortest geodesics to neighbouring
-vertices pass either side of it and carry the frame up to 180° apart.  So every step is
-guarded (:func:`turned_corners`, ``_guarded``): the faces a step would turn over (their
-area against the surface's normals where their corners lie, as ``SlideResult.quality``
-measures it, or more than ``n - 3`` corners turned reflex) first have their corners'
-steps smoothed (each the mean of its faces' mean steps), then move as patches, each
-translated by the mean of its vertices' moves (a handle's where it holds one); then the
-steps of their vertices are taken back by halves (a line search on each vertex's step,
-as injectivity-preserving parameterizations do), down to none.  A handle is not held
-back: where only its step would mend a face, the whole step is taken at half its length
-(up to ``STEP_HALVINGS`` times; only the shortest may hold a handle), and further steps
-make up the rest, so the handle's path stays the paper's slide of the handle.  After
-``GUARD_ROUNDS`` the step is not taken.  The vertices the guard touched are reported
-(``SlideResult.held``).
+A mesh cannot always follow the smooth flow (a sliver, the skin the flow bunches in
+front of the handle, a carried frame that turns fast round a tight feature), so every
+step is guarded (:mod:`~meshslide.core.guard`): no step turns a face over, where only a
+handle's step would mend a face the whole step is taken shorter, and further steps (up
+to ``CATCH_UP`` times the count) make up the rest, so the handle's path stays the paper's
+slide of the handle; handles jammed for two steps end the flow.  The vertices the guard
+touched are reported (``SlideResult.held``).
 """
 
 from __future__ import annotations
@@ -55,11 +45,11 @@ from .._jit import kernel, threads_for
 from .charts import CHARTS
 from .falloff import falloff_slope
 from .space import MAX_WALK_FACES, STATUS_OK, DeformationSpace, Handle, SlideResult
-from .strokes import AUTO_STEP_EDGES, _state_after, _take_back, home_locations, reproject
+from .strokes import AUTO_STEP_EDGES, _state_after, _take_back, home_locations
 from .trace import _corner_weights, trace_steps
 
-__all__ = ["flow", "weights_field", "flow_steps", "turned_corners", "STEP_SLOPE", "MAX_FLOW_STEPS", "GUARD_HALVINGS",
-           "KEEP_CORNER_AREA"]
+__all__ = ["flow", "weights_field", "flow_steps", "turned_corners", "face_corners", "home_state", "STEP_SLOPE",
+           "MAX_FLOW_STEPS", "CATCH_UP"]
 
 # A sub-step moves the handle by at most STEP_SLOPE / slope: half of what would make the
 # step's own map fold on a plane (slope · |step| < 1), so every step is well inside the
@@ -78,24 +68,8 @@ MAX_FLOW_STEPS = 96
 # round where their landing face's corners lie: a step moves a vertex by a fraction of
 # its region, and two rings (what a whole stroke needs) would be a third of a step's cost.
 TAKE_BACK_RINGS = 1
-# The line search's rounds before a step is given up (not taken at all).
-GUARD_ROUNDS = 24
-# The guard's rounds of smoothing the steps of the faces that would turn over.
-GUARD_SMOOTHINGS = 16
-# A step the guard cannot mend without holding a handle back is taken at half its
-# length, down to 2^-STEP_HALVINGS of it (then the guard may hold the handle).
-STEP_HALVINGS = 3
 # The steps a flow may add to catch its handles up, in multiples of its step count.
 CATCH_UP = 3
-# The guard's rounds of moving the faces that would turn over as patches.
-GUARD_PATCHES = 8
-# The line search on a guarded vertex's step: halved this many times, then no step.
-GUARD_HALVINGS = 4
-# A corner triangle counts as reflex below this fraction of its area on the input mesh: a
-# corner at zero area would turn over at the next step.
-KEEP_CORNER_AREA = 0.001
-
-
 @kernel
 def _fan_faces(vertex_offsets, vertex_corners, corner_face, verts, n_faces):
     """The faces round ``verts``, sorted, each once."""
@@ -277,6 +251,8 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
         guard held back at some step.
     state : the new ``(P, face, face_coords)``.
     """
+    from .guard import guarded_step  # the guard uses this module's kernels
+
     handles = list(handles)
     P0 = state[0]
     mesh = reference.with_positions(P0) if first is None else first.mesh
@@ -294,9 +270,7 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
     dsum = np.zeros((V, 3))
     status = np.zeros(V, np.int8)
     walked = np.zeros(V, np.int32)
-    # Where each vertex's own corner is (the input's normals at rest): the state itself
-    # when the vertices are at home, as for a slide of the input.
-    home = (state[1], state[2]) if P0 is reference.vertices else home_locations(reference)
+    home = home_of(reference, state)
     full = np.linalg.norm(step, axis=1)
     left = full * k  # what each handle has still to travel
     j = stuck = 0
@@ -321,21 +295,7 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
         hl = np.searchsorted(act, hv)
         planned = np.linalg.norm(dp[hl], axis=1)
         if guard:
-            # The guard mends a step without holding a handle back; where it cannot, the
-            # whole step is taken shorter (the flow's own step size, adapted: on a curved
-            # mesh neighbours' traced steps diverge in proportion to their length), down
-            # to 2^-STEP_HALVINGS of it, and only then may the guard hold a handle back.
-            ctx = _guard_context(reference, act, home)
-            scale = 1.0
-            for tries in range(STEP_HALVINGS + 1):
-                if tries:
-                    scale *= 0.5
-                    back, new_state = _step(reference, state, space, targets * scale, dp * scale, t)
-                got = _guarded(reference, state, space, targets * scale, dp * scale, back, new_state, home, ctx,
-                               hold_handles=tries == STEP_HALVINGS)
-                if got is not None:
-                    break
-            back, new_state, dp, changed = got
+            back, new_state, dp, changed = guarded_step(reference, state, space, targets, dp, back, new_state, home)
             held[act[changed]] = True
         taken = np.where(planned > 0, np.linalg.norm(dp[hl], axis=1) / np.maximum(planned, 1e-300), 1.0)
         left -= taken * want
@@ -425,205 +385,10 @@ def _min_rotate(a, n1, n2):
     return a + np.cross(v, a) + np.cross(v, np.cross(v, a)) / (1.0 + c)
 
 
-def _bad_faces(reference, before, after, faces, corners, rest):
-    """Faces among ``faces`` (corners ``corners``, :func:`face_corners`) that the step from the
-    state ``before`` to ``after`` turned over; ``rest`` their corners' orientations on the input."""
-    cb, fb = turned_corners(reference, before[0], before[1], before[2], faces)
-    ca, fa = turned_corners(reference, after[0], after[1], after[2], faces)
-    owner = corners[1]
-    floor = KEEP_CORNER_AREA * np.abs(rest)
-    # A face stays a simple polygon the right way up: of an n-gon's corners at most n - 3
-    # may be reflex (at or below their floor): none of a triangle's, one of a quad's (a
-    # dart; two make a bow tie, one corner past the opposite side).  The flow's own
-    # compression round the handle makes quads of a real mesh reflex at one corner (Spot,
-    # |d| = 2 r: 19 to 29 corners, the same with 24 or 48 steps), so a reflex corner is
-    # no fold; a face already worse (from a paper's slide) may not get worse.
-    n = np.bincount(owner, minlength=faces.size)
-    low_b = np.bincount(owner, cb <= floor, faces.size)
-    low_a = np.bincount(owner, ca <= floor, faces.size)
-    bad = (low_a > np.maximum(n - 3, low_b)) | ((fa <= 0) & (fa < fb))
-    return faces[bad]
-
-
-def _patches(corner_vertex, owner, n_faces):
-    """The connected patches of some faces (faces meet at a vertex): their distinct
-    vertices, sorted (``members``), and the patch each belongs to (``label``, 0 ..)."""
-    members, cv = np.unique(corner_vertex, return_inverse=True)
-    label = np.arange(members.size)
-    while True:
-        face_label = np.full(n_faces, members.size)
-        np.minimum.at(face_label, owner, label[cv])
-        new = label.copy()
-        np.minimum.at(new, cv, face_label[owner])
-        if np.array_equal(new, label):
-            break
-        label = new
-    return np.unique(label, return_inverse=True)[1], members
-
-
-def _move_patches(reference, state, new_state, act, local, is_handle, fixed, patch):
-    """The state with every patch of faces moved as one: its vertices (not on a boundary)
-    translated in space by the mean of their traced moves (a vertex outside the region
-    counts as still; a handle's move where the patch holds one) and put back on the
-    reference at the closest point near where the patch's moves landed.  Returns the new
-    state and the region's (local) ids it moved."""
-    P = state[0]
-    pf = np.flatnonzero(patch)
-    pc, powner = face_corners(reference, pf)
-    label, members = _patches(reference.topology.face_vertices[pc], powner, pf.size)
-    i = local[members]
-    inside = i >= 0
-    move = new_state[0][members] - P[members]
-    move[~inside] = 0.0
-    n_patch = label.max(initial=-1) + 1
-    mean = np.stack([np.bincount(label, move[:, k], n_patch) for k in range(3)], axis=1)
-    mean /= np.bincount(label, minlength=n_patch)[:, None]
-    hp = inside & is_handle[np.maximum(i, 0)]
-    mean[label[hp]] = move[hp]
-    go = inside & ~fixed[np.maximum(i, 0)]
-    v = members[go]
-    X = P[v] + mean[label[go]]
-    # Seeds: where the vertex lies now, and where its own traced move landed.
-    seeds = np.stack([state[1][v], new_state[1][v]], axis=1).reshape(-1)
-    face, coords, _ = reproject(reference, X, np.arange(0, 2 * v.size + 1, 2), seeds, 2)
-    return _state_after(new_state, v, reference.evaluate(face, coords), face, coords), i[go]
-
-
-def _guard_context(reference, act, home):
-    """The faces round the region's vertices ``act``, their corners (:func:`face_corners`) and
-    the corners' orientations on the input (``home`` the vertices' own places)."""
-    faces = _touched_faces(reference, act)
-    corners = face_corners(reference, faces)
-    rest = turned_corners(reference, reference.vertices, home[0], home[1], faces)[0]
-    return faces, corners, rest
-
-
-def _guarded(reference, state, space, targets, dp, back, new_state, home, ctx=None, hold_handles=True):
-    """The guard of one step: where it would turn a face over, the steps of the faces that
-    turn are smoothed, then those faces move as patches, then the steps are taken back by
-    halves, down to none.
-
-    Smoothing: each movable corner (not a handle, not on a boundary) of a face that would
-    turn over takes the mean of those faces' mean steps (a vertex outside the region
-    counting as still), and is traced again, up to ``GUARD_SMOOTHINGS`` times.  In front
-    of the handle, where the flow compresses the skin, this pushes the vertices along
-    with it rather than holding them in its way (which turns the faces between them and
-    the handle over next, until the handle itself is held: on the koala at |d| = r the
-    handle then landed 29-47 % of |d| short); at the rim it shrinks a moving corner's
-    step toward its still neighbours'.
-
-    Patches: the faces the step turns over, joined where they meet, each move as one
-    piece, translated in space by the mean of their vertices' traced moves (a handle's,
-    where a patch holds one) and put back on the surface; the faces that then turn over
-    join the patches, up to ``GUARD_PATCHES`` times.  A small patch moving as one does not
-    fold, so this mends a fold where the field varies too fast at the faces' scale: a
-    sliver (the koala's: its corners' traced moves of 0.83 edges differ by 0.1 edge, its
-    height is 0.07 of its longest edge), a face thin from the flow's compression in front
-    of the handle (which the patch then pushes along), a carried basis that turns fast.
-    Then the line search: the steps of the vertices of every face still turned over are
-    halved, ``GUARD_HALVINGS`` times, then set to none (those vertices keep their place
-    exactly).  The handles give way last: a face is first mended by its other corners, so
-    that the region's path stays the handle's; with ``hold_handles=False`` they do not
-    give way at all, and where only a handle's step would mend a face the guard returns
-    None (:func:`flow` then takes the whole step shorter).
-
-    Returns the step's result and state, the (A, 3) steps taken and which vertices the
-    guard changed; or None.
-    """
-    act = space.active
-    tp = reference.topology
-    faces, corners, rest = _guard_context(reference, act, home) if ctx is None else ctx
-    bad = _bad_faces(reference, state, new_state, faces, corners, rest)
-    t = np.ones(act.size)
-    changed = np.zeros(act.size, bool)
-    if bad.size == 0:
-        return back, new_state, dp, changed
-    local = np.full(reference.n_vertices, -1)
-    local[act] = np.arange(act.size)
-    is_handle = np.zeros(act.size, bool)
-    is_handle[local[np.asarray(space.handles)]] = True
-    fixed = tp.boundary_vertex[act]
-    movable = ~(is_handle | tp.boundary_vertex[act])
-    ones = np.ones(act.size)
-    step = dp.copy()
-    for _ in range(GUARD_SMOOTHINGS):
-        # Each movable corner of a face that would turn over takes the mean of its faces'
-        # mean steps (a vertex outside the region counts as still, a handle keeps its
-        # step): the field smoothed where the mesh cannot follow it.  Ahead of the handle
-        # the skin is pushed along with it instead of held in its way; at the rim the
-        # moving corner's step shrinks toward its still neighbours'.
-        bc, bo = face_corners(reference, bad)
-        i = local[tp.face_vertices[bc]]
-        inside = i >= 0
-        vals = np.where(inside[:, None], step[np.maximum(i, 0)], 0.0)
-        count = np.bincount(bo, minlength=bad.size)[:, None]
-        means = np.stack([np.bincount(bo, vals[:, c], bad.size) for c in range(3)], axis=1) / count
-        sel = inside & movable[np.maximum(i, 0)]
-        acc = np.zeros((act.size, 3))
-        n = np.zeros(act.size)
-        np.add.at(acc, i[sel], means[bo[sel]])
-        np.add.at(n, i[sel], 1.0)
-        redo = np.flatnonzero(n > 0)
-        if redo.size == 0:
-            break
-        step[redo] = acc[redo] / n[redo, None]
-        changed[redo] = True
-        back, new_state = _step(reference, state, space, targets, step, ones, prev=(back, new_state), redo=redo)
-        bad = _bad_faces(reference, state, new_state, faces, corners, rest)
-        if bad.size == 0:
-            return back, new_state, step, changed
-    dp = step
-    traced = new_state
-    patch = np.zeros(tp.face_offsets.size - 1, bool)
-    for _ in range(GUARD_PATCHES):
-        before = patch.sum()
-        patch[bad] = True
-        if patch.sum() == before:
-            break  # the patches as they are did not mend these faces: the line search must
-        moved_state, moved = _move_patches(reference, state, traced, act, local, is_handle, fixed, patch)
-        bad = _bad_faces(reference, state, moved_state, faces, corners, rest)
-        if bad.size == 0:
-            changed[moved] = True
-            P = moved_state[0]
-            step = dp.copy()
-            step[moved] = P[act[moved]] - state[0][act[moved]]  # as a chord: the patch's translation
-            res = SlideResult(P[act], act, moved_state[1][act], moved_state[2][act], space.falloff, step,
-                              back.status, back.walked, reference, base=state[0])
-            return res, moved_state, step, changed
-    bad = _bad_faces(reference, state, traced, faces, corners, rest)
-    smallest = 0.5 ** GUARD_HALVINGS
-    # Each round takes back at least one vertex's step, and a face whose moving corners
-    # all keep their place is as it was, so the rounds would end; but each held vertex
-    # can turn the faces of its moving neighbours, and on the koala the rounds can run
-    # into the thousands.  After GUARD_ROUNDS the step is not taken at all: nothing
-    # moves, nothing turns, and the next step tries again from there.
-    for _ in range(GUARD_ROUNDS):
-        bad_corners, bad_owner = face_corners(reference, bad)
-        i = local[tp.face_vertices[bad_corners]]
-        live = (i >= 0) & (t[np.maximum(i, 0)] > 0)
-        # Per bad face, its moving corners other than a handle; the handle if none is left.
-        others = live & ~is_handle[np.maximum(i, 0)]
-        has_other = np.zeros(bad.size, bool)
-        has_other[bad_owner[others]] = True
-        if not hold_handles and not has_other.all():
-            return None  # a face's only step left to take back is a handle's
-        pick = np.where(has_other[bad_owner], others, live)
-        i = np.unique(i[pick])
-        if i.size == 0:
-            break
-        t[i] = np.where(t[i] > smallest, t[i] * 0.5, 0.0)
-        changed[i] = True
-        back, new_state = _step(reference, state, space, targets, dp, t, prev=(back, new_state), redo=i)
-        bad = _bad_faces(reference, state, new_state, faces, corners, rest)
-        if bad.size == 0:
-            break
-    else:
-        if not hold_handles:
-            return None
-        t[:] = 0.0
-        changed[:] = True
-        back, new_state = _step(reference, state, space, targets, dp, t)
-    return back, new_state, dp * t[:, None], changed
+def home_of(reference: Mesh, state):
+    """Where each vertex's own corner is on the reference (the input's normals at rest): the
+    state's places when its vertices are at home, as for a slide of the input."""
+    return (state[1], state[2]) if state[0] is reference.vertices else home_locations(reference)
 
 
 def home_state(mesh: Mesh):

@@ -566,7 +566,7 @@ class DeformationSpace:
         """Equations 5-7: (A, 2) targets in the charts and (A, 3) displacements ``d_p``."""
         return vertex_displacements(d, self.region_bases, self.falloffs, self._frames2d, self.frame_sets)
 
-    def displace_radial(self, amount) -> SlideResult:
+    def displace_radial(self, amount, *, fold_free: bool = False) -> SlideResult:
         """Gather (``amount`` > 0) or spread (``amount`` < 0) the vertices round the handle.
 
         Each active vertex slides toward the handle (or away from it) along the
@@ -574,15 +574,31 @@ class DeformationSpace:
         distance to the handle over the surface — the paper's §1 use: more resolution
         near the handle, or less, with the shape kept.  Like a sculpting tool's pinch,
         the move is a fraction of the distance, so the handle stays put and nothing
-        passes it: a ring at distance ``ρ`` goes to ``ρ (1 - amount f(ρ/r))``, which keeps
-        its order (no fold) for ``-1.45 < amount < 1`` with the cubic falloff.
+        passes it: on a plane a ring at distance ``ρ`` goes to ``ρ (1 - amount f(ρ/r))``,
+        which keeps its order for ``-1.45 < amount < 1`` with the cubic falloff.  A real
+        mesh can still fold: each vertex's direction to the handle is its own chart's,
+        and where neighbours' directions or distances differ at the scale of a thin face
+        the face turns over (see ``docs/beyond.md``).  ``fold_free=True`` traces the same
+        steps on the surface and guards them (:func:`meshslide.core.guard.radial`): no
+        face turns over, and the vertices held back are in ``held``.
 
         Parameters
         ----------
         amount : float, or (H,) with several handles
             A fraction in ``(-inf, 1)``: 0.5 halves the distance of the vertices next to
             the handle.
+        fold_free : bool
+            Guard the steps so that no face turns over (default: the paper's map).
         """
+        if fold_free:
+            from .flow import home_state
+            from .guard import radial
+
+            return radial(self.mesh, home_state(self.mesh), self, amount)[0]
+        return self._locate(*self._radial_targets(amount))
+
+    def _radial_targets(self, amount):
+        """The gather's (A, 2) targets in the charts and (A, 3) displacements ``d_p``."""
         a = _check_amounts(amount, len(self.handles))
         if np.any(a >= 1.0):
             raise SlideError(f"a gather amount must be below 1 (1 would collapse the vertices onto the handle); got {amount!r}")
@@ -593,7 +609,7 @@ class DeformationSpace:
         self.check_reach(float(np.abs(step).sum(axis=0).max(initial=0.0)), "amount")
         targets = (step[:, :, None] * unit2d).sum(axis=0)
         dp = (step[:, :, None] * unit3d).sum(axis=0)
-        return self._locate(targets, dp)
+        return targets, dp
 
     def _radial_directions(self):
         """Unit direction to each handle in each active vertex's chart, (H, A, 2), the

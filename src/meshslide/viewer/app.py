@@ -16,7 +16,9 @@ On the page:
 * click on the mesh: picks the handle and draws the brush's footprint there, the
   rim of its region on the surface (:mod:`~meshslide.viewer.footprint`);
 * brush size (the region radius): the slider, or the keys ``]`` / ``[`` (and B,
-  Shift+B); region (ball or over the surface); mode (slide, gather, spread);
+  Shift+B).  Not the wheel: viser's page sends the server clicks, drags, box
+  selections and key presses but no wheel events (its pointer events are ``"click"``
+  and ``"rect-select"``), and its camera takes the wheel to zoom; region (ball or over the surface); mode (slide, gather, spread);
   fold-free (on: the flow that turns no face over; off: the paper's map); falloff;
   undo and redo (Ctrl+Z, Ctrl+Shift+Z); save.  The stats line counts the folded
   faces of every update.
@@ -376,8 +378,8 @@ class BrushApp:
         upd = self.last_update
         if upd is not None and not self.errors:
             res = upd.result
-            slide = "fold-free" if s.fold_free and s.mode == "slide" else ("the paper's map" if s.mode == "slide"
-                                                                            else s.mode)
+            slide = ("fold-free" if s.fold_free else "the paper's map") if s.mode == "slide" else (
+                f"{s.mode}, fold-free" if s.fold_free else s.mode)
             self._set_status(f"stroke committed ({slide}): {res.active.size:,} vertices slid, "
                              f"{res.quality()['flipped_faces'].size} folded faces")
 

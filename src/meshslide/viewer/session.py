@@ -145,8 +145,9 @@ class BrushSession:
         How the brush measures its radius: in 3D (the paper's ball, which takes in the
         other lip when they are closer than the radius) or over the surface.
     fold_free : bool
-        Slide by the flow that turns no face over (default), or by the paper's map
-        (False), which folds the mesh on drags longer than about ``r / 1.5``.
+        Slide by the flow that turns no face over, and gather and spread with their steps
+        guarded so that none turns over (default); or by the paper's map (False), which
+        folds the mesh on drags longer than about ``r / 1.5`` (and a gather's thin faces).
     history : int
         How many commits undo can take back.
 
@@ -317,6 +318,8 @@ class BrushSession:
         t0 = time.perf_counter()
         if self._flow is not None and self.mode == "slide":
             res = self._flow_to(np.asarray(d, dtype=np.float64).reshape(3))
+        elif self.fold_free and self.mode in ("gather", "spread"):
+            res = self._radial_to(np.asarray(d, dtype=np.float64).reshape(3))
         else:
             # Taken back onto the original surface at once, so that what the drag shows is
             # exactly what the release commits.
@@ -356,6 +359,17 @@ class BrushSession:
         return SlideResult(P[act], act, face[act], coords[act], fl["falloff"][act], P[act] - base[act],
                            np.zeros(n, np.int8), np.zeros(n, np.int32), reference, base=base,
                            held=np.flatnonzero(fl["held"]))
+
+    def _radial_to(self, d: np.ndarray) -> SlideResult:
+        """The fold-free gather or spread of the drag ``d``: the amount :func:`drag_amount`
+        gives, from the committed positions, its steps traced on the original surface and
+        guarded so that no face turns over (``meshslide.core.guard.radial``)."""
+        from ..core.guard import radial
+
+        amount = drag_amount(d, self.space.mesh.vertex_normals[self.space.handle], self.space_radius)
+        s = self.strokes
+        return radial(s.reference, (s.positions, s.face, s.face_coords), self.space,
+                      amount if self.mode == "gather" else -amount)[0]
 
     def release(self) -> bool:
         """Mouse-up: commit the last drag.  Returns whether anything moved."""
