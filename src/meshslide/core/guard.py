@@ -38,8 +38,10 @@ __all__ = ["FaceTest", "guard", "guarded_step", "radial", "KEEP_CORNER_AREA", "G
 # A corner triangle counts as reflex below this fraction of its area on the input mesh: a
 # corner at zero area would turn over at the next step.
 KEEP_CORNER_AREA = 0.001
-# The rounds of smoothing the steps of the faces that would turn over.
-GUARD_SMOOTHINGS = 16
+# The rounds of smoothing the steps of the faces that would turn over: on the koala at
+# |d| = r, 4 rounds put the handle where 16 do (2.50 / 1.96 % of |d| from the paper's
+# slide in 16 parts), and a brush drag on the ICT head costs 0.6 of the engine time.
+GUARD_SMOOTHINGS = 4
 # The rounds of moving the faces that would turn over as patches.
 GUARD_PATCHES = 8
 # The line search on a guarded vertex's step: halved this many times, then no step.
