@@ -70,6 +70,8 @@ MAX_FLOW_STEPS = 96
 TAKE_BACK_RINGS = 1
 # The steps a flow may add to catch its handles up, in multiples of its step count.
 CATCH_UP = 3
+
+
 @kernel
 def _fan_faces(vertex_offsets, vertex_corners, corner_face, verts, n_faces):
     """The faces round ``verts``, sorted, each once."""
