@@ -549,6 +549,9 @@ class _Page:
                 self._profile.name, executable_path=exe, headless=True, args=CHROMIUM_ARGS,
                 viewport={"width": size[0], "height": size[1]})
             self.page = self.context.new_page()
+            # Software WebGL on two cores shared with other work: a screenshot can take
+            # longer than Playwright's default 30 s.
+            self.page.set_default_timeout(180000)
             self.page.goto(self.app.url)
             self.page.wait_for_selector("canvas", timeout=30000)
             self.app.warm.wait(900)  # the page refuses presses while the kernels compile
