@@ -8,7 +8,9 @@ import ast
 import pathlib
 
 SRC = pathlib.Path(__file__).resolve().parents[1] / "src" / "meshslide"
-FLOW = "meshslide.core.flow"
+# The fold-free flow and its guard drive the deformation space step by step, and the
+# space offers them as its fold-free mode through lazy imports: the one circle allowed.
+FLOWS = ("meshslide.core.flow", "meshslide.core.guard")
 
 
 def _modules():
@@ -49,7 +51,7 @@ def test_the_core_and_the_mesh_import_no_private_name_of_another_module():
     mods = list(_modules())
     names = {m for m, _, _ in mods}
     private = [(name, target, n) for name, p, tree in mods if name.startswith(("meshslide.core", "meshslide.mesh"))
-               and name != FLOW for target, n in _imports(name, p, tree, names)
+               for target, n in _imports(name, p, tree, names)
                if target.startswith("meshslide") and n.startswith("_") and not n.startswith("__") and target != name]
     assert not private, private
 
@@ -76,4 +78,4 @@ def test_the_import_graph_has_no_circle_but_the_fold_free_flows():
 
     for m in sorted(names - packages):
         walk(m, m, [m])
-    assert all(FLOW in c for c in circles), sorted(c for c in circles if FLOW not in c)
+    assert all(any(f in c for f in FLOWS) for c in circles), sorted(c for c in circles if not any(f in c for f in FLOWS))

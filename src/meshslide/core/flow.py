@@ -45,7 +45,7 @@ from .._jit import kernel, threads_for
 from .charts import CHARTS
 from .falloff import falloff_slope
 from .space import MAX_WALK_FACES, STATUS_OK, DeformationSpace, Handle, SlideResult
-from .strokes import AUTO_STEP_EDGES, _state_after, _take_back, home_locations
+from .strokes import AUTO_STEP_EDGES, state_after, take_back, home_locations
 from .trace import trace_steps
 
 __all__ = ["flow", "weights_field", "flow_steps", "turned_corners", "face_corners", "home_state", "STEP_SLOPE",
@@ -216,7 +216,7 @@ def turned_corners(reference: Mesh, P: np.ndarray, face: np.ndarray, coords: np.
                          face, coords, np.ascontiguousarray(faces, dtype=np.int64), int(t.max_face_size))
 
 
-def _touched_faces(reference: Mesh, vertices: np.ndarray) -> np.ndarray:
+def touched_faces(reference: Mesh, vertices: np.ndarray) -> np.ndarray:
     t = reference.topology
     return _fan_faces(t.vertex_offsets, t.vertex_corners, t.corner_face, np.ascontiguousarray(vertices, np.int64),
                       t.face_offsets.size - 1)
@@ -293,7 +293,7 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
         act = space.active
         targets, dp = space._targets(step)
         t = np.ones(act.size)
-        back, new_state = _step(reference, state, space, targets, dp, t)
+        back, new_state = flow_step(reference, state, space, targets, dp, t)
         hl = np.searchsorted(act, hv)
         planned = np.linalg.norm(dp[hl], axis=1)
         if guard:
@@ -320,7 +320,7 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
     return out, state
 
 
-def _step(reference, state, space, targets, dp, t, prev=None, redo=None):
+def flow_step(reference, state, space, targets, dp, t, prev=None, redo=None):
     """One sub-step of the vertices of ``space`` by ``t`` (A,) of their displacements, on
     the reference: each traced from where it lies (:mod:`~meshslide.core.trace`, about a
     microsecond a vertex), the boundary's vertices and any whose trace did not finish by
@@ -348,7 +348,7 @@ def _step(reference, state, space, targets, dp, t, prev=None, redo=None):
         e = idx[edge]
         sub = SlideResult(whole.moved[e], act[e], whole.face[e], whole.face_coords[e], whole.falloff[e],
                           whole.displacement[e], whole.status[e], whole.walked[e], whole.mesh)
-        back, _ = _take_back(reference, state, sub, TAKE_BACK_RINGS)
+        back, _ = take_back(reference, state, sub, TAKE_BACK_RINGS)
         f_i[edge] = back.face
         c_i[edge] = back.face_coords
         s_i[edge] = back.status
@@ -364,7 +364,7 @@ def _step(reference, state, space, targets, dp, t, prev=None, redo=None):
         status, crossed, moved = prev[0].status.copy(), prev[0].walked.copy(), prev[0].moved.copy()
         face[idx], coords[idx], status[idx], crossed[idx], moved[idx] = f_i, c_i, s_i, w_i, m_i
     res = SlideResult(moved, act, face, coords, space.falloff, step, status, crossed, reference, base=P)
-    return res, _state_after(state, act, moved, face, coords)
+    return res, state_after(state, act, moved, face, coords)
 
 
 def _step_handles(reference: Mesh, state, handles: Sequence[Handle]):

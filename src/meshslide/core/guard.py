@@ -28,9 +28,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .flow import _step, _touched_faces, face_corners, home_of, turned_corners
+from .flow import face_corners, flow_step, home_of, touched_faces, turned_corners
 from .space import SlideResult
-from .strokes import _state_after, reproject
+from .strokes import reproject, state_after
 
 __all__ = ["FaceTest", "guard", "guarded_step", "radial", "KEEP_CORNER_AREA", "GUARD_SMOOTHINGS", "GUARD_PATCHES",
            "GUARD_HALVINGS", "GUARD_ROUNDS", "STEP_HALVINGS"]
@@ -67,7 +67,7 @@ class FaceTest:
     def __init__(self, reference, state, act, home):
         t = reference.topology
         self.reference = reference
-        self.faces = _touched_faces(reference, act)
+        self.faces = touched_faces(reference, act)
         self.sizes = t.face_offsets[self.faces + 1] - t.face_offsets[self.faces]
         self.start = np.concatenate([[0], np.cumsum(self.sizes)[:-1]]).astype(np.int64)
         self.owner = face_corners(reference, self.faces)[1]
@@ -105,7 +105,7 @@ class FaceTest:
 
     def around(self, vertices) -> np.ndarray:
         """The indices (into :attr:`faces`) of the faces round ``vertices``."""
-        return np.searchsorted(self.faces, _touched_faces(self.reference, vertices))
+        return np.searchsorted(self.faces, touched_faces(self.reference, vertices))
 
     def update(self, after, vertices, mask=None) -> np.ndarray:
         """Test again the faces round ``vertices`` (which moved) at ``after``; the faces turned
@@ -157,7 +157,7 @@ def _move_patches(reference, state, new_state, act, local, is_handle, fixed, pat
     # Seeds: where the vertex lies now, and where its own traced move landed.
     seeds = np.stack([state[1][v], new_state[1][v]], axis=1).reshape(-1)
     face, coords, _ = reproject(reference, X, np.arange(0, 2 * v.size + 1, 2), seeds, 2)
-    return _state_after(new_state, v, reference.evaluate(face, coords), face, coords), i[go]
+    return state_after(new_state, v, reference.evaluate(face, coords), face, coords), i[go]
 
 
 def guard(reference, state, space, targets, dp, back, new_state, test: FaceTest, hold_handles=True):
@@ -166,43 +166,56 @@ def guard(reference, state, space, targets, dp, back, new_state, test: FaceTest,
     turn are smoothed, then those faces move as patches, then their steps are taken back
     by halves, down to none.
 
-    Smoothing: each movable corner (not a handle, not on a boundary) of a face that would
-    turn over takes the mean of those faces' mean steps (a vertex outside the region
-    counting as still), and is traced again, up to ``GUARD_SMOOTHINGS`` times.  In front
-    of the handle, where the flow compresses the skin, this pushes the vertices along
-    with it rather than holding them in its way (which turns the faces between them and
-    the handle over next, until the handle itself is held: on the koala at |d| = r the
-    handle then landed 29-47 % of |d| short); at the rim it shrinks a moving corner's
-    step toward its still neighbours'.
-
-    Patches: the faces the step turns over, joined where they meet, each move as one
-    piece, translated in space by the mean of their vertices' traced moves (a handle's,
-    where a patch holds one) and put back on the surface; the faces that then turn over
-    join the patches, up to ``GUARD_PATCHES`` times.  A small patch moving as one does not
-    fold, so this mends a fold where the field varies too fast at the faces' scale: a
-    sliver whose corners' traced moves diverge (the trace of one step from each corner
-    follows each corner's own tangent plane), a face thin from the flow's compression.
-    Then the line search: the steps of the vertices of every face still turned over are
-    halved, ``GUARD_HALVINGS`` times, then set to none (those vertices keep their place
-    exactly).  The handles give way last: a face is first mended by its other corners;
-    with ``hold_handles=False`` they do not give way at all, and where only a handle's
-    step would mend a face the guard returns None.
+    Smoothing pushes the vertices in front of the handle along with it, where the flow
+    compresses the skin, rather than holding them in its way (which would turn the faces
+    between them and the handle over next, until the handle itself is held); at the rim
+    it shrinks a moving corner's step toward its still neighbours'.  A small patch moving
+    as one does not fold, so patches mend a fold where the field varies too fast at the
+    faces' scale (a sliver whose corners' traced moves diverge, a face thin from the
+    flow's compression).  In the line search the handles give way last; with
+    ``hold_handles=False`` they do not give way at all, and where only a handle's step
+    would mend a face the guard returns None.
 
     Returns the step's result and state, the (A, 3) steps taken and which vertices the
     guard changed; or None.
     """
-    act = space.active
-    tp = reference.topology
     bad = test.reset(new_state)
-    changed = np.zeros(act.size, bool)
+    changed = np.zeros(space.active.size, bool)
     if bad.size == 0:
         return back, new_state, dp, changed
-    local = np.full(reference.n_vertices, -1)
-    local[act] = np.arange(act.size)
-    is_handle = np.zeros(act.size, bool)
-    is_handle[local[np.asarray(space.handles)]] = True
-    fixed = tp.boundary_vertex[act]
-    movable = ~(is_handle | fixed)
+    roles = _Roles(reference, space)
+    back, new_state, dp, bad = _smooth(reference, state, space, targets, dp, back, new_state, test, roles, changed, bad)
+    if bad.size == 0:
+        return back, new_state, dp, changed
+    patched = _patch(reference, state, space, dp, back, new_state, test, roles, changed, bad)
+    if patched is not None:
+        return patched
+    return _line_search(reference, state, space, targets, dp, back, new_state, test, roles, changed, hold_handles)
+
+
+class _Roles:
+    """What each of a space's active vertices may do in the guard: its place in the active
+    set (``local``, by vertex id), whether it is a handle, on a boundary (``fixed``), or
+    free to have its step smoothed (``movable``)."""
+
+    def __init__(self, reference, space):
+        act = space.active
+        self.local = np.full(reference.n_vertices, -1)
+        self.local[act] = np.arange(act.size)
+        self.is_handle = np.zeros(act.size, bool)
+        self.is_handle[self.local[np.asarray(space.handles)]] = True
+        self.fixed = reference.topology.boundary_vertex[act]
+        self.movable = ~(self.is_handle | self.fixed)
+
+
+def _smooth(reference, state, space, targets, dp, back, new_state, test, roles, changed, bad):
+    """Each movable corner of a face that would turn over takes the mean of those faces'
+    mean steps (a vertex outside the region counting as still) and is traced again, up to
+    ``GUARD_SMOOTHINGS`` times: the step's result and state, the steps and the faces still
+    turned over (none: mended)."""
+    act = space.active
+    tp = reference.topology
+    local = roles.local
     ones = np.ones(act.size)
     step = dp.copy()
     for _ in range(GUARD_SMOOTHINGS):
@@ -212,7 +225,7 @@ def guard(reference, state, space, targets, dp, back, new_state, test: FaceTest,
         vals = np.where(inside[:, None], step[np.maximum(i, 0)], 0.0)
         count = np.bincount(bo, minlength=bad.size)[:, None]
         means = np.stack([np.bincount(bo, vals[:, c], bad.size) for c in range(3)], axis=1) / count
-        sel = inside & movable[np.maximum(i, 0)]
+        sel = inside & roles.movable[np.maximum(i, 0)]
         acc = np.zeros((act.size, 3))
         n = np.zeros(act.size)
         np.add.at(acc, i[sel], means[bo[sel]])
@@ -222,19 +235,27 @@ def guard(reference, state, space, targets, dp, back, new_state, test: FaceTest,
             break
         step[redo] = acc[redo] / n[redo, None]
         changed[redo] = True
-        back, new_state = _step(reference, state, space, targets, step, ones, prev=(back, new_state), redo=redo)
+        back, new_state = flow_step(reference, state, space, targets, step, ones, prev=(back, new_state), redo=redo)
         bad = test.update(new_state, act[redo])
         if bad.size == 0:
-            return back, new_state, step, changed
-    dp = step
-    traced = new_state
-    patch = np.zeros(tp.face_offsets.size - 1, bool)
+            break
+    return back, new_state, step, bad
+
+
+def _patch(reference, state, space, dp, back, traced, test, roles, changed, bad):
+    """The faces the step turns over, joined where they meet, each move as one piece,
+    translated in space by the mean of their vertices' traced moves (a handle's, where a
+    patch holds one) and put back on the surface; the faces that then turn over join the
+    patches, up to ``GUARD_PATCHES`` times.  The guard's result where that mends every
+    face, else None."""
+    act = space.active
+    patch = np.zeros(reference.topology.face_offsets.size - 1, bool)
     for _ in range(GUARD_PATCHES):
         before = patch.sum()
         patch[bad] = True
         if patch.sum() == before:
             break  # the patches as they are did not mend these faces: the line search must
-        moved_state, moved = _move_patches(reference, state, traced, act, local, is_handle, fixed, patch)
+        moved_state, moved = _move_patches(reference, state, traced, act, roles.local, roles.is_handle, roles.fixed, patch)
         bad = test.update(moved_state, act[moved], test.mask.copy())
         if bad.size == 0:
             changed[moved] = True
@@ -244,14 +265,25 @@ def guard(reference, state, space, targets, dp, back, new_state, test: FaceTest,
             res = SlideResult(P[act], act, moved_state[1][act], moved_state[2][act], space.falloff, step,
                               back.status, back.walked, reference, base=state[0])
             return res, moved_state, step, changed
+    return None
+
+
+def _line_search(reference, state, space, targets, dp, back, new_state, test, roles, changed, hold_handles):
+    """The steps of the vertices of every face still turned over halved, ``GUARD_HALVINGS``
+    times, then set to none (those vertices keep their place exactly), a face's other
+    corners before its handle: the guard's result, or None where ``hold_handles`` is False
+    and only a handle's step is left to take back."""
+    act = space.active
+    tp = reference.topology
+    local, is_handle = roles.local, roles.is_handle
     bad = test.faces[test.mask]
     t = np.ones(act.size)
     smallest = 0.5 ** GUARD_HALVINGS
     # Each round takes back at least one vertex's step, and a face whose moving corners
     # all keep their place is as it was, so the rounds would end; but each held vertex
-    # can turn the faces of its moving neighbours, and on the koala the rounds can run
-    # into the thousands.  After GUARD_ROUNDS the step is not taken at all: nothing
-    # moves, nothing turns, and the next step tries again from there.
+    # can turn the faces of its moving neighbours, so the rounds could run long.  After
+    # GUARD_ROUNDS the step is not taken at all: nothing moves, nothing turns, and the
+    # next step tries again from there.
     for _ in range(GUARD_ROUNDS):
         bad_corners, bad_owner = face_corners(reference, bad)
         i = local[tp.face_vertices[bad_corners]]
@@ -268,7 +300,7 @@ def guard(reference, state, space, targets, dp, back, new_state, test: FaceTest,
             break
         t[i] = np.where(t[i] > smallest, t[i] * 0.5, 0.0)
         changed[i] = True
-        back, new_state = _step(reference, state, space, targets, dp, t, prev=(back, new_state), redo=i)
+        back, new_state = flow_step(reference, state, space, targets, dp, t, prev=(back, new_state), redo=i)
         bad = test.update(new_state, act[i])
         if bad.size == 0:
             break
@@ -277,7 +309,7 @@ def guard(reference, state, space, targets, dp, back, new_state, test: FaceTest,
             return None
         t[:] = 0.0
         changed[:] = True
-        back, new_state = _step(reference, state, space, targets, dp, t)
+        back, new_state = flow_step(reference, state, space, targets, dp, t)
     return back, new_state, dp * t[:, None], changed
 
 
@@ -293,7 +325,7 @@ def guarded_step(reference, state, space, targets, dp, back, new_state, home):
     for tries in range(STEP_HALVINGS + 1):
         if tries:
             scale *= 0.5
-            back, new_state = _step(reference, state, space, targets * scale, dp * scale, ones)
+            back, new_state = flow_step(reference, state, space, targets * scale, dp * scale, ones)
         got = guard(reference, state, space, targets * scale, dp * scale, back, new_state, test,
                     hold_handles=tries == STEP_HALVINGS)
         if got is not None:
@@ -310,7 +342,7 @@ def radial(reference, state, space, amount):
     act = space.active
     targets, dp = space._radial_targets(amount)
     ones = np.ones(act.size)
-    back, new_state = _step(reference, state, space, targets, dp, ones)
+    back, new_state = flow_step(reference, state, space, targets, dp, ones)
     test = FaceTest(reference, state, act, home_of(reference, state))
     back, new_state, dp, changed = guard(reference, state, space, targets, dp, back, new_state, test)
     P, face, coords = new_state

@@ -257,7 +257,7 @@ class Strokes:
         points taken back onto the reference: its sliding map then refers to the
         reference and its positions lie on it.  Changes nothing; :meth:`commit` does."""
         self._check_current(result)
-        return _take_back(self.reference, self._state, result)[0]
+        return take_back(self.reference, self._state, result)[0]
 
     def commit(self, result: SlideResult) -> SlideResult:
         """Make a slide the current state: one computed on :attr:`mesh`, or one that
@@ -265,10 +265,10 @@ class Strokes:
         those it had).  Returns it relative to the reference."""
         if result.mesh is self.reference and result.base is self.positions:
             res = result
-            state = _state_after(self._state, res.active, res.moved, res.face, res.face_coords)
+            state = state_after(self._state, res.active, res.moved, res.face, res.face_coords)
         else:
             self._check_current(result)
-            res, state = _take_back(self.reference, self._state, result)
+            res, state = take_back(self.reference, self._state, result)
         self._push(state)
         return res
 
@@ -309,7 +309,7 @@ def _frozen(a):
     return a
 
 
-def _state_after(state, act, moved, face, coords):
+def state_after(state, act, moved, face, coords):
     """The state ``(positions, face, face_coords)`` with the active vertices' rows replaced."""
     P, home_f, home_c = state
     newP, new_f, new_c = P.copy(), home_f.copy(), home_c.copy()
@@ -321,10 +321,10 @@ def _state_after(state, act, moved, face, coords):
 
 def _one_step(reference, state, space, d):
     """One slide on the current positions, its landing points taken back to the reference."""
-    return _take_back(reference, state, space.displace(d))
+    return take_back(reference, state, space.displace(d))
 
 
-def _take_back(reference, state, res, rings=SEARCH_RINGS):
+def take_back(reference, state, res, rings=SEARCH_RINGS):
     """A slide computed on the current positions, its landing points taken back to the
     reference (searched ``rings`` rings of faces round the seeds): the result relative to
     the reference, and the new state."""
@@ -351,7 +351,7 @@ def _take_back(reference, state, res, rings=SEARCH_RINGS):
     moved[still] = P[act[still]]
     out = SlideResult(moved, act, face, coords, res.falloff, res.displacement, res.status, res.walked, reference,
                       base=P, held=res.held)
-    return out, _state_after(state, act, moved, face, coords)
+    return out, state_after(state, act, moved, face, coords)
 
 
 def displace_in_parts(space: DeformationSpace, displacement, steps="auto") -> SlideResult:
@@ -404,7 +404,7 @@ def _stepped(reference, state, space, d, steps):
     moved = reference.evaluate(face, coords)
     res = SlideResult(moved, act, face, coords, first.falloff, first.displacement * steps, status, walked,
                       reference, base=state[0])
-    return res, _state_after(state, act, moved, face, coords)
+    return res, state_after(state, act, moved, face, coords)
 
 
 def slide(mesh: Mesh, handle, displacement, radius=None, falloff: Falloff = "cubic", weights=None, *, steps="auto",
