@@ -331,7 +331,7 @@ def build_ring_charts(P, N, face_normals, topo, active, mode, chart_offsets, cha
     return basis, chart_uv, chart_ok
 
 
-@kernel(parallel=True)
+@kernel  # serial: a 4.4k-vertex gather, 2.8-3.0 ms on one or two threads; compiles 5x faster
 def toward(P, N, topo, active, basis, target, mode):
     """For each active vertex, the unit direction to vertex ``target`` in its chart (A, 2),
     the chart distance to it (A,), and that direction in 3D (A, 3) — zero for the target

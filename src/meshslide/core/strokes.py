@@ -58,7 +58,7 @@ def _add_unique(cand, m, f):
     return m
 
 
-@kernel(parallel=True)
+@kernel  # serial: a koala stroke's take-back costs the same on one thread; compiles 3x faster
 def _reproject(P, face_offsets, face_vertices, corner_face, twin, X, seed_offsets, seeds, rings):
     n = X.shape[0]
     face = np.full(n, -1, np.int64)

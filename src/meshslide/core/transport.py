@@ -83,7 +83,7 @@ def _orthonormal_frame(n, a1):
     return a1, cross3(n, a1)
 
 
-@kernel(parallel=True)
+@kernel  # serial: 19.5 ms a 4.4k-vertex normal-curve stroke on one or two threads; compiles 5x faster
 def normal_curve_frames(P, N, topo, handle, a1, active, max_steps, stretch, n_threads):
     """The first frame vector ``a1'`` (A, 3) carried along each active vertex's own normal
     curve from the handle (or, failing that, from the vertex to the handle), whether it

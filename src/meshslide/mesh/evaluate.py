@@ -73,7 +73,7 @@ def point_on_face(P, face_offsets, face_vertices, f, u, v):
     )
 
 
-@kernel(parallel=True)
+@kernel  # serial: 0.13 ms for 4.4k points on one or two threads; compiles 3x faster
 def evaluate_points(P, face_offsets, face_vertices, face, coords):
     out = np.empty((face.size, 3))
     for k in prange(face.size):

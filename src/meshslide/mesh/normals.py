@@ -99,7 +99,7 @@ def vertex_normal_at(P, topo, v):
     return _fan_normal(P, topo, P, v, True)  # P stands in for the face normals it does not read
 
 
-@kernel(parallel=True)
+@kernel  # serial: memory-bound, 30 ms on the 221k sphere (41 on two threads); compiles 3x faster
 def _face_vector_areas(P, face_offsets, face_vertices):
     F = face_offsets.size - 1
     out = np.zeros((F, 3))
@@ -108,7 +108,7 @@ def _face_vector_areas(P, face_offsets, face_vertices):
     return out
 
 
-@kernel(parallel=True)
+@kernel  # serial: as _face_vector_areas
 def _vertex_normals(P, topo, face_normals):
     vertex_offsets = topo.vertex_offsets
     V = vertex_offsets.size - 1
@@ -240,7 +240,7 @@ def local_normals(P, topology, seeds, *, owner=None):
     return N, FN
 
 
-@kernel(parallel=True)
+@kernel  # serial: as _face_vector_areas
 def _unit_rows(A):
     out = np.zeros_like(A)
     for i in prange(A.shape[0]):
