@@ -1,6 +1,7 @@
 """The first run: what a fresh install spends compiling kernels, and where.
 
-Run: ``python benchmarks/coldstart.py [--src DIR] [--label NAME] [--only NAMES] [--out DIR]``;
+Run: ``python benchmarks/coldstart.py [--src DIR] [--label NAME] [--only NAMES] [--out DIR]
+[--beside OTHER_SRC --beside-label before]``;
 ``python benchmarks/coldstart.py --write-plan`` records the compile plan the cold path's
 worker processes follow (``meshslide.warmup.PLAN_FILE``) after the kernels change.
 
@@ -23,7 +24,11 @@ cold warm_up / after warm_up: ...
     what it left (they should compile nothing).
 
 Wall time is the child's, measured from outside; CPU time is the child's user + system
-time (``resource.getrusage``), which the load of a shared machine changes less.  The
+time with its compile processes' (``os.wait4``), which the load of a shared machine
+changes less, though not little: a cold demo took 93 s of CPU at load 2.3, and one
+with less to compile 141 s at load 6.  ``--beside OTHER_SRC`` runs another checkout's cold demo at the same
+time as this one's, each with its own empty cache, so that both see the same load (the
+figures before a change, side by side).  The
 child records numba's compiler events (``numba:compile``): every function compiled,
 with its time including the callees it compiles and without them ("self"); the table
 lists the kernels that cost the most in the cold demo.  ``--src`` measures another
@@ -39,7 +44,6 @@ import datetime
 import json
 import os
 import pathlib
-import resource
 import shutil
 import subprocess
 import sys
@@ -179,7 +183,7 @@ def _child(out_json: str, what: str, argv: list[str]) -> int:
     import meshslide
 
     pool = getattr(sys.modules.get("meshslide.warmup"), "last_compile", None) or {}
-    extra["in_processes"] = {k: pool.get(k) for k in ("compiled", "processes", "seconds", "failed")}
+    extra["in_processes"] = {k: pool.get(k) for k in ("compiled", "processes", "seconds", "first_seconds", "failed")}
     # What the compile processes compiled, as records of their own (a job's callees are
     # compiled before it, so its seconds are its own).
     records += [{"name": j["name"], "seconds": j["seconds"], "self": j["seconds"], "args": j["args"],
@@ -231,28 +235,42 @@ def _scenarios(tmp: pathlib.Path):
     return demo, features
 
 
-def _measure(src: pathlib.Path, cache: pathlib.Path, kind: str, argv: list[str], tmp: pathlib.Path) -> dict:
+def _start(src: pathlib.Path, cache: pathlib.Path, kind: str, argv: list[str], tmp: pathlib.Path) -> dict:
+    """Start one measurement's child process (see :func:`_measure`)."""
     env = dict(os.environ)
     env["NUMBA_CACHE_DIR"] = str(cache)
     env["PYTHONPATH"] = str(src) + os.pathsep + env.get("PYTHONPATH", "")
-    out_json = tmp / "child.json"
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    p = subprocess.run([sys.executable, __file__, "--child", str(out_json), kind, "--", *argv], env=env,
-                       capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if p.returncode != 0:
-        raise SystemExit(f"{kind} {' '.join(argv)} failed ({p.returncode}):\n{p.stderr[-3000:]}")
-    child = json.loads(out_json.read_text())
-    if not pathlib.Path(child["package"]).resolve().is_relative_to(src):
-        raise SystemExit(f"the child imported {child['package']}, not the package in {src}")
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix="child-", dir=tmp))
+    out_json, err = tmp / "child.json", tmp / "stderr"
+    with open(err, "w") as e:
+        p = subprocess.Popen([sys.executable, __file__, "--child", str(out_json), kind, "--", *argv], env=env,
+                             stdout=subprocess.DEVNULL, stderr=e)
+    return {"p": p, "t0": time.perf_counter(), "out": out_json, "err": err, "src": src, "cache": cache,
+            "what": f"{kind} {' '.join(argv)}"}
+
+
+def _finish(h: dict) -> dict:
+    """Wait for a child of :func:`_start` and read what it measured.  Its CPU time is its
+    own user + system time with its compile processes' (``os.wait4``: the child's, so that
+    two children running at once are told apart)."""
+    _, status, usage = os.wait4(h["p"].pid, 0)
+    wall = time.perf_counter() - h["t0"]
+    h["p"].returncode = os.waitstatus_to_exitcode(status)
+    if h["p"].returncode != 0:
+        raise SystemExit(f"{h['what']} failed ({h['p'].returncode}):\n{h['err'].read_text()[-3000:]}")
+    child = json.loads(h["out"].read_text())
+    if not pathlib.Path(child["package"]).resolve().is_relative_to(h["src"]):
+        raise SystemExit(f"the child imported {child['package']}, not the package in {h['src']}")
     load1 = os.getloadavg()[0]
-    return {"wall": wall, "cpu": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
+    return {"wall": wall, "cpu": usage.ru_utime + usage.ru_stime,
             "load": load1, "n_compiled": len(child["compiles"]), "compiles": child["compiles"],
-            "cache_files": sum(1 for _ in cache.rglob("*.nbi")),
+            "cache_files": sum(1 for _ in h["cache"].rglob("*.nbi")),
             "in_this_process": sum(1 for c in child["compiles"] if "process" not in c),
             **{k: v for k, v in child.items() if k in ("warm_up_steps", "stages", "in_processes")}}
+
+
+def _measure(src: pathlib.Path, cache: pathlib.Path, kind: str, argv: list[str], tmp: pathlib.Path) -> dict:
+    return _finish(_start(src, cache, kind, argv, tmp))
 
 
 def _commit(src: pathlib.Path) -> str:
@@ -263,9 +281,10 @@ def _commit(src: pathlib.Path) -> str:
         return "?"
 
 
-def run(src: pathlib.Path, label: str, only: set | None, say=print, save=None, commit=None) -> dict:
+def run(src: pathlib.Path, label: str, only: set | None, say=print, save=None, commit=None, beside=None) -> dict:
     """Every measurement in turn; ``save(results)`` after each (a long run on a loaded
-    machine keeps what it measured if it is stopped)."""
+    machine keeps what it measured if it is stopped).  ``beside``: ``(src, results)`` of
+    another version whose cold demo runs at the same time as this one's, into ``results``."""
     results = {"label": label, "src": str(src), "commit": commit or _commit(src),
                "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
                "cpus": os.cpu_count(), "runs": {}}
@@ -286,7 +305,18 @@ def run(src: pathlib.Path, label: str, only: set | None, say=print, save=None, c
             return r
 
         demo_cache = tmp / "cache-demo"
-        record("cold demo", demo_cache, *demo)
+        if beside is not None:
+            # The cold demo of both versions at once: the same load on both (a shared
+            # machine's load swings from 2 to 6 within minutes).
+            other_src, other = beside
+            h = _start(other_src, tmp / "cache-beside", *demo, tmp)
+            record("cold demo", demo_cache, *demo)
+            r = _finish(h)
+            other["runs"]["cold demo"] = r
+            say(f"{other['label']:>8} {'cold demo':<40} wall {r['wall']:7.2f} s  cpu {r['cpu']:7.2f} s  "
+                f"compiled {r['n_compiled']:4d}  load {r['load']:.1f}  (beside)", flush=True)
+        else:
+            record("cold demo", demo_cache, *demo)
         if want("warm demo"):
             scratch = tmp / "cache-scratch"
             shutil.copytree(demo_cache, scratch)
@@ -427,6 +457,10 @@ def main(argv=None) -> int:
     ap.add_argument("--commit", help="the commit the measured src is at (default: asked of git in --src)")
     ap.add_argument("--out", default=str(HERE / "results"))
     ap.add_argument("--table-only", action="store_true", help="write coldstart.md from the JSON files already there")
+    ap.add_argument("--beside", metavar="SRC", help="another src folder whose cold demo runs at the same time as this "
+                                                    "one's (the same load on both), written as --beside-label")
+    ap.add_argument("--beside-label", default="before")
+    ap.add_argument("--beside-commit", help="the commit the --beside src is at (default: asked of git there)")
     ap.add_argument("--write-plan", action="store_true",
                     help="record what each warm-up step compiles into src/meshslide/compile_plan.json (after kernel edits)")
     a = ap.parse_args(argv)
@@ -443,7 +477,23 @@ def main(argv=None) -> int:
             tmp.write_text(json.dumps(res, indent=1))
             tmp.replace(out / f"coldstart-{a.label}.json")
 
-        run(pathlib.Path(a.src).resolve(), a.label, set(a.only) if a.only else None, save=save, commit=a.commit)
+        beside = None
+        if a.beside:
+            other_src = pathlib.Path(a.beside).resolve()
+            other = {"label": a.beside_label, "src": str(other_src), "commit": a.beside_commit or _commit(other_src),
+                     "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+                     "cpus": os.cpu_count(), "runs": {}}
+            beside = (other_src, other)
+
+        def save_both(res):
+            save(res)
+            if beside is not None and beside[1]["runs"]:
+                tmp = out / f".coldstart-{beside[1]['label']}.json.tmp"
+                tmp.write_text(json.dumps(beside[1], indent=1))
+                tmp.replace(out / f"coldstart-{beside[1]['label']}.json")
+
+        run(pathlib.Path(a.src).resolve(), a.label, set(a.only) if a.only else None, save=save_both, commit=a.commit,
+            beside=beside)
     print(write_table(out))
     return 0
 
