@@ -57,6 +57,35 @@ def test_the_schedule_takes_callees_first_the_longest_chain_first_one_kernel_at_
     assert s.failed == {1: "TypingError: gone"}
 
 
+def test_the_schedule_takes_the_first_set_before_any_other():
+    jobs = [{"kernel": "a", "callees": [], "seconds": 0.1},
+            {"kernel": "b", "callees": [], "seconds": 5.0},
+            {"kernel": "c", "callees": [0], "seconds": 1.0},
+            {"kernel": "d", "callees": [], "seconds": 0.2}]
+    s = warmup._Schedule(jobs, [0, 1, 2, 3], first={0, 2})
+    assert s.first_left() == 2
+    assert s.take() == 0  # b has the longest chain, but the run waits for a and c alone
+    assert s.take() == 1  # c waits for a: a free worker takes the rest rather than idle
+    s.finish(0)
+    assert s.take() == 2
+    assert s.first_left() == 1
+    s.finish(2)
+    assert s.first_left() == 0
+    s.finish(1)
+    assert s.take() == 3
+
+
+def test_the_demo_compiles_its_own_specializations_first():
+    plan = json.loads(warmup.PLAN_FILE.read_text())
+    demo = warmup._wanted(["demo"])
+    assert plan["needs"]["demo"] and all(0 <= i < len(plan["jobs"]) for i in plan["needs"]["demo"])
+    assert 0 < len(demo) < len(plan["jobs"])
+    names = {plan["jobs"][i]["kernel"].rsplit(".", 1)[1] for i in demo}
+    assert {"locate_targets", "build_ring_charts", "trace_steps"} <= names  # the fold-free slide's
+    assert "surface_distances" not in names  # the surface region is another feature's
+    assert warmup._wanted(["demo", *warmup.step_names()]) == warmup._wanted(None)
+
+
 _CHILD = r"""
 import json, sys, time
 from numba.core import event

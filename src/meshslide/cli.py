@@ -194,6 +194,10 @@ class _Out:
         self._label = None  # what the current step is
         self.compiled = 0  # functions numba compiled during the command
         self._compile_t0 = None
+        self._compiling = None  # the compile workers compile_ahead started, while they run
+        self._compile_ahead_t0 = None
+        self._compile_label = None
+        self._compile_lock = threading.Lock()
 
     @property
     def _terminal(self) -> bool:
@@ -280,27 +284,35 @@ class _Out:
                 self.print(f"compiled {self.compiled} kernels in {time.perf_counter() - self._compile_t0:.0f} s, once: "
                            f"the next runs load them from {kernel_cache_dir()}")
 
-    def compile_ahead(self, steps) -> None:
+    def compile_ahead(self, steps, first=None) -> None:
         """Compile what the command's kernels need and the kernel cache lacks, in worker
-        processes (:func:`meshslide.warmup.compile_in_processes`), before the command runs:
+        processes (:func:`meshslide.warmup.compile_in_background`), before the command runs:
         on a first run the command starts compiling at once, on every core, before it reads
-        its input, and the spinner shows how far it is; with the cache warm it returns at once."""
-        from .warmup import compile_in_processes, compile_processes, pending_jobs
+        its input, and the spinner shows how far it is; with the cache warm it returns at once.
+        With ``first`` (``["demo"]``) it returns once those specializations are compiled, and
+        the workers go on with the rest of ``steps`` while the command runs; the command
+        waits for them at its end (:meth:`end_compile`), so that the next one compiles nothing."""
+        from .warmup import compile_in_background, compile_processes, pending_jobs
 
         if compile_processes() < 2 or not pending_jobs(steps):
             return
         t0 = time.perf_counter()
         lock = threading.Lock()
         processes = [0]
+        # What the spinner says while the command waits for the workers (None: it does
+        # not wait, the command's own steps are on the spinner).
+        self._compile_label = "compiling kernels (first run only)"
 
         def show(done, total):
             if not self._terminal:
                 return
             from rich.text import Text
 
-            text = Text(f"compiling kernels (first run only) in {processes[0]} processes: {done}/{total} compiled, "
-                        f"{time.perf_counter() - t0:.0f} s")
             with lock:
+                if self._compile_label is None:
+                    return
+                text = Text(f"{self._compile_label} in {processes[0]} processes: {done}/{total} compiled, "
+                            f"{time.perf_counter() - t0:.0f} s")
                 if self._live is None:
                     self._live = self.console.status(text)
                     self._live.start()
@@ -311,17 +323,41 @@ class _Out:
             processes[0] = n
             show(0, total)
 
-        try:
-            r = compile_in_processes(steps, on_progress=show, started=started)
-        finally:
-            with lock:
-                self._hide()
-        self.compiled += r["compiled"]
+        self._compile_lock = lock
+        self._compile_ahead_t0 = t0
         if self._compile_t0 is None:
             self._compile_t0 = t0
-        if r["processes"] and not self._terminal:  # on a terminal watch_compiles says it at the end
+        c = compile_in_background(steps, first=first, on_progress=show, started=started)
+        self._compiling = c
+        try:
+            c.wait(c.first_done)
+        except BaseException:
+            self.end_compile(killed=True)
+            raise
+        finally:
+            with lock:
+                self._compile_label = None
+                self._hide()
+
+    def end_compile(self, killed: bool = False) -> None:
+        """Wait for the compile workers :meth:`compile_ahead` started to compile the rest
+        (the spinner says so); ``killed``: end them at once."""
+        c, self._compiling = self._compiling, None
+        if c is None:
+            return
+        if not killed and not c.done.is_set():
+            with self._compile_lock:
+                self._compile_label = "compiling the other features' kernels for the next runs (first run only)"
+        try:
+            r = c.join(killed=killed)
+        finally:
+            with self._compile_lock:
+                self._compile_label = None
+                self._hide()
+        self.compiled += r["compiled"]
+        if r["processes"] and not self._terminal and not killed:  # on a terminal watch_compiles says it at the end
             self.print(f"compiled {r['compiled']} kernels in {r['processes']} processes ... "
-                       f"{time.perf_counter() - t0:.2f} s")
+                       f"{time.perf_counter() - self._compile_ahead_t0:.2f} s")
 
     def table(self, title: str, rows: list[tuple[str, str]]):
         if self.quiet:
@@ -903,9 +939,15 @@ def main(argv=None) -> int:
             out = _Out(args.quiet)
             with out.watch_compiles():
                 steps = _kernel_steps(args)
-                if steps:
-                    out.compile_ahead(steps)
-                return args.run(args, out)
+                try:
+                    if steps:
+                        out.compile_ahead(steps, ["demo"] if args.command == "demo" else None)
+                    status = args.run(args, out)
+                except BaseException:
+                    out.end_compile(killed=True)
+                    raise
+                out.end_compile()
+                return status
     except MeshslideError as exc:
         print(f"meshslide: error: {exc}", file=sys.stderr)
         return 2

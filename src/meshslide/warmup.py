@@ -157,6 +157,17 @@ def _steps():
         r.carry(m.vertices)
         r.apply_to(m.vertices)
 
+    def components(m, h):
+        # A piece of another component inside the ball (an eyeball under a brow, as on the
+        # ICT face): no normal curve reaches its vertices, their frames are settled.
+        from .mesh import Mesh
+
+        t = m.topology
+        piece = m.vertices[h] + np.array([[0.3, -0.3, 0.4], [0.4, -0.3, 0.4], [0.3, -0.2, 0.4]])
+        two = Mesh.from_arrays(np.vstack([m.vertices, piece]), np.append(np.diff(t.face_offsets), 3),
+                               np.append(t.face_vertices, m.n_vertices + np.arange(3)))
+        space(two, h)
+
     def radial(m, h):
         s = DeformationSpace(m, h, 0.9)
         s.displace_radial(0.5)
@@ -209,6 +220,7 @@ def _steps():
     return [
         ("mesh", 2.0, mesh_facts),
         ("slide", 45.0, slide_default),
+        ("two components", 2.0, components),
         ("surface region", 3.0, lambda m, h: space(m, h, region="surface")),
         ("boundary slide", 0.5, lambda m, h: space(m, h, boundary="slide")),
         ("normal-curve transport", 0.5, lambda m, h: space(m, h, transport="normal-curve")),
@@ -294,19 +306,38 @@ def _is_cached(dispatcher, types: tuple) -> bool:
         return False
 
 
-def pending_jobs(steps=None) -> list[int]:
-    """The plan's specializations that ``steps`` (warm-up step names; None: all) need and the
-    kernel cache does not hold yet, with the ones they call, in the plan's order."""
-    jobs = _load_plan()["jobs"]
+def _wanted(names=None) -> set[int]:
+    """The plan's specializations that ``names`` need, with the ones they call: warm-up step
+    names, or ``"demo"`` for what ``meshslide demo`` runs (the plan's ``needs``); None: all."""
+    plan = _load_plan()
+    jobs = plan["jobs"]
+    if names is None:
+        return set(range(len(jobs)))
+    needs = plan.get("needs", {})
+    stack = [i for i, j in enumerate(jobs) if j["step"] in names]
+    for name in names:
+        stack.extend(i for i in needs.get(name, ()) if i < len(jobs))
+    return _closure(jobs, stack)
+
+
+def _closure(jobs: list[dict], stack: list[int]) -> set[int]:
+    """The specializations ``stack`` names and every one they call."""
     want = set()
-    stack = [i for i, j in enumerate(jobs) if steps is None or j["step"] in steps]
     while stack:
         i = stack.pop()
         if i not in want:
             want.add(i)
             stack.extend(jobs[i]["callees"])
+    return want
+
+
+def pending_jobs(steps=None) -> list[int]:
+    """The plan's specializations that ``steps`` (warm-up step names, or ``"demo"``; None:
+    all) need and the kernel cache does not hold yet, with the ones they call, in the plan's
+    order."""
+    jobs = _load_plan()["jobs"]
     out = []
-    for i in sorted(want):
+    for i in sorted(_wanted(steps)):
         try:
             if not _is_cached(_dispatcher(jobs[i]["kernel"]), _job_types(jobs[i])):
                 out.append(i)
@@ -318,11 +349,14 @@ def pending_jobs(steps=None) -> list[int]:
 class _Schedule:
     """Which job a free worker takes next: one whose callees are all done, the one with the
     longest chain of compile seconds above it first, never two specializations of one
-    kernel at once (numba's cache index of a function is read, updated and written whole)."""
+    kernel at once (numba's cache index of a function is read, updated and written whole).
+    With a ``first`` set, a free worker takes one of it whenever one is ready and another
+    only when none is: the run waits for those alone, and no worker idles."""
 
-    def __init__(self, jobs: list[dict], pending: list[int]):
+    def __init__(self, jobs: list[dict], pending: list[int], first=None):
         self.jobs = jobs
         self.todo = set(pending)
+        self.first = set(pending) if first is None else set(first) & set(pending)
         self.running: set[int] = set()
         self.done: set[int] = set()
         self.failed: dict[int, str] = {}
@@ -348,13 +382,19 @@ class _Schedule:
             while True:
                 if not self.todo or (stop is not None and stop.is_set()):
                     return None
-                ready = [i for i in self.todo if self._ready(i)]
+                ready = [i for i in self.todo & self.first if self._ready(i)] or [
+                    i for i in self.todo - self.first if self._ready(i)]
                 if ready:
                     i = max(ready, key=lambda k: (self.rank[k], -k))
                     self.todo.discard(i)
                     self.running.add(i)
                     return i
                 self.cond.wait(0.5)
+
+    def first_left(self) -> int:
+        """How many of the ``first`` set are not compiled yet."""
+        with self.cond:
+            return len(self.first - self.done)
 
     def finish(self, i: int, error: str | None = None) -> None:
         with self.cond:
@@ -376,90 +416,170 @@ def _start_worker() -> subprocess.Popen:
                             text=True, bufsize=1)
 
 
+class Compiling:
+    """Worker processes compiling plan specializations into the kernel cache, fed from
+    threads of this process (:func:`compile_in_background`).
+
+    ``first_done`` is set when the specializations of the ``first`` set (and the ones they
+    call) are all in the cache, ``done`` when every one is; :meth:`stop` lets each worker
+    finish the specialization in hand and take no other, :meth:`join` waits for the
+    workers to end and returns the result (see :func:`compile_in_processes`).
+    """
+
+    def __init__(self, jobs: list[dict], pending: list[int], processes: int, first=None, on_progress=None,
+                 stop=None, started=None):
+        self.t0 = time.perf_counter()
+        self.jobs = jobs
+        self.result = {"compiled": 0, "failed": {}, "seconds": 0.0, "first_seconds": 0.0, "processes": 0,
+                       "total": len(pending), "jobs": []}
+        self.first_done = threading.Event()
+        self.done = threading.Event()
+        self._stop = stop if stop is not None else threading.Event()
+        self._on_progress = on_progress
+        self._lock = threading.Lock()
+        self._joined = False
+        self.schedule = _Schedule(jobs, pending, first)
+        if self.schedule.first_left() == 0:
+            self.first_done.set()
+        self.procs = [] if not pending or processes < 2 else [_start_worker() for _ in range(min(processes, len(pending)))]
+        self.result["processes"] = len(self.procs)
+        self._feeding = len(self.procs)
+        if not self.procs:
+            self.first_done.set()
+            self.done.set()
+            return
+        if started is not None:
+            started(len(self.procs), len(pending))
+        self.threads = [threading.Thread(target=self._feed, args=(p,), name="meshslide-compile-feed", daemon=True)
+                        for p in self.procs]
+        for t in self.threads:
+            t.start()
+
+    def _feed(self, proc: subprocess.Popen) -> None:
+        jobs, schedule = self.jobs, self.schedule
+        try:
+            while True:
+                i = schedule.take(self._stop)
+                if i is None:
+                    return
+                try:
+                    proc.stdin.write(f"{i}\n")
+                    proc.stdin.flush()
+                    reply = proc.stdout.readline()
+                except (OSError, ValueError):
+                    reply = ""
+                if not reply:  # the worker died: its job is left to the run itself
+                    schedule.finish(i, "the worker process ended")
+                    return
+                ok = reply.split(" ", 2)
+                schedule.finish(i, None if ok[1] == "ok" else ok[2].strip())
+                with self._lock:
+                    self.result["compiled"] += 1
+                    if ok[1] == "ok":
+                        self.result["jobs"].append({"name": jobs[i]["kernel"], "args": jobs[i]["args"],
+                                                    "seconds": float(ok[2]), "process": self.procs.index(proc)})
+                if schedule.first_left() == 0 and not self.first_done.is_set():
+                    self.result["first_seconds"] = time.perf_counter() - self.t0
+                    self.first_done.set()
+                if self._on_progress is not None:
+                    self._on_progress(len(schedule.done), self.result["total"])
+        finally:
+            try:  # the end of its input ends the worker
+                proc.stdin.close()
+            except OSError:
+                pass
+            with self._lock:
+                self._feeding -= 1
+                last = self._feeding == 0
+            if last:
+                self.first_done.set()
+                self.done.set()
+
+    def wait(self, event: threading.Event) -> None:
+        """Wait for ``event`` (``first_done`` or ``done``), interruptibly (Ctrl+C reaches the
+        main thread between short waits)."""
+        while not event.wait(0.2):
+            pass
+
+    def stop(self) -> None:
+        """Take no further specialization: each worker ends after the one in hand."""
+        self._stop.set()
+        with self.schedule.cond:
+            self.schedule.cond.notify_all()
+
+    def join(self, killed: bool = False) -> dict:
+        """Wait for the workers to end (``killed``: end them at once, and sweep what they were
+        writing) and return the result."""
+        if self._joined:
+            return self.result
+        try:
+            if not killed:
+                self.wait(self.done)
+        except BaseException:
+            killed = True
+            raise
+        finally:
+            self._joined = True
+            if killed:
+                self.stop()
+            for p in self.procs:
+                try:
+                    p.stdin.close()
+                except (OSError, ValueError):
+                    pass
+            for p in self.procs:
+                try:
+                    p.wait(timeout=0 if killed else 30)
+                except subprocess.TimeoutExpired:
+                    killed = True
+                    p.kill()
+                    p.wait()
+            if killed and self.procs:
+                _sweep_partial_writes()
+            self.result["failed"] = {self.jobs[i]["kernel"]: msg for i, msg in self.schedule.failed.items()}
+            self.result["seconds"] = time.perf_counter() - self.t0
+        return self.result
+
+
+def compile_in_background(steps=None, processes: int | None = None, first=None, on_progress=None, stop=None,
+                          started=None) -> Compiling:
+    """Start compiling what ``steps`` need (warm-up step names, see :func:`warm_up`; None:
+    every feature) into the kernel cache in ``processes`` worker processes (default
+    :func:`compile_processes`), and return at once.
+
+    ``first`` names a set of the plan's specializations compiled before any other: a
+    warm-up step's name, or ``"demo"`` (what ``meshslide demo`` runs); its
+    :attr:`Compiling.first_done` is set once they are all in the cache, so that the run can
+    go on while the workers compile the rest.  The caller ends it with
+    :meth:`Compiling.join` (after :meth:`Compiling.stop` to leave the rest to a later run).
+    """
+    global last_compile
+    processes = compile_processes() if processes is None else processes
+    jobs = _load_plan()["jobs"]
+    pending = pending_jobs(steps)
+    first = _wanted(first) if first is not None else None
+    # A plan that names none of ``first`` (recorded before it was) has the run wait for all.
+    c = Compiling(jobs, pending, processes, first or None, on_progress, stop, started)
+    last_compile = c.result
+    return c
+
+
 def compile_in_processes(steps=None, processes: int | None = None, on_progress=None, stop=None, started=None) -> dict:
     """Compile what ``steps`` need (warm-up step names, see :func:`warm_up`; None: every
     feature) into the kernel cache, in ``processes`` worker processes (default
     :func:`compile_processes`), and return when they are there.
 
     ``started(n, total)`` is called with the processes started and the specializations
-    to compile, ``on_progress(done,
-    total)`` (from a worker's thread) after each specialization; ``stop`` (a
-    ``threading.Event``) ends it early.  Nothing is loaded into this process:
-    its kernels load from the cache on their first call.  Returns ``{"compiled": n,
-    "failed": {kernel: message}, "seconds": s, "processes": p, "total": n, "jobs": [{"name",
-    "args", "seconds", "process"}]}``; with the cache already
-    holding everything, or fewer than two processes, it starts none.
+    to compile, ``on_progress(done, total)`` (from a worker's thread) after each
+    specialization; ``stop`` (a ``threading.Event``) ends it early.  Nothing is loaded
+    into this process: its kernels load from the cache on their first call.  Returns
+    ``{"compiled": n, "failed": {kernel: message}, "seconds": s, "first_seconds": s, "processes": p,
+    "total": n, "jobs": [{"name", "args", "seconds", "process"}]}`` (``first_seconds``: when the
+    ``first`` set of :func:`compile_in_background` was in the cache); with the cache already holding
+    everything, or fewer than two processes, it starts none.
     """
-    t0 = time.perf_counter()
-    processes = compile_processes() if processes is None else processes
-    jobs = _load_plan()["jobs"]
-    pending = pending_jobs(steps)
-    global last_compile
-    result = {"compiled": 0, "failed": {}, "seconds": 0.0, "processes": 0, "total": len(pending), "jobs": []}
-    last_compile = result
-    if not pending or processes < 2:
-        result["seconds"] = time.perf_counter() - t0
-        return result
-    schedule = _Schedule(jobs, pending)
-    procs = [_start_worker() for _ in range(min(processes, len(pending)))]
-    result["processes"] = len(procs)
-    if started is not None:
-        started(len(procs), len(pending))
-    lock = threading.Lock()
-
-    def feed(proc: subprocess.Popen) -> None:
-        while True:
-            i = schedule.take(stop)
-            if i is None:
-                return
-            try:
-                proc.stdin.write(f"{i}\n")
-                proc.stdin.flush()
-                reply = proc.stdout.readline()
-            except (OSError, ValueError):
-                reply = ""
-            if not reply:  # the worker died: its job is left to the run itself
-                schedule.finish(i, "the worker process ended")
-                return
-            ok = reply.split(" ", 2)
-            schedule.finish(i, None if ok[1] == "ok" else ok[2].strip())
-            with lock:
-                result["compiled"] += 1
-                if ok[1] == "ok":
-                    result["jobs"].append({"name": jobs[i]["kernel"], "args": jobs[i]["args"],
-                                           "seconds": float(ok[2]), "process": procs.index(proc)})
-            if on_progress is not None:
-                on_progress(len(schedule.done), len(pending))
-
-    threads = [threading.Thread(target=feed, args=(p,), name="meshslide-compile-feed", daemon=True) for p in procs]
-    killed = False
-    try:
-        for t in threads:
-            t.start()
-        for t in threads:
-            while t.is_alive():
-                t.join(0.2)
-    except BaseException:
-        killed = True
-        raise
-    finally:
-        for p in procs:
-            try:
-                p.stdin.close()
-            except OSError:
-                pass
-        for p in procs:
-            try:
-                p.wait(timeout=0 if killed else 30)
-            except subprocess.TimeoutExpired:
-                killed = True
-                p.kill()
-                p.wait()
-        if killed:
-            _sweep_partial_writes()
-    result["failed"] = {jobs[i]["kernel"]: msg for i, msg in schedule.failed.items()}
-    result["seconds"] = time.perf_counter() - t0
-    return result
+    c = compile_in_background(steps, processes, on_progress=on_progress, stop=stop, started=started)
+    return c.join()
 
 
 def _sweep_partial_writes() -> None:
@@ -576,8 +696,40 @@ def _record_plan() -> dict:
             "digest": _jit.kernel_sources_digest(), "numba": numba.__version__, "jobs": jobs}
 
 
+def _used_jobs() -> list[int]:
+    """The plan's specializations this process has loaded or compiled, called from Python
+    (the ones they call are linked into them)."""
+    from numba.core.registry import CPUDispatcher
+
+    jobs = _load_plan()["jobs"]
+    index = {(j["kernel"], j["args"]): i for i, j in enumerate(jobs)}
+    used = set()
+    for name, module in list(sys.modules.items()):
+        if not name.startswith("meshslide"):
+            continue
+        for d in list(vars(module).values()):
+            if isinstance(d, CPUDispatcher) and d.py_func.__module__ == name:
+                for types in d.overloads:
+                    i = index.get((f"{name}.{d.py_func.__name__}", str(types)))
+                    if i is not None:
+                        used.add(i)
+    return sorted(used)
+
+
+def _demo_needs() -> list[int]:
+    """Run ``meshslide demo`` (in a temporary folder) and return the plan's specializations it
+    used: the ``demo`` set the command compiles first."""
+    from .cli import main
+
+    with tempfile.TemporaryDirectory(prefix="meshslide-plan-demo-") as tmp:
+        if main(["-q", "demo", tmp]) != 0:
+            raise RuntimeError("the demo failed")
+    return _used_jobs()
+
+
 def _write_plan() -> int:
-    """Record the plan in a fresh process with an empty cache folder, and write it whole."""
+    """Record the plan in a fresh process with an empty cache folder, then what the demo needs
+    of it in another on that cache, and write it whole."""
     with tempfile.TemporaryDirectory(prefix="meshslide-plan-") as tmp:
         env = dict(os.environ, NUMBA_CACHE_DIR=tmp, MESHSLIDE_COMPILE_PROCESSES="0")
         env["PYTHONPATH"] = str(Path(__file__).resolve().parent.parent) + os.pathsep + env.get("PYTHONPATH", "")
@@ -588,7 +740,15 @@ def _write_plan() -> int:
         partial = PLAN_FILE.with_name(PLAN_FILE.name + ".partial")
         partial.write_text(out.read_text())
         partial.replace(PLAN_FILE)
-    print(f"wrote {PLAN_FILE} ({len(json.loads(PLAN_FILE.read_text())['jobs'])} specializations)")
+        code = "import json; from meshslide.warmup import _demo_needs; print(json.dumps(_demo_needs()))"
+        used = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True)
+        plan = json.loads(PLAN_FILE.read_text())
+        plan["needs"] = {"demo": json.loads(used.stdout.strip().splitlines()[-1])}
+        partial.write_text(json.dumps(plan, indent=1) + "\n")
+        partial.replace(PLAN_FILE)
+    plan = json.loads(PLAN_FILE.read_text())
+    demo = _closure(plan["jobs"], list(plan["needs"]["demo"]))
+    print(f"wrote {PLAN_FILE} ({len(plan['jobs'])} specializations, {len(demo)} of them the demo's)")
     return 0
 
 
