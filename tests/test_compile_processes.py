@@ -86,6 +86,19 @@ def test_the_demo_compiles_its_own_specializations_first():
     assert warmup._wanted(["demo", *warmup.step_names()]) == warmup._wanted(None)
 
 
+def test_a_plan_without_the_demo_s_needs_has_the_demo_wait_for_all(monkeypatch):
+    plan = json.loads(warmup.PLAN_FILE.read_text())
+    monkeypatch.setattr(warmup, "pending_jobs", lambda steps=None: sorted(warmup._wanted(steps)))  # a cold cache
+    monkeypatch.setattr(warmup, "_plan_cache", {k: v for k, v in plan.items() if k != "needs"})
+    c = warmup.compile_in_background(None, processes=1, first=["demo"])
+    # One process compiles nothing ahead: nothing is waited for.
+    assert c.first_done.is_set() and c.done.is_set() and c.join()["processes"] == 0
+    assert c.schedule.first == set(range(len(plan["jobs"])))
+    monkeypatch.setattr(warmup, "_plan_cache", plan)
+    c = warmup.compile_in_background(None, processes=1, first=["demo"])
+    assert c.schedule.first == warmup._wanted(["demo"]) and len(c.schedule.first) < len(plan["jobs"])
+
+
 _CHILD = r"""
 import json, sys, time
 from numba.core import event

@@ -716,17 +716,6 @@ def _used_jobs() -> list[int]:
     return sorted(used)
 
 
-def _demo_needs() -> list[int]:
-    """Run ``meshslide demo`` (in a temporary folder) and return the plan's specializations it
-    used: the ``demo`` set the command compiles first."""
-    from .cli import main
-
-    with tempfile.TemporaryDirectory(prefix="meshslide-plan-demo-") as tmp:
-        if main(["-q", "demo", tmp]) != 0:
-            raise RuntimeError("the demo failed")
-    return _used_jobs()
-
-
 def _write_plan() -> int:
     """Record the plan in a fresh process with an empty cache folder, then what the demo needs
     of it in another on that cache, and write it whole."""
@@ -740,7 +729,13 @@ def _write_plan() -> int:
         partial = PLAN_FILE.with_name(PLAN_FILE.name + ".partial")
         partial.write_text(out.read_text())
         partial.replace(PLAN_FILE)
-        code = "import json; from meshslide.warmup import _demo_needs; print(json.dumps(_demo_needs()))"
+        # The demo in a process of its own, on the recorded cache: the plan's specializations it
+        # used are the ``demo`` set the command compiles first.
+        code = ("import json, sys, tempfile; from meshslide.cli import main; from meshslide.warmup import _used_jobs\n"
+                "with tempfile.TemporaryDirectory(prefix='meshslide-plan-demo-') as d:\n"
+                "    if main(['-q', 'demo', d]):\n"
+                "        sys.exit('the demo failed')\n"
+                "print(json.dumps(_used_jobs()))")
         used = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True)
         plan = json.loads(PLAN_FILE.read_text())
         plan["needs"] = {"demo": json.loads(used.stdout.strip().splitlines()[-1])}
