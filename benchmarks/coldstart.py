@@ -365,7 +365,9 @@ def write_table(folder: pathlib.Path) -> pathlib.Path:
              "the machine has 2 cores shared with other work, so the load (1-minute average at the end of",
              "each row) says how far wall exceeds CPU (the compile processes' CPU included). \"compiled\" counts",
              "the functions numba compiled, \"(k here)\" those of them the command's own process compiled when",
-             "compile processes did the rest.", ""]
+             "compile processes did the rest. A column whose cold demo ran beside another's (`--beside`) ran at",
+             "the same time as it, each with an empty cache of its own: the two saw one load, and each had",
+             "about half the machine.", ""]
     for r in runs:
         lines.append(f"- **{r['label']}**: commit {r['commit']}, {r['date']}, {r['cpus']} CPUs")
     lines.append("")
@@ -432,9 +434,12 @@ def write_table(folder: pathlib.Path) -> pathlib.Path:
                 if "process" in c:
                     split[c["process"]] = split.get(c["process"], 0.0) + c["seconds"]
             here = sum(c["self"] for c in demo["compiles"] if "process" not in c)
+            first = pool.get("first_seconds")
             lines += ["", f"{r['label']}: the cold demo's compile processes: " + ", ".join(
                 f"process {k + 1} {v:.1f} s" for k, v in sorted(split.items())) +
-                f" of compiling (wall, in the process); the demo's own process {here:.1f} s."]
+                f" of compiling (wall, in the process); the demo's own process {here:.1f} s." +
+                (f" The demo's own specializations were all compiled after {first:.1f} s of the "
+                 f"{pool['seconds']:.1f} s the compile processes ran; it went on then." if first else "")]
     for r in runs:
         steps = r["runs"].get("cold warm_up", {}).get("warm_up_steps")
         if steps:
