@@ -220,7 +220,7 @@ def place_point(P, N, topo, X, n, q, b1, b2, mode):
     return x, y, placed, plane
 
 
-@kernel(parallel=True)
+@kernel  # serial: once a region, 0.53 ms for 4.4k vertices (0.41 on two threads); compiles 3x faster
 def ring_layout(topo, active):
     """Which vertices the 1-ring chart of each active vertex holds, and where: what the
     charts' shape is, from the connectivity alone (so a space can keep it for the next
