@@ -220,7 +220,7 @@ def place_point(P, N, topo, X, n, q, b1, b2, mode):
     return x, y, placed, plane
 
 
-@kernel(parallel=True)
+@kernel  # serial: once a region, 0.53 ms for 4.4k vertices (0.41 on two threads); compiles 3x faster
 def ring_layout(topo, active):
     """Which vertices the 1-ring chart of each active vertex holds, and where: what the
     charts' shape is, from the connectivity alone (so a space can keep it for the next
@@ -331,7 +331,7 @@ def build_ring_charts(P, N, face_normals, topo, active, mode, chart_offsets, cha
     return basis, chart_uv, chart_ok
 
 
-@kernel(parallel=True)
+@kernel  # serial: a 4.4k-vertex gather, 2.8-3.0 ms on one or two threads; compiles 5x faster
 def toward(P, N, topo, active, basis, target, mode):
     """For each active vertex, the unit direction to vertex ``target`` in its chart (A, 2),
     the chart distance to it (A,), and that direction in 3D (A, 3) — zero for the target
