@@ -72,6 +72,7 @@ TRANSPORT_STEPS = 4096
 STRETCH = 4.0
 
 INSIDE_TOL = 1e-9  # on face coordinates: a point this close to a face counts as in it
+SHARP_COS = math.cos(math.radians(40.0))  # a vertex normal this far from a face normal: a crease
 
 
 # ----------------------------------------------------------------------------- vectors
@@ -604,6 +605,131 @@ class NaiveSpace:
             previous = faces
         return [], -1, used
 
+    # ------------------------------------------------------------------ the lift (geodesic chart)
+
+    @staticmethod
+    def weights(n, u, v):
+        """The corner weights of face coordinates ``(u, v)`` on a triangle or a quad."""
+        if n == 3:
+            return [1.0 - u - v, u, v]
+        return [(1 - u) * (1 - v), u * (1 - v), u * v, (1 - u) * v]
+
+    def on_crease(self, p):
+        """A face round ``p`` whose normal is more than 40 degrees from ``p``'s."""
+        D = self.data
+        return any(dot(D.face_normal[f], D.N[p]) < SHARP_COS for f in D.vertex_faces[p])
+
+    def liftable(self, f):
+        """A triangle or a quad with no corner normal more than 40 degrees from its normal."""
+        D = self.data
+        face = D.faces[f]
+        return len(face) <= 4 and all(dot(D.N[q], D.face_normal[f]) >= SHARP_COS for q in face)
+
+    def surface_point(self, f, u, v):
+        """The point over ``(u, v)`` on face ``f`` lifted by the height of the smooth surface
+        (each edge bent as a circle arc by its end normals), and its normal."""
+        D = self.data
+        face = D.faces[f]
+        w = self.weights(len(face), u, v)
+        X = sum(wi * D.P[q] for wi, q in zip(w, face))
+        n = normalize(sum(wi * D.N[q] for wi, q in zip(w, face)))
+
+        def bend(i, j):  # L^2 / R on a circle of radius R
+            a, b = face[i], face[j]
+            return dot(D.N[b] - D.N[a], D.P[b] - D.P[a])
+
+        if len(face) == 3:
+            h = 0.5 * (w[0] * w[1] * bend(0, 1) + w[0] * w[2] * bend(0, 2) + w[1] * w[2] * bend(1, 2))
+        else:
+            h = 0.5 * ((1 - v) * u * (1 - u) * bend(0, 1) + v * u * (1 - u) * bend(3, 2)
+                       + (1 - u) * v * (1 - v) * bend(0, 3) + u * v * (1 - v) * bend(1, 2))
+        return X + h * n, n
+
+    def chord_place(self, p, Y, nY):
+        """The point ``Y`` of normal ``nY`` in the chart of ``p`` by its chord (as a 1-ring
+        vertex is placed: the arc's length, the third-order direction)."""
+        D = self.data
+        n = D.N[p]
+        d = Y - D.P[p]
+        if norm(d) == 0.0:
+            return np.zeros(2)
+        direction = project_out(d, n) - (dot(d, n) / 3.0) * project_out(nY - n, n)
+        L = norm(d) * arc_over_chord(n, nY, normalize(cross(n, d)), d)
+        a = normalize(direction) * L
+        b1, b2 = D.tangent_basis(p)
+        return np.array([dot(a, b1), dot(a, b2)])
+
+    def lifted_chart(self, p, f, u, v):
+        """Chart coordinates of the lifted point over ``(u, v)`` on face ``f``: the corners'
+        chart coordinates interpolated, plus what the chord places of the point and of the
+        corners leave over beyond the interpolation."""
+        D = self.data
+        face = D.faces[f]
+        w = self.weights(len(face), u, v)
+        S, nS = self.surface_point(f, u, v)
+        c = self.chord_place(p, S, nS)
+        for wi, q in zip(w, face):
+            c = c + wi * (np.asarray(self.chart_point(p, q)) - self.chord_place(p, D.P[q], D.N[q]))
+        return c
+
+    def solve_lifted(self, p, f, uv, target):
+        """``(u, v)``, not confined to the face, whose lifted point has the chart coordinates
+        ``target``: Newton's method with a central-difference Jacobian."""
+        u, v = float(uv[0]), float(uv[1])
+        e = 1e-6
+        for _ in range(40):
+            r = self.lifted_chart(p, f, u, v) - target
+            Ju = (self.lifted_chart(p, f, u + e, v) - self.lifted_chart(p, f, u - e, v)) / (2 * e)
+            Jv = (self.lifted_chart(p, f, u, v + e) - self.lifted_chart(p, f, u, v - e)) / (2 * e)
+            step = solve2(Ju[0], Jv[0], Ju[1], Jv[1], r[0], r[1])
+            if step is None:
+                return None
+            u, v = u - step[0], v - step[1]
+            if abs(step[0]) + abs(step[1]) < 1e-15:
+                break
+        return u, v
+
+    @staticmethod
+    def beyond(n, u, v):
+        """How far ``(u, v)`` lies beyond each side of a triangle or a quad (side ``j`` runs
+        from corner ``j`` to corner ``j + 1``)."""
+        if n == 3:
+            return [-v, -(1.0 - u - v), -u]
+        return [-v, u - 1.0, v - 1.0, -u]
+
+    @staticmethod
+    def clamp(n, u, v):
+        u, v = min(max(u, 0.0), 1.0), min(max(v, 0.0), 1.0)
+        if n == 3 and u + v > 1.0:
+            u, v = u / (u + v), v / (u + v)
+        return u, v
+
+    def lift(self, p, f, uv, X, target, used):
+        """The hit ``(f, uv, X)`` with the face coordinates refined so that the lifted point
+        has the target's chart coordinates; where the solution lies beyond a side of
+        ``f``, taken in the face across that side if it lies there, else clamped onto ``f``."""
+        D = self.data
+        if not self.liftable(f):
+            return f, uv, X
+        sol = self.solve_lifted(p, f, uv, target)
+        if sol is None:
+            return f, uv, X
+        n = len(D.faces[f])
+        out = self.beyond(n, *sol)
+        j = int(np.argmax(out))
+        if out[j] > 1e-10:
+            a, b = D.faces[f][j], D.faces[f][(j + 1) % n]
+            across = [g for g in D.edge_faces[(min(a, b), max(a, b))] if g != f]
+            if across and self.liftable(across[0]):
+                g = across[0]
+                used.update(D.faces[g])
+                sg = self.solve_lifted(p, g, (0.5, 0.25), target)
+                if sg is not None and max(self.beyond(len(D.faces[g]), *sg)) <= 1e-10:
+                    ug, vg = self.clamp(len(D.faces[g]), *sg)
+                    return g, (ug, vg), self.mesh.evaluate(np.array([g]), np.array([[ug, vg]]))[0]
+        u, v = self.clamp(n, *sol)
+        return f, (u, v), self.mesh.evaluate(np.array([f]), np.array([[u, v]]))[0]
+
     # ------------------------------------------------------------------ displace
 
     def displace(self, d):
@@ -631,6 +757,8 @@ class NaiveSpace:
                 all_hits.append([])
                 continue
             hits, k, used = self.locate(p, target)
+            if self.geodesic and not self.on_crease(p):
+                hits = [self.lift(p, f, uv, X, target, used) for f, uv, X in hits]
             simple[i] &= all(self._chart_simple[p][q] for q in used)
             all_hits.append(hits)
             rings[i] = k

@@ -36,7 +36,9 @@ def test_exact_transport_isolates_the_chart_part():
     both = A.measure("quad_sphere", r=0.7)
     chart_only = A.measure("quad_sphere", r=0.7, exact_transport=True)
     assert chart_only["mean"] <= both["mean"]
-    assert chart_only["mean"] > 0.5 * both["mean"]  # the chart dominates what is left
+    # The chart, its landing points lifted off the flat faces, leaves the larger part of
+    # what is left to the carried basis (the vertex normals' own error).
+    assert chart_only["mean"] < 0.5 * both["mean"]
 
 
 @pytest.mark.parametrize(

@@ -117,13 +117,7 @@ def test_the_default_converges_at_second_order_and_matches_the_peer(label, name,
     for n in (coarse, fine):
         assert ours[n]["status"][1:] == [0, 0], ours[n]
         for stat in ("mean", "max"):
-            if ours[n][stat] <= max(peer[n][stat], FLOOR):
-                continue
-            # Where the default is above the peer (the triangulated torus) it is the
-            # chart's own error: with the basis carried exactly the slide is no better,
-            # so the default is held to within 5 % of that.
-            chart = A.measure(name, n=n, exact_transport=True, **kw)
-            assert chart[stat] > peer[n][stat] and ours[n][stat] < 1.05 * chart[stat], (n, stat, ours[n], peer[n])
+            assert ours[n][stat] <= max(peer[n][stat], FLOOR), (n, stat, ours[n], peer[n])
     a, b = ours[coarse], ours[fine]
     assert b["mean"] < FLOOR or a["mean"] >= 2.5 * b["mean"], (a, b)
     assert b["max"] < FLOOR or a["max"] >= 2.0 * b["max"], (a, b)

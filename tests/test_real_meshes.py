@@ -51,9 +51,12 @@ def test_slides_land_on_the_surface_and_the_map_reproduces_them(mesh):
         ok = (res.status == ms.STATUS_OK) & (res.falloff > 0.3)
         moved = np.linalg.norm(res.positions[res.active[ok]] - m.vertices[res.active[ok]], axis=1)
         want = np.linalg.norm(res.displacement[ok], axis=1)
-        # (The 3D move is a chord of the walk over the surface: never longer, a little
-        # shorter where the surface bends within a few edges, as on the low-res fingers.)
-        assert 0.85 <= np.median(moved / want) <= 1.0 + 1e-9
+        # (The 3D move is a chord of the walk over the surface: a little shorter where the
+        # surface bends within a few edges, as on the low-res fingers.  Where the region is
+        # nearly flat the two agree to the chart's own error, second order, which may go
+        # either way: on the quad Spot a quarter of the vertices move up to 1 % farther
+        # than asked, in the paper's chart as in the default.)
+        assert 0.85 <= np.median(moved / want) <= 1.0 + 1e-4
 
 
 def test_zero_slide_is_identity_and_rotation_equivariant(mesh):

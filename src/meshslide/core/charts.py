@@ -208,15 +208,25 @@ def place_point(P, N, topo, X, n, q, b1, b2, mode):
     in the geodesic mode, in the direction of :func:`chart_direction`.  Returns ``(x, y,
     placed, plane)``: ``placed`` False for a zero direction, ``plane`` False where the
     plane of ``n`` and the chord is degenerate (as :func:`normal_curve` fails there)."""
-    Nq = vnormal(P, N, topo, q)
-    d = (P[q, 0] - X[0], P[q, 1] - X[1], P[q, 2] - X[2])
+    x, y, placed, plane = chord_chart(X, n, row(P, q), vnormal(P, N, topo, q), (b1, b2), mode)
+    return x, y, placed, plane
+
+
+@kernel(nrt=False)
+def chord_chart(X, n, Y, nY, basis, mode):
+    """The point ``Y`` of unit normal ``nY`` placed in the chart of the point ``X`` of unit
+    normal ``n`` (3-tuples; ``basis = (b1, b2)``) by its chord: lengthened to the arc the
+    two normals bound in the geodesic mode, in the direction of :func:`chart_direction`.
+    Neither point need be a vertex.  Returns ``(x, y, placed, plane)`` as
+    :func:`place_point`."""
+    d = (Y[0] - X[0], Y[1] - X[1], Y[2] - X[2])
     L = norm3(d)
     m = tcross(n, d)
     Lm = norm3(m)
     plane = not (Lm <= 1e-14 * L or norm3(n) == 0.0)
     if mode == CHART_GEODESIC and Lm > 0.0:
-        L *= tarc_factor(n, Nq, tscale(1.0 / Lm, m), d)
-    x, y, placed = chart_coords(chart_direction(n, Nq, d, mode), L, b1, b2)
+        L *= tarc_factor(n, nY, tscale(1.0 / Lm, m), d)
+    x, y, placed = chart_coords(chart_direction(n, nY, d, mode), L, basis[0], basis[1])
     return x, y, placed, plane
 
 

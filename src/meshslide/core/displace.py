@@ -26,9 +26,10 @@ import numpy as np
 
 from .._jit import kernel, prange, slice_bounds, worker_slices
 from ..mesh.evaluate import point_on_face
-from .charts import CREASE_COS, chart_point
-from .geometry import cross2, dot3
-from ..mesh.normals import NormalsCache, fnormal, normals_cache
+from .charts import CHART_GEODESIC, CREASE_COS, chart_point, is_sharp
+from .geometry import cross2, dot3, row
+from ..mesh.normals import NormalsCache, fnormal, normals_cache, vnormal
+from .lift import lift_coords
 from .locate import exit_edge, locate_in_face, near_face
 from .unfold import unfold_corner
 from .status import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED
@@ -61,7 +62,9 @@ class VertexChart(NamedTuple):
 class WalkScratch(NamedTuple):
     """A worker's scratch for the walks: a face's chart corners (``cx, cy``), which of them
     the walk computed (``fresh``) and whose normal curve failed (``failed``), the chart
-    vertices a walk grew (``grow_v``, ``grow_uv``) and the worker's normals cache."""
+    vertices a walk grew (``grow_v``, ``grow_uv``), the worker's normals cache and the
+    lift's corner weights and chord charts (``lift_w``, ``lift_k``,
+    :func:`~meshslide.core.lift.lift_coords`)."""
 
     cx: np.ndarray
     cy: np.ndarray
@@ -70,6 +73,8 @@ class WalkScratch(NamedTuple):
     grow_v: np.ndarray
     grow_uv: np.ndarray
     cache: NormalsCache
+    lift_w: np.ndarray
+    lift_k: np.ndarray
 
 
 @kernel(nrt=False)
@@ -117,7 +122,8 @@ def _fill_face(P, N, topo, store, grown, scratch, vc, f, entry, n_grow, unfold):
     """
     chart_vertex, chart_uv = store.chart_vertex, store.chart_uv
     keep_v, keep_xy, keep_ok, keep_n = grown.vertex, grown.uv, grown.ok, grown.count
-    cx, cy, fresh, failed, grow_v, grow_uv, cache = scratch
+    cx, cy, fresh, failed, cache = scratch.cx, scratch.cy, scratch.fresh, scratch.failed, scratch.cache
+    grow_v, grow_uv = scratch.grow_v, scratch.grow_uv
     i, p, c0, c1, b1, b2, mode = vc
     s = topo.face_offsets[f]
     n = topo.face_offsets[f + 1] - s
@@ -370,7 +376,8 @@ def _in_ring(topo, store, i, p, tx, ty, cx, cy):
 @kernel(nrt=False)
 def _walk(P, N, face_normals, topo, store, grown, scratch, vc, start_f, tx, ty, rules):
     """Walk the segment from the chart origin to the target ``(tx, ty)`` through projected
-    faces from face ``start_f``, growing the chart: ``(face, u, v, status, faces crossed)``."""
+    faces from face ``start_f``, growing the chart: ``(face, u, v, status, faces crossed,
+    whether it crossed a crease)``."""
     cx, cy = scratch.cx, scratch.cy
     max_faces, boundary_slide = rules.max_faces, rules.boundary_slide
     f = start_f
@@ -387,7 +394,7 @@ def _walk(P, N, face_normals, topo, store, grown, scratch, vc, start_f, tx, ty, 
         if entry >= 0:
             u, v, inside = locate_in_face(n, cx, cy, tx, ty, False)
             if inside:
-                return f, u, v, STATUS_OK, steps
+                return f, u, v, STATUS_OK, steps, creased
         # The exit: the edge the line 0 -> T crosses first beyond the entry.
         best_e, best_t = exit_edge(n, s, entry, t_entry, cx, cy, tx, ty)
         if best_e < 0 or best_t >= 1.0 or steps >= max_faces:
@@ -396,7 +403,7 @@ def _walk(P, N, face_normals, topo, store, grown, scratch, vc, start_f, tx, ty, 
             # Inside, or the segment ends before its next exit (so the target is in
             # this face and only the face coordinates failed to say so exactly).
             near = inside or (best_e >= 0 and best_t >= 1.0 and near_face(n, cx, cy, tx, ty))
-            return f, u, v, STATUS_OK if near else STATUS_STALLED, steps
+            return f, u, v, STATUS_OK if near else STATUS_STALLED, steps, creased
         tw = topo.twin[best_e]
         if tw < 0:
             xx = best_t * tx
@@ -413,7 +420,7 @@ def _walk(P, N, face_normals, topo, store, grown, scratch, vc, start_f, tx, ty, 
                                                   rem, max_faces)
             else:
                 u, v, inside = locate_in_face(n, cx, cy, xx, xy, True)
-            return f, u, v, STATUS_BOUNDARY, steps
+            return f, u, v, STATUS_BOUNDARY, steps, creased
         g = topo.corner_face[tw]
         ng = fnormal(P, face_normals, topo.face_offsets, topo.face_vertices, g)
         if dot3(nf, ng) < CREASE_COS:
@@ -423,6 +430,56 @@ def _walk(P, N, face_normals, topo, store, grown, scratch, vc, start_f, tx, ty, 
         entry = tw
         t_entry = best_t
         steps += 1
+
+
+@kernel(nrt=False)
+def _locate_vertex(P, N, face_normals, topo, store, grown, scratch, i, p, tx, ty, rules):
+    """Locate the target ``(tx, ty)`` of active vertex ``i`` (mesh vertex ``p``, not on an
+    open boundary) in its 1-ring chart or by a walk, then lift it off the flat face
+    (:func:`_lift`) unless ``p`` sits on a crease or the walk crossed one (the chart is
+    the unfolded faces' there): ``(face, u, v, status, faces crossed)``."""
+    cx, cy = scratch.cx, scratch.cy
+    basis = store.basis
+    b1 = (basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2])
+    b2 = (basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2])
+    vc = VertexChart(i, p, store.chart_offsets[i], store.chart_offsets[i + 1], b1, b2, rules.mode)
+    f, u, v, start_f = _in_ring(topo, store, i, p, tx, ty, cx, cy)
+    st = STATUS_OK
+    steps = 0
+    creased = False
+    if f < 0:
+        f, u, v, st, steps, creased = _walk(P, N, face_normals, topo, store, grown, scratch, vc, start_f, tx, ty,
+                                            rules)
+    if st == STATUS_OK and not creased and rules.mode == CHART_GEODESIC and not is_sharp(N, face_normals, topo, p):
+        f, u, v = _lift(P, N, topo, store, grown, scratch, vc, f, u, v, tx, ty)
+    return f, u, v, st, steps
+
+
+@kernel(nrt=False)
+def _lift(P, N, topo, store, grown, scratch, vc, f, u, v, tx, ty):
+    """The target's face coordinates on face ``f`` (the flat face's ``(u, v)``) lifted off
+    the face (:func:`~meshslide.core.lift.lift_coords`): ``(face, u, v)``.
+
+    Where the lifted solution lies beyond an edge of ``f`` (a target near the edge,
+    whose point on the surface lies over the next face) it is looked for in the face
+    across that edge, its corners put in the chart as the walk puts them; it is taken
+    there if it lies in that face, and clamped onto the edge of ``f`` otherwise.
+    """
+    cx, cy = scratch.cx, scratch.cy
+    here = (row(P, vc.p), vnormal(P, N, topo, vc.p), (vc.b1, vc.b2))
+    lift = (scratch.lift_w, scratch.lift_k)
+    u1, v1, side = lift_coords(P, N, topo, f, (u, v), here, (cx, cy), (tx, ty), vc.mode, lift)
+    if side < 0:
+        return f, u1, v1
+    tw = topo.twin[topo.face_offsets[f] + side]
+    if tw < 0:
+        return f, u1, v1
+    g = topo.corner_face[tw]
+    _fill_face(P, N, topo, store, grown, scratch, vc, g, tw, 0, False)
+    ug, vg, side_g = lift_coords(P, N, topo, g, (0.0, 0.0), here, (cx, cy), (tx, ty), vc.mode, lift)
+    if side_g == -1:
+        return g, ug, vg
+    return f, u1, v1
 
 
 @kernel(parallel=True)
@@ -469,7 +526,9 @@ def locate_targets(P, N, face_normals, topo, max_face_size, active, store, targe
         grow_v = np.empty(GROW_CAPACITY, np.int64)
         grow_uv = np.empty((GROW_CAPACITY, 2))
         cache = normals_cache()  # normals computed on the spot, this worker's
-        scratch = WalkScratch(cx, cy, fresh, failed, grow_v, grow_uv, cache)
+        lift_w = np.empty(max_face_size)
+        lift_k = np.empty((max_face_size, 2))
+        scratch = WalkScratch(cx, cy, fresh, failed, grow_v, grow_uv, cache, lift_w, lift_k)
         for sl in range(worker, n_slices, n_workers):
             lo, hi = slice_bounds(sl, A, n_slices)
             for i in range(lo, hi):
@@ -498,16 +557,8 @@ def locate_targets(P, N, face_normals, topo, max_face_size, active, store, targe
                     coords_out[i, 1] = v
                     status[i] = STATUS_BOUNDARY
                     continue
-                found, fu, fv, start_f = _in_ring(topo, store, i, p, tx, ty, cx, cy)
-                if found >= 0:
-                    face_out[i] = found
-                    coords_out[i, 0] = fu
-                    coords_out[i, 1] = fv
-                    continue
-                b1 = (basis[i, 0, 0], basis[i, 0, 1], basis[i, 0, 2])
-                b2 = (basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2])
-                vc = VertexChart(i, p, c0, c1, b1, b2, mode)
-                f, u, v, st, steps = _walk(P, N, face_normals, topo, store, grown, scratch, vc, start_f, tx, ty, rules)
+                f, u, v, st, steps = _locate_vertex(P, N, face_normals, topo, store, grown, scratch, i, p, tx, ty,
+                                                    rules)
                 face_out[i] = f
                 coords_out[i, 0] = u
                 coords_out[i, 1] = v

@@ -20,10 +20,11 @@ import numpy as np
 
 from .._jit import kernel, prange
 from ..mesh.normals import face_normal_at, vnormal
-from .charts import SHARP_COS, place_point
+from .charts import CHART_GEODESIC, CREASE_COS, SHARP_COS, place_point
 from .closest import closest_on_face
 from .status import STATUS_BOUNDARY, STATUS_OK, STATUS_STALLED, STATUS_STUCK
 from .geometry import dot3, min_rotate, norm3, tangent_basis
+from .lift import liftable, lift_coords, surface_point
 from .locate import exit_edge, locate_in_face
 from ..mesh.evaluate import face_weights
 from .unfold import unfold_face
@@ -69,41 +70,55 @@ def _point_and_normal(P, N, topo, f, u, v, w):
 def _step(P, N, topo, f, u0, v0, here, tx, ty, mode, max_faces, scratch):
     """Locate the chart point ``(tx, ty)`` of the point ``X`` (at ``(u0, v0)`` on face
     ``f``, normal ``n``, tangent basis ``b1, b2``: ``here = (X, n, b1, b2)``), with the
-    ``scratch = (cx, cy, w)`` of a face's corners: ``(face, u, v, status, faces crossed)``."""
+    ``scratch = (cx, cy, w, k)`` of a face's corners: ``(face, u, v, status, faces
+    crossed)``.
+
+    Where the start face is lifted (:func:`~meshslide.core.lift.liftable`, the geodesic
+    chart) the chart is that of the surface point over ``X`` and the landing point is
+    lifted off its flat face as the one-step slide's is, unless the step crossed a crease
+    (the faces beyond are then the unfolded flat faces, as on the one-step walk)."""
     X, n, b1, b2 = here
-    cx, cy, w = scratch
+    cx, cy, w, k = scratch
     nt = (n[0], n[1], n[2])
+    lifted = mode == CHART_GEODESIC and liftable(P, N, topo, f)
+    origin = (X[0], X[1], X[2])
+    if lifted:
+        origin, _ = surface_point(P, N, topo, f, u0, v0, w)
     s = topo.face_offsets[f]
     nc = topo.face_offsets[f + 1] - s
     for j in range(nc):
-        cx[j], cy[j], _, _ = place_point(P, N, topo, X, nt, topo.face_vertices[s + j], b1, b2, mode)
-    # The corners' places are each corrected to the surface (arc lengths, third-order
-    # directions), so the face they span need not put X exactly at the chart's origin:
-    # move the chart so that it does.  Otherwise every step would land off by that
-    # offset whatever its length, and many short steps would add it up.
-    face_weights(nc, u0, v0, w)
-    ox = 0.0
-    oy = 0.0
-    for j in range(nc):
-        ox += w[j] * cx[j]
-        oy += w[j] * cy[j]
-    for j in range(nc):
-        cx[j] -= ox
-        cy[j] -= oy
+        cx[j], cy[j], _, _ = place_point(P, N, topo, origin, nt, topo.face_vertices[s + j], b1, b2, mode)
+    if not lifted:
+        # The corners' places are each corrected to the surface (arc lengths, third-order
+        # directions), so the flat face they span need not put X exactly at the chart's
+        # origin: move the chart so that it does.  Otherwise every step would land off by
+        # that offset whatever its length, and many short steps would add it up.  (The
+        # lifted chart puts the surface point over X at its origin by construction.)
+        face_weights(nc, u0, v0, w)
+        ox = 0.0
+        oy = 0.0
+        for j in range(nc):
+            ox += w[j] * cx[j]
+            oy += w[j] * cy[j]
+        for j in range(nc):
+            cx[j] -= ox
+            cy[j] -= oy
     entry = -1
     t_entry = 0.0
+    nf = face_normal_at(P, topo.face_offsets, topo.face_vertices, f)
+    lift = ((origin, nt, (b1, b2)), (w, k))
     for steps in range(max_faces + 1):
         s = topo.face_offsets[f]
         nc = topo.face_offsets[f + 1] - s
         u, v, inside = locate_in_face(nc, cx, cy, tx, ty, False)
         if inside:
-            return f, u, v, STATUS_OK, steps
+            return _landed(P, N, topo, f, u, v, lifted, lift, (cx, cy), (tx, ty), mode, steps)
         best_e, best_t = exit_edge(nc, s, entry, t_entry, cx, cy, tx, ty)
         if best_e < 0 and entry < 0:
             return f, u0, v0, STATUS_STUCK, 0  # the step leaves the start face at once: X is on its edge
         if best_e < 0 or best_t >= 1.0:
             u, v, inside = locate_in_face(nc, cx, cy, tx, ty, True)
-            return f, u, v, STATUS_OK, steps
+            return _landed(P, N, topo, f, u, v, lifted, lift, (cx, cy), (tx, ty), mode, steps)
         tw = topo.twin[best_e]
         if tw < 0:
             u, v, inside = locate_in_face(nc, cx, cy, best_t * tx, best_t * ty, True)
@@ -112,12 +127,26 @@ def _step(P, N, topo, f, u0, v0, here, tx, ty, mode, max_faces, scratch):
         j2 = (j + 1) % nc
         ax, ay, bx, by = cx[j2], cy[j2], cx[j], cy[j]  # the twin runs the other way
         g = topo.corner_face[tw]
+        ng = face_normal_at(P, topo.face_offsets, topo.face_vertices, g)
+        if nf[0] * ng[0] + nf[1] * ng[1] + nf[2] * ng[2] < CREASE_COS:
+            lifted = False
+        nf = ng
         unfold_face(P, topo.face_offsets, topo.face_vertices, g, tw, cx, cy, ax, ay, bx, by)
         f = g
         entry = tw
         t_entry = best_t
     u, v, inside = locate_in_face(topo.face_offsets[f + 1] - topo.face_offsets[f], cx, cy, tx, ty, True)
     return f, u, v, STATUS_STALLED, max_faces
+
+
+@kernel(nrt=False)
+def _landed(P, N, topo, f, u, v, lifted, lift, corners, target, mode, steps):
+    """A step's landing ``(face, u, v, STATUS_OK, steps)``, lifted off the flat face where
+    ``lifted`` (``lift = (here, scratch)`` of :func:`~meshslide.core.lift.lift_coords`)."""
+    if lifted:
+        here, scratch = lift
+        u, v, _ = lift_coords(P, N, topo, f, (u, v), here, corners, target, mode, scratch)
+    return f, u, v, STATUS_OK, steps
 
 
 @kernel(parallel=True)
@@ -139,6 +168,7 @@ def trace_steps(P, N, topo, max_face_size, face, coords, normal, remaining, part
         cx = np.empty(max_face_size)
         cy = np.empty(max_face_size)
         w = np.empty(max_face_size)
+        k2 = np.empty((max_face_size, 2))
         f = face[i]
         u = coords[i, 0]
         v = coords[i, 1]
@@ -155,7 +185,7 @@ def trace_steps(P, N, topo, max_face_size, face, coords, normal, remaining, part
             b1, b2 = tangent_basis(n, P[face_vertices[s + 1]] - P[face_vertices[s]])
             tx = dot3(step, b1)
             ty = dot3(step, b2)
-            f1, u1, v1, st, nf = _step(P, N, topo, f, u, v, (X, n, b1, b2), tx, ty, mode, max_faces, (cx, cy, w))
+            f1, u1, v1, st, nf = _step(P, N, topo, f, u, v, (X, n, b1, b2), tx, ty, mode, max_faces, (cx, cy, w, k2))
             if st == STATUS_STUCK:
                 # X lies on an edge or a corner of its face and the step points away from
                 # it: start again from each face round the face's corners that X lies on.
@@ -171,7 +201,7 @@ def trace_steps(P, N, topo, max_face_size, face, coords, normal, remaining, part
                         if e2 > scale2 + 1e-24 * dot3(X, X):
                             continue
                         f1, u1, v1, st, nf = _step(P, N, topo, g, ug, vg, (X, n, b1, b2), tx, ty, mode, max_faces,
-                                                   (cx, cy, w))
+                                                   (cx, cy, w, k2))
                         if st != STATUS_STUCK:
                             break
                     if st != STATUS_STUCK:
