@@ -51,7 +51,17 @@ wherever the engine walks:
    several starts, n-gons by the centroid fan of ``meshslide.mesh.evaluate``), ``k``
    growing until some face holds it.  All faces of that ring that hold it are
    returned; on a well-behaved chart they share the landing point (an edge or corner).
-5. The face coordinates are mapped back with ``mesh.evaluate``.
+5. **The lift** (``"geodesic"`` only): in each face found, the face coordinates are
+   solved again so that the point of the smooth surface over them — the face point
+   raised along the interpolated normal by the edges' circle-arc sagittas
+   ``(n_j - n_i)·(p_j - p_i)`` blended over the face — has the target's chart
+   coordinates, those of a point being the corners' interpolated ones plus its chord
+   place (the 1-ring's placement) less the corners' interpolated chord places.  Newton's
+   method with a central-difference Jacobian, to convergence; a solution beyond a side of
+   the face is taken in the face across that side if it lies there, else clamped onto
+   the face.  Not on a crease vertex or a face with a corner normal 40 degrees off its
+   own, nor on n-gons.
+6. The face coordinates are mapped back with ``mesh.evaluate``.
 
 It is written for obviousness, not speed: milliseconds per vertex.
 """

@@ -8,8 +8,10 @@ face beyond each chart edge it leaves through, and adding that face to the chart
 new corners get their chart coordinates from normal curves) until the face holding the
 target is reached — the paper's on-demand growth, one face at a time.  The target's
 intrinsic coordinates in that projected face (barycentric on a triangle, inverse
-bilinear on a quad, the centroid fan on an n-gon, see :mod:`meshslide.mesh.evaluate`)
-are then the sliding map ``(face, face_coords)`` and give the 3D point on the face.
+bilinear on a quad, the centroid fan on an n-gon, see :mod:`meshslide.mesh.evaluate`),
+in the geodesic chart refined so that the smooth surface's point over them, not the flat
+face's, has the target's chart coordinates (:mod:`meshslide.core.lift`), are then the
+sliding map ``(face, face_coords)`` and give the 3D point on the face.
 
 A segment that leaves the mesh through an open boundary edge stops on it, or slides
 on along the boundary by what is left of it projected on the boundary edge
@@ -63,8 +65,7 @@ class WalkScratch(NamedTuple):
     """A worker's scratch for the walks: a face's chart corners (``cx, cy``), which of them
     the walk computed (``fresh``) and whose normal curve failed (``failed``), the chart
     vertices a walk grew (``grow_v``, ``grow_uv``), the worker's normals cache and the
-    lift's corner weights and chord charts (``lift_w``, ``lift_k``,
-    :func:`~meshslide.core.lift.lift_coords`)."""
+    lift's corner table (``lift``, :func:`~meshslide.core.lift.lift_coords`)."""
 
     cx: np.ndarray
     cy: np.ndarray
@@ -73,8 +74,7 @@ class WalkScratch(NamedTuple):
     grow_v: np.ndarray
     grow_uv: np.ndarray
     cache: NormalsCache
-    lift_w: np.ndarray
-    lift_k: np.ndarray
+    lift: np.ndarray
 
 
 @kernel(nrt=False)
@@ -444,20 +444,22 @@ def _locate_vertex(P, N, face_normals, topo, store, grown, scratch, i, p, tx, ty
     b2 = (basis[i, 1, 0], basis[i, 1, 1], basis[i, 1, 2])
     vc = VertexChart(i, p, store.chart_offsets[i], store.chart_offsets[i + 1], b1, b2, rules.mode)
     f, u, v, start_f = _in_ring(topo, store, i, p, tx, ty, cx, cy)
+    ring = f >= 0
     st = STATUS_OK
     steps = 0
     creased = False
-    if f < 0:
+    if not ring:
         f, u, v, st, steps, creased = _walk(P, N, face_normals, topo, store, grown, scratch, vc, start_f, tx, ty,
                                             rules)
     if st == STATUS_OK and not creased and rules.mode == CHART_GEODESIC and not is_sharp(N, face_normals, topo, p):
-        f, u, v = _lift(P, N, topo, store, grown, scratch, vc, f, u, v, tx, ty)
+        f, u, v = _lift(P, N, topo, store, grown, scratch, vc, (f, u, v), (tx, ty), ring)
     return f, u, v, st, steps
 
 
 @kernel(nrt=False)
-def _lift(P, N, topo, store, grown, scratch, vc, f, u, v, tx, ty):
-    """The target's face coordinates on face ``f`` (the flat face's ``(u, v)``) lifted off
+def _lift(P, N, topo, store, grown, scratch, vc, at, target, ring):
+    """The target's place ``at = (f, u, v)`` on the flat face (its corners in the chart in
+    ``scratch``; ``ring``: a face round the chart's vertex, placed by chords) lifted off
     the face (:func:`~meshslide.core.lift.lift_coords`): ``(face, u, v)``.
 
     Where the lifted solution lies beyond an edge of ``f`` (a target near the edge,
@@ -465,10 +467,11 @@ def _lift(P, N, topo, store, grown, scratch, vc, f, u, v, tx, ty):
     across that edge, its corners put in the chart as the walk puts them; it is taken
     there if it lies in that face, and clamped onto the edge of ``f`` otherwise.
     """
+    f, u, v = at
     cx, cy = scratch.cx, scratch.cy
     here = (row(P, vc.p), vnormal(P, N, topo, vc.p), (vc.b1, vc.b2))
-    lift = (scratch.lift_w, scratch.lift_k)
-    u1, v1, side = lift_coords(P, N, topo, f, (u, v), here, (cx, cy), (tx, ty), vc.mode, lift)
+    lift = scratch.lift
+    u1, v1, side = lift_coords(P, N, topo, f, (u, v), here, (cx, cy), target, vc.mode, lift, ring)
     if side < 0:
         return f, u1, v1
     tw = topo.twin[topo.face_offsets[f] + side]
@@ -476,7 +479,9 @@ def _lift(P, N, topo, store, grown, scratch, vc, f, u, v, tx, ty):
         return f, u1, v1
     g = topo.corner_face[tw]
     _fill_face(P, N, topo, store, grown, scratch, vc, g, tw, 0, False)
-    ug, vg, side_g = lift_coords(P, N, topo, g, (0.0, 0.0), here, (cx, cy), (tx, ty), vc.mode, lift)
+    ng = topo.face_offsets[g + 1] - topo.face_offsets[g]
+    ug, vg, _ = locate_in_face(ng, cx, cy, target[0], target[1], True)
+    ug, vg, side_g = lift_coords(P, N, topo, g, (ug, vg), here, (cx, cy), target, vc.mode, lift, False)
     if side_g == -1:
         return g, ug, vg
     return f, u1, v1
@@ -526,9 +531,8 @@ def locate_targets(P, N, face_normals, topo, max_face_size, active, store, targe
         grow_v = np.empty(GROW_CAPACITY, np.int64)
         grow_uv = np.empty((GROW_CAPACITY, 2))
         cache = normals_cache()  # normals computed on the spot, this worker's
-        lift_w = np.empty(max_face_size)
-        lift_k = np.empty((max_face_size, 2))
-        scratch = WalkScratch(cx, cy, fresh, failed, grow_v, grow_uv, cache, lift_w, lift_k)
+        lift = np.empty((max_face_size, 6))
+        scratch = WalkScratch(cx, cy, fresh, failed, grow_v, grow_uv, cache, lift)
         for sl in range(worker, n_slices, n_workers):
             lo, hi = slice_bounds(sl, A, n_slices)
             for i in range(lo, hi):

@@ -25,11 +25,14 @@ chart coordinates of ``S(b)`` are the corners' interpolated chart coordinates pl
 nonlinear part of the chord chart (:func:`~meshslide.core.charts.chord_chart`):
 ``C(b) = Σ b_i c_i + chord(S(b)) - Σ b_i chord(V_i)``, which is the chord chart of
 ``S(b)`` itself in a ring face and keeps the corners' normal-curve places in a grown
-one.  ``C(b) = t`` is solved by the fixed point ``Σ b_{k+1} c_i = t - g(b_k)`` (``g`` the
-nonlinear part), each step the face's own linear locate: the derivative of ``g`` is of
-the order of ``κ L · κ r``, so each step gains that factor (a few hundredths on the
-measured meshes), and it stops when the coordinates change by less than ``LIFT_TOL``.  The output stays on the flat face at the refined coordinates (every
-moved vertex lies on a face of the input mesh).
+one.  ``C(b) = t`` is solved from the flat face's coordinates by steps of the face's
+linear map's inverse (its Jacobian at ``b``), the fixed point ``Σ b_{k+1} c_i = t -
+g(b_k)`` (``g`` the nonlinear part) for a triangle: the derivative of ``g`` is of the
+order of ``κ L · κ r``, so each step gains that factor (a few hundredths on the measured
+meshes), and it stops when the coordinates change by less than ``LIFT_TOL``.  The
+output stays on the flat face at the refined coordinates (every moved vertex lies on a
+face of the input mesh).  The corners' normals and edge bends are read once a face
+(:func:`_corner_table`), not once a step.
 
 A solution outside the face (a target near an edge whose lifted point lies over the
 next face) is looked for in the face across that edge by the displacement's locate
@@ -51,11 +54,11 @@ from ..mesh.evaluate import face_weights
 from ..mesh.normals import face_normal_at, vnormal
 from .charts import CHART_GEODESIC, SHARP_COS, chord_chart
 from .geometry import row
-from .locate import EPS, barycentric, inverse_bilinear
+from .locate import EPS
 
 # Fixed-point steps of the lift at most, and the change in face coordinates below which it stops.
 LIFT_STEPS = 16
-LIFT_TOL = 1e-12
+LIFT_TOL = 1e-10
 # A step this long in face coordinates is no small correction: the lift does not apply.
 LIFT_GIVE_UP = 0.5
 
@@ -130,11 +133,24 @@ def surface_point(P, N, topo, f, u, v, w):
 
 
 @kernel(nrt=False)
-def _flat_coords(nc, cx, cy, tx, ty):
-    """The face coordinates of ``(tx, ty)`` in the chart face ``cx, cy``, inside or not."""
+def _linear_step(nc, cx, cy, u, v, rx, ry):
+    """The step ``(du, dv)`` that takes the face's linear chart map at ``(u, v)`` (a
+    triangle's or a quad's bilinear one, corners ``cx, cy``) by ``(rx, ry)``: its
+    Jacobian's inverse applied; ``(nan, nan)`` where it is singular."""
     if nc == 3:
-        return barycentric(tx, ty, cx[0], cy[0], cx[1], cy[1], cx[2], cy[2])
-    return inverse_bilinear(tx, ty, cx[0], cy[0], cx[1], cy[1], cx[2], cy[2], cx[3], cy[3])
+        ux = cx[1] - cx[0]
+        uy = cy[1] - cy[0]
+        vx = cx[2] - cx[0]
+        vy = cy[2] - cy[0]
+    else:
+        ux = (1.0 - v) * (cx[1] - cx[0]) + v * (cx[2] - cx[3])
+        uy = (1.0 - v) * (cy[1] - cy[0]) + v * (cy[2] - cy[3])
+        vx = (1.0 - u) * (cx[3] - cx[0]) + u * (cx[2] - cx[1])
+        vy = (1.0 - u) * (cy[3] - cy[0]) + u * (cy[2] - cy[1])
+    det = ux * vy - uy * vx
+    if det == 0.0:
+        return np.nan, np.nan
+    return (rx * vy - ry * vx) / det, (ux * ry - uy * rx) / det
 
 
 @kernel(nrt=False)
@@ -176,45 +192,116 @@ def exit_side(nc, u, v):
 
 
 @kernel(nrt=False)
-def lift_coords(P, N, topo, f, uv, here, corners, target, mode, scratch):
+def _corner_table(P, N, topo, f, table):
+    """Face ``f``'s corners into ``table`` ((n, 6): columns 2-4 each corner's vertex
+    normal, 5 the bend of the edge from it to the next corner, :func:`_sagitta`); False
+    where the face is not lifted (:func:`liftable`: its normals read once here)."""
+    s = topo.face_offsets[f]
+    nc = topo.face_offsets[f + 1] - s
+    if nc > 4:
+        return False
+    fx, fy, fz = face_normal_at(P, topo.face_offsets, topo.face_vertices, f)
+    for j in range(nc):
+        nq = vnormal(P, N, topo, topo.face_vertices[s + j])
+        if nq[0] * fx + nq[1] * fy + nq[2] * fz < SHARP_COS:
+            return False
+        table[j, 2] = nq[0]
+        table[j, 3] = nq[1]
+        table[j, 4] = nq[2]
+    for j in range(nc):
+        a = topo.face_vertices[s + j]
+        b = topo.face_vertices[s + (j + 1) % nc]
+        jb = (j + 1) % nc
+        table[j, 5] = ((table[jb, 2] - table[j, 2]) * (P[b, 0] - P[a, 0]) + (table[jb, 3] - table[j, 3])
+                       * (P[b, 1] - P[a, 1]) + (table[jb, 4] - table[j, 4]) * (P[b, 2] - P[a, 2]))
+    return True
+
+
+@kernel(nrt=False)
+def _lifted(P, topo, f, u, v, table):
+    """:func:`surface_point` from the corner table of :func:`_corner_table`: ``(S, n,
+    weights)``, the weights a 4-tuple (the fourth 0 on a triangle)."""
+    s = topo.face_offsets[f]
+    nc = topo.face_offsets[f + 1] - s
+    if nc == 3:
+        wt = (1.0 - u - v, u, v, 0.0)
+        h = 0.5 * (wt[0] * wt[1] * table[0, 5] + wt[1] * wt[2] * table[1, 5] + wt[2] * wt[0] * table[2, 5])
+    else:
+        wt = ((1.0 - u) * (1.0 - v), u * (1.0 - v), u * v, (1.0 - u) * v)
+        bu = u * (1.0 - u)
+        bv = v * (1.0 - v)
+        h = 0.5 * ((1.0 - v) * bu * table[0, 5] + u * bv * table[1, 5] + v * bu * table[2, 5]
+                   + (1.0 - u) * bv * table[3, 5])
+    x = 0.0
+    y = 0.0
+    z = 0.0
+    nx = 0.0
+    ny = 0.0
+    nz = 0.0
+    for j in range(nc):
+        q = topo.face_vertices[s + j]
+        x += wt[j] * P[q, 0]
+        y += wt[j] * P[q, 1]
+        z += wt[j] * P[q, 2]
+        nx += wt[j] * table[j, 2]
+        ny += wt[j] * table[j, 3]
+        nz += wt[j] * table[j, 4]
+    L = np.sqrt(nx * nx + ny * ny + nz * nz)
+    if L > 0.0:
+        nx /= L
+        ny /= L
+        nz /= L
+    return (x + h * nx, y + h * ny, z + h * nz), (nx, ny, nz), wt
+
+
+@kernel(nrt=False)
+def lift_coords(P, N, topo, f, uv, here, corners, target, mode, table, ring):
     """Face coordinates ``(u, v, side)`` on face ``f`` whose lifted point has the chart
     coordinates ``target = (tx, ty)`` (see the module's notes).
 
     ``uv``: the flat face's coordinates of the target; ``here = (X, n, basis)``: the
     chart's origin, its unit normal and its tangent basis ``(b1, b2)``; ``corners = (cx,
-    cy)``: the face's corners in the chart; ``scratch = (w, k)``: arrays of the face's
-    size, (n,) and (n, 2).  ``side`` is -1 where the solution lies in the face, the
-    :func:`exit_side` it lies beyond where it does not (the coordinates are then
-    clamped onto the face), and -2 with ``uv`` unchanged in the paper's chart, on a face
-    :func:`liftable` refuses, or where the solution is not a small step from ``uv``.
+    cy)``: the face's corners in the chart; ``table``: scratch of (face size, 6);
+    ``ring``: the corners' chart coordinates are their chord charts from ``X`` (a face
+    round the chart's vertex), so that the nonlinear part is the lifted point's chord
+    chart less the interpolated corners.  ``side`` is -1 where the solution lies in the
+    face, the :func:`exit_side` it lies beyond where it does not (the coordinates are
+    then clamped onto the face), and -2 with ``uv`` unchanged in the paper's chart, on a
+    face :func:`liftable` refuses, or where the solution is not a small step from ``uv``.
     """
     u, v = uv
-    if mode != CHART_GEODESIC or not liftable(P, N, topo, f):
+    if mode != CHART_GEODESIC or not _corner_table(P, N, topo, f, table):
         return u, v, -2
     X, n, basis = here
     cx, cy = corners
     tx, ty = target
-    w, k = scratch
     s = topo.face_offsets[f]
     nc = topo.face_offsets[f + 1] - s
+    # Columns 0-1: each corner's chart place less its chord chart, what the interpolation keeps.
     for j in range(nc):
-        q = topo.face_vertices[s + j]
-        k[j, 0], k[j, 1], _, _ = chord_chart(X, n, row(P, q), vnormal(P, N, topo, q), basis, mode)
-    # From the flat face's coordinates of the target, inside or not (clamped ones would
-    # start the fixed point off its solution).
-    u, v = _flat_coords(nc, cx, cy, tx, ty)
+        table[j, 0] = 0.0
+        table[j, 1] = 0.0
+        if not ring:
+            q = topo.face_vertices[s + j]
+            x, y, _, _ = chord_chart(X, n, row(P, q), (table[j, 2], table[j, 3], table[j, 4]), basis, mode)
+            table[j, 0] = cx[j] - x
+            table[j, 1] = cy[j] - y
+    # C(b) - t with C(b) = chord(S(b)) + sum w_j k_j, each step the linear map's inverse
+    # (its Jacobian at b): the fixed point of the module's notes, one linear solve a step.
     for _ in range(LIFT_STEPS):
-        S, nS = surface_point(P, N, topo, f, u, v, w)
-        gx, gy, _, _ = chord_chart(X, n, S, nS, basis, mode)
+        S, nS, wt = _lifted(P, topo, f, u, v, table)
+        rx, ry, _, _ = chord_chart(X, n, S, nS, basis, mode)
+        rx -= tx
+        ry -= ty
         for j in range(nc):
-            gx -= w[j] * k[j, 0]
-            gy -= w[j] * k[j, 1]
-        u1, v1 = _flat_coords(nc, cx, cy, tx - gx, ty - gy)
-        step = abs(u1 - u) + abs(v1 - v)
+            rx += wt[j] * table[j, 0]
+            ry += wt[j] * table[j, 1]
+        du, dv = _linear_step(nc, cx, cy, u, v, rx, ry)
+        step = abs(du) + abs(dv)
         if not step < LIFT_GIVE_UP:
-            return uv[0], uv[1], -2  # no solution (nan), or one far off this face: keep the flat face's
-        u = u1
-        v = v1
+            return uv[0], uv[1], -2  # singular (nan), or far off this face: keep the flat face's
+        u -= du
+        v -= dv
         if step < LIFT_TOL:
             break
     side = exit_side(nc, u, v)

@@ -7,8 +7,10 @@ A slide in ``k`` steps (``steps=k``) takes the first ``1/k`` of each vertex's di
 the landing point (the vertex normals interpolated there), a chart of the landing face
 in it (its corners placed as §3.1 places a ring, chord lengthened to the arc, direction
 corrected to third order), the faces beyond unfolded across the edges the step leaves
-by, and what is left of ``d_p`` carried from the last tangent plane to this one by the
-minimal rotation between their normals.  Every step stays on the input surface, so as
+by, the landing point lifted off its flat face in the geodesic chart
+(:mod:`meshslide.core.lift`, the chart then that of the smooth surface's point over the
+start), and what is left of ``d_p`` carried from the last tangent plane to this one by
+the minimal rotation between their normals.  Every step stays on the input surface, so as
 ``k`` grows the landing points converge — to the point at distance ``|d_p|`` along the
 surface's straightest path in the direction of ``d_p``, which is what the one-step chart
 approximates.
@@ -70,15 +72,15 @@ def _point_and_normal(P, N, topo, f, u, v, w):
 def _step(P, N, topo, f, u0, v0, here, tx, ty, mode, max_faces, scratch):
     """Locate the chart point ``(tx, ty)`` of the point ``X`` (at ``(u0, v0)`` on face
     ``f``, normal ``n``, tangent basis ``b1, b2``: ``here = (X, n, b1, b2)``), with the
-    ``scratch = (cx, cy, w, k)`` of a face's corners: ``(face, u, v, status, faces
-    crossed)``.
+    ``scratch = (cx, cy, w, table)`` of a face's corners (``table`` the lift's): ``(face,
+    u, v, status, faces crossed)``.
 
     Where the start face is lifted (:func:`~meshslide.core.lift.liftable`, the geodesic
     chart) the chart is that of the surface point over ``X`` and the landing point is
     lifted off its flat face as the one-step slide's is, unless the step crossed a crease
     (the faces beyond are then the unfolded flat faces, as on the one-step walk)."""
     X, n, b1, b2 = here
-    cx, cy, w, k = scratch
+    cx, cy, w, table = scratch
     nt = (n[0], n[1], n[2])
     lifted = mode == CHART_GEODESIC and liftable(P, N, topo, f)
     origin = (X[0], X[1], X[2])
@@ -106,7 +108,7 @@ def _step(P, N, topo, f, u0, v0, here, tx, ty, mode, max_faces, scratch):
     entry = -1
     t_entry = 0.0
     nf = face_normal_at(P, topo.face_offsets, topo.face_vertices, f)
-    lift = ((origin, nt, (b1, b2)), (w, k))
+    lift = ((origin, nt, (b1, b2)), table)
     for steps in range(max_faces + 1):
         s = topo.face_offsets[f]
         nc = topo.face_offsets[f + 1] - s
@@ -144,8 +146,9 @@ def _landed(P, N, topo, f, u, v, lifted, lift, corners, target, mode, steps):
     """A step's landing ``(face, u, v, STATUS_OK, steps)``, lifted off the flat face where
     ``lifted`` (``lift = (here, scratch)`` of :func:`~meshslide.core.lift.lift_coords`)."""
     if lifted:
+        # In the start face (no step crossed) the corners are the origin's chord charts.
         here, scratch = lift
-        u, v, _ = lift_coords(P, N, topo, f, (u, v), here, corners, target, mode, scratch)
+        u, v, _ = lift_coords(P, N, topo, f, (u, v), here, corners, target, mode, scratch, steps == 0)
     return f, u, v, STATUS_OK, steps
 
 
@@ -168,7 +171,7 @@ def trace_steps(P, N, topo, max_face_size, face, coords, normal, remaining, part
         cx = np.empty(max_face_size)
         cy = np.empty(max_face_size)
         w = np.empty(max_face_size)
-        k2 = np.empty((max_face_size, 2))
+        table = np.empty((max_face_size, 6))
         f = face[i]
         u = coords[i, 0]
         v = coords[i, 1]
@@ -185,7 +188,8 @@ def trace_steps(P, N, topo, max_face_size, face, coords, normal, remaining, part
             b1, b2 = tangent_basis(n, P[face_vertices[s + 1]] - P[face_vertices[s]])
             tx = dot3(step, b1)
             ty = dot3(step, b2)
-            f1, u1, v1, st, nf = _step(P, N, topo, f, u, v, (X, n, b1, b2), tx, ty, mode, max_faces, (cx, cy, w, k2))
+            f1, u1, v1, st, nf = _step(P, N, topo, f, u, v, (X, n, b1, b2), tx, ty, mode, max_faces,
+                                       (cx, cy, w, table))
             if st == STATUS_STUCK:
                 # X lies on an edge or a corner of its face and the step points away from
                 # it: start again from each face round the face's corners that X lies on.
@@ -201,7 +205,7 @@ def trace_steps(P, N, topo, max_face_size, face, coords, normal, remaining, part
                         if e2 > scale2 + 1e-24 * dot3(X, X):
                             continue
                         f1, u1, v1, st, nf = _step(P, N, topo, g, ug, vg, (X, n, b1, b2), tx, ty, mode, max_faces,
-                                                   (cx, cy, w, k2))
+                                                   (cx, cy, w, table))
                         if st != STATUS_STUCK:
                             break
                     if st != STATUS_STUCK:
