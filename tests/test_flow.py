@@ -7,9 +7,10 @@ import pytest
 import meshes as Z
 import meshslide as ms
 from conftest import DATA
-from meshslide.core.flow import flow, flow_steps, home_state, turned_corners
+from meshslide.core.flow import flow, flow_steps
+from meshslide.core.flow_step import home_state, turned_corners
 from meshslide.core.falloff import FALLOFFS, falloff_slope
-from meshslide.core.strokes import home_locations
+from meshslide.core.reproject import home_locations
 from meshslide.errors import SlideError
 
 
@@ -263,10 +264,10 @@ def _koala():
 
 def test_on_the_koala_the_handle_lands_on_the_papers_path():
     """The koala's slivers and the skin the flow bunches in front of the handle: a guard
-    that held those vertices back turned the faces between them and the handle over next,
-    until the handle itself was held (29-47 % of |d| short at |d| = r).  Now the handle's
-    steps are never held back while a shorter step mends the faces: it lands within 3 % of
-    |d| of the paper's slide in 16 parts, and no face turns over."""
+    that held those vertices back would turn the faces between them and the handle over
+    next, until the handle itself was held.  The handle's steps are never held back while
+    a shorter step mends the faces: it lands within 3 % of |d| of the paper's slide in 16
+    parts, and no face turns over."""
     m, h, dirs = _koala()
     r = 7 * m.mean_edge_length
     for a in dirs:

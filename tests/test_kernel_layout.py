@@ -1,16 +1,14 @@
 """The kernel layer's shape, read from the sources: kernels take their arrays in typed
 bundles (no kernel over 12 parameters), no function of the core is over 100 lines, the
 modules of the core and the mesh import no private name of another module, and the
-import graph of the package has no circle but the fold-free slide's (a flow of spaces
-and strokes that the space and the strokes start on request)."""
+import graph of the package has no circle: every ``import`` and ``from`` statement
+anywhere in a module counts, those inside functions too, and a package's
+``__init__`` is a module like any other."""
 
 import ast
 import pathlib
 
 SRC = pathlib.Path(__file__).resolve().parents[1] / "src" / "meshslide"
-# The fold-free flow and its guard drive the deformation space step by step, and the
-# space offers them as its fold-free mode through lazy imports: the one circle allowed.
-FLOWS = ("meshslide.core.flow", "meshslide.core.guard")
 
 
 def _modules():
@@ -56,26 +54,60 @@ def test_the_core_and_the_mesh_import_no_private_name_of_another_module():
     assert not private, private
 
 
-def test_the_import_graph_has_no_circle_but_the_fold_free_flows():
-    mods = list(_modules())
+def _import_targets(name, p, tree, names):
+    """Every module of the package that ``name`` imports, by any statement anywhere in it."""
+    for target, _ in _imports(name, p, tree, names):
+        yield target
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                target = a.name
+                while target not in names and "." in target:
+                    target = target.rsplit(".", 1)[0]
+                yield target
+
+
+def import_circles(mods):
+    """The circles of the import graph of ``mods`` ((name, path, tree) each): its strongly
+    connected parts of more than one module, each sorted."""
     names = {m for m, _, _ in mods}
-    graph = {m: set() for m in names}
-    for name, p, tree in mods:
-        for target, _ in _imports(name, p, tree, names):
-            if target in names and target != name:
-                graph[name].add(target)
-    packages = {m for m, p, _ in mods if p.name == "__init__.py"}
-    circles = set()
+    graph = {m: sorted({t for t in _import_targets(m, p, tree, names) if t in names and t != m})
+             for m, p, tree in mods}
+    index, low, stack, on, circles = {}, {}, [], set(), []
 
-    def walk(start, node, path):
-        for nxt in graph[node]:
-            if nxt in packages:
-                continue  # a package's __init__ re-exports its modules: not a dependency of theirs
-            if nxt == start:
-                circles.add(tuple(sorted(path)))
-            elif nxt not in path and nxt > start:
-                walk(start, nxt, path + [nxt])
+    def visit(v):  # Tarjan's strongly connected components
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            part = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                part.append(w)
+                if w == v:
+                    break
+            if len(part) > 1:
+                circles.append(sorted(part))
 
-    for m in sorted(names - packages):
-        walk(m, m, [m])
-    assert all(any(f in c for f in FLOWS) for c in circles), sorted(c for c in circles if not any(f in c for f in FLOWS))
+    for m in sorted(names):
+        if m not in index:
+            visit(m)
+    return circles
+
+
+def test_the_import_graph_has_no_circle():
+    assert import_circles(list(_modules())) == []
+
+
+def test_the_circle_finder_sees_a_lazy_import_and_a_plain_import():
+    src = {"meshslide.a": "import meshslide.b\n", "meshslide.b": "def f():\n    from . import a\n",
+           "meshslide.c": "import numpy\n"}
+    mods = [(m, pathlib.Path(m.replace(".", "/") + ".py"), ast.parse(code)) for m, code in src.items()]
+    assert import_circles(mods) == [["meshslide.a", "meshslide.b"]]

@@ -9,7 +9,7 @@ import meshes as Z
 import reference as R
 import meshslide as ms
 from meshslide.core.closest import closest_on_face as _closest_on_face
-from meshslide.core.strokes import home_locations
+from meshslide.core.reproject import home_locations
 from meshslide.errors import SlideError
 
 

@@ -126,8 +126,9 @@ def _steps():
     The weights are the steps' shares of a cold warm-up (``WarmUp.step_seconds`` in
     ``benchmarks/results/coldstart.md``), so that the progress moves at an even pace.
     """
-    from . import DeformationSpace, Handle, slide
-    from .core.strokes import Strokes
+    from .core.result import Handle
+    from .core.space import DeformationSpace
+    from .core.strokes import Strokes, slide
     from .viewer.session import BrushSession
 
     def mesh_facts(m, h):

@@ -40,16 +40,14 @@ from typing import Sequence
 import numpy as np
 
 from ..mesh import Mesh
-from ..mesh.evaluate import corner_weights, face_weights
-from .._jit import kernel, threads_for
-from .charts import CHARTS
+from ..mesh.evaluate import corner_weights
 from .falloff import falloff_slope
-from .space import MAX_WALK_FACES, STATUS_OK, DeformationSpace, Handle, SlideResult
-from .strokes import AUTO_STEP_EDGES, state_after, take_back, home_locations
-from .trace import trace_steps
+from .flow_step import flow_step, home_of
+from .guard import guarded_step
+from .limits import AUTO_STEP_EDGES
+from .result import Handle, SlideResult
 
-__all__ = ["flow", "weights_field", "flow_steps", "turned_corners", "face_corners", "home_state", "STEP_SLOPE",
-           "MAX_FLOW_STEPS", "CATCH_UP"]
+__all__ = ["flow", "weights_field", "flow_steps", "STEP_SLOPE", "MAX_FLOW_STEPS", "CATCH_UP"]
 
 # A sub-step moves the handle by at most STEP_SLOPE / slope: half of what would make the
 # step's own map fold on a plane (slope · |step| < 1), so every step is well inside the
@@ -57,85 +55,14 @@ __all__ = ["flow", "weights_field", "flow_steps", "turned_corners", "face_corner
 STEP_SLOPE = 0.5
 # Beyond a travel of TRAVEL_SLOPE / slope (2 r for the cubic) the steps get shorter as the
 # travel grows: the flow is a snowplow, the points ahead of the handle approach it (as
-# r² / 3s on a plane), and steps of r / 3 that follow it to 3 r leave a face of a plane
-# grid at zero area by 4 r (with steps shorter in proportion to the travel: 1.3 % of its
-# area at 5 r, where 120 steps give 1.5 %).
+# r² / 3s on a plane), and steps of a constant length leave the faces ahead of it at
+# zero area where shorter ones keep them open (docs/algorithm.md, measurements behind the kernels).
 TRAVEL_SLOPE = 3.0
 # A slide of up to 96 sub-steps: a constant falloff (a rigid slide of the ball) has no
 # finite slope, and the guard, not the step count, keeps its rim from folding.
 MAX_FLOW_STEPS = 96
-# A step's landing points are taken back to the input surface searched one ring of faces
-# round where their landing face's corners lie: a step moves a vertex by a fraction of
-# its region, and two rings (what a whole stroke needs) would be a third of a step's cost.
-TAKE_BACK_RINGS = 1
 # The steps a flow may add to catch its handles up, in multiples of its step count.
 CATCH_UP = 3
-
-
-@kernel
-def _fan_faces(vertex_offsets, vertex_corners, corner_face, verts, n_faces):
-    """The faces round ``verts``, sorted, each once."""
-    mark = np.zeros(n_faces, np.bool_)
-    m = 0
-    for v in verts:
-        for k in range(vertex_offsets[v], vertex_offsets[v + 1]):
-            f = corner_face[vertex_corners[k]]
-            if not mark[f]:
-                mark[f] = True
-                m += 1
-    out = np.empty(m, np.int64)
-    j = 0
-    for f in range(n_faces):
-        if mark[f]:
-            out[j] = f
-            j += 1
-    return out
-
-
-@kernel
-def _orientations(P, N, face_offsets, face_vertices, next_corner, prev_corner, vface, vcoords, faces, max_face):
-    """Each face's vector area (Newell) against the sum of the surface's normals where its
-    corners lie (``N`` interpolated at ``(vface, vcoords)``), (F,), and each of its corner
-    triangles against that sum, (C,) in the faces' corner order."""
-    F = faces.size
-    C = 0
-    for j in range(F):
-        C += face_offsets[faces[j] + 1] - face_offsets[faces[j]]
-    corner = np.empty(C)
-    area = np.empty(F)
-    w = np.empty(max_face)
-    o = 0
-    for j in range(F):
-        f = faces[j]
-        s = face_offsets[f]
-        n = face_offsets[f + 1] - s
-        nx = ny = nz = 0.0
-        ax = ay = az = 0.0
-        for c in range(s, s + n):
-            v = face_vertices[c]
-            g = vface[v]
-            gs = face_offsets[g]
-            gn = face_offsets[g + 1] - gs
-            face_weights(gn, vcoords[v, 0], vcoords[v, 1], w)
-            for k in range(gn):
-                u = face_vertices[gs + k]
-                nx += w[k] * N[u, 0]
-                ny += w[k] * N[u, 1]
-                nz += w[k] * N[u, 2]
-            b = face_vertices[next_corner[c]]
-            ax += 0.5 * (P[v, 1] * P[b, 2] - P[v, 2] * P[b, 1])
-            ay += 0.5 * (P[v, 2] * P[b, 0] - P[v, 0] * P[b, 2])
-            az += 0.5 * (P[v, 0] * P[b, 1] - P[v, 1] * P[b, 0])
-        area[j] = ax * nx + ay * ny + az * nz
-        for c in range(s, s + n):
-            v = face_vertices[c]
-            b = face_vertices[next_corner[c]]
-            a = face_vertices[prev_corner[c]]
-            ex, ey, ez = P[b, 0] - P[v, 0], P[b, 1] - P[v, 1], P[b, 2] - P[v, 2]
-            fx, fy, fz = P[a, 0] - P[v, 0], P[a, 1] - P[v, 1], P[a, 2] - P[v, 2]
-            corner[o] = (ey * fz - ez * fy) * nx + (ez * fx - ex * fz) * ny + (ex * fy - ey * fx) * nz
-            o += 1
-    return corner, area
 
 
 def weights_field(reference: Mesh, weights: np.ndarray, face: np.ndarray, coords: np.ndarray) -> np.ndarray:
@@ -167,7 +94,7 @@ def _slope(reference: Mesh, h: Handle) -> float:
     return float(np.max(dw[live] / np.maximum(length, 1e-300)))
 
 
-def flow_steps(space: DeformationSpace, d: np.ndarray, handles: Sequence[Handle], minimum: int = 1) -> int:
+def flow_steps(space, d: np.ndarray, handles: Sequence[Handle], minimum: int = 1) -> int:
     """The number of sub-steps for the flow of ``space`` by ``d`` ((H, 3)): each one-to-one
     with room to spare (``|step| · slope <= STEP_SLOPE``, shorter in proportion to the travel
     beyond ``TRAVEL_SLOPE / slope``) and at most ``AUTO_STEP_EDGES`` of the region's edges
@@ -187,43 +114,8 @@ def flow_steps(space: DeformationSpace, d: np.ndarray, handles: Sequence[Handle]
     return int(min(max(minimum, math.ceil(need - 1e-9)), max(MAX_FLOW_STEPS, minimum)))
 
 
-def face_corners(reference: Mesh, faces: np.ndarray):
-    """The corners of ``faces`` in order, (c,), and the index into ``faces`` of each."""
-    t = reference.topology
-    lo = t.face_offsets[faces]
-    sizes = t.face_offsets[faces + 1] - lo
-    owner = np.repeat(np.arange(faces.size), sizes)
-    corners = np.repeat(lo, sizes) + (np.arange(int(sizes.sum())) - np.repeat(np.cumsum(sizes) - sizes, sizes))
-    return corners, owner
-
-
-def turned_corners(reference: Mesh, P: np.ndarray, face: np.ndarray, coords: np.ndarray, faces: np.ndarray):
-    """The orientation of every corner triangle and of each of ``faces`` at positions ``P``.
-
-    Returns ``(corner, face)``: (c,) the corners' ``(next - v) × (prev - v)`` against their
-    face's normal, in the faces' corner order (:func:`face_corners`), and (F,) each face's
-    vector area against that normal (``<= 0`` is a fold, as ``SlideResult.quality`` tests).
-    The face's normal is the sum of the surface's normals where its corners lie: the
-    reference's vertex normals interpolated at each vertex's ``(face, coords)``, continuous
-    as a vertex crosses from face to face (a vertex at home has its own normal).  Each
-    corner is taken against its face's normal, not its own: where the surface turns
-    sharply within a face (Spot's horns: 77° between the corners' normals), a corner's
-    own normal lies nearly in its corner triangle's plane, and a sound step of a vertex
-    to the next face would read as a turn.
-    """
-    t = reference.topology
-    return _orientations(P, reference.vertex_normals, t.face_offsets, t.face_vertices, t.next_corner, t.prev_corner,
-                         face, coords, np.ascontiguousarray(faces, dtype=np.int64), int(t.max_face_size))
-
-
-def touched_faces(reference: Mesh, vertices: np.ndarray) -> np.ndarray:
-    t = reference.topology
-    return _fan_faces(t.vertex_offsets, t.vertex_corners, t.corner_face, np.ascontiguousarray(vertices, np.int64),
-                      t.face_offsets.size - 1)
-
-
 def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, steps: int | None = None,
-         first: DeformationSpace | None = None, guard: bool = True):
+         first=None, guard: bool = True, build=None):
     """The fold-free slide of ``handles`` by ``d`` ((H, 3)) from ``state``, on ``reference``.
 
     Parameters
@@ -244,6 +136,10 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
         The space of the first step, already built on ``P`` (a brush's mouse-down).
     guard : bool
         Hold back the vertices whose step would turn a face over (default).
+    build : callable, optional
+        ``build(mesh, handles, **options)``, the space of each step
+        (``DeformationSpace.from_handles``); ``type(first).from_handles`` by default.
+        The flow is given it, so that the space can offer the flow as its fold-free mode.
 
     Returns
     -------
@@ -253,13 +149,12 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
         guard held back at some step.
     state : the new ``(P, face, face_coords)``.
     """
-    from .guard import guarded_step  # the guard uses this module's kernels
-
+    if build is None:
+        build = type(first).from_handles
     handles = list(handles)
     P0 = state[0]
     mesh = reference.with_positions(P0) if first is None else first.mesh
-    space = first if first is not None else DeformationSpace.from_handles(mesh, _step_handles(reference, state, handles),
-                                                                         **options)
+    space = first if first is not None else build(mesh, _step_handles(reference, state, handles), **options)
     hv = np.asarray(space.handles, dtype=np.int64)
     n_prev = space.normals[hv].copy()
     step = np.asarray(d, dtype=np.float64) - np.einsum("hj,hj->h", d, n_prev)[:, None] * n_prev
@@ -281,8 +176,7 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
         # steps (up to CATCH_UP times as many again) until every handle has travelled the
         # whole way.
         if j:
-            space = DeformationSpace.from_handles(reference.with_positions(state[0]),
-                                                  _step_handles(reference, state, handles), **options)
+            space = build(reference.with_positions(state[0]), _step_handles(reference, state, handles), **options)
             n_now = space.normals[hv]
             step = np.stack([_min_rotate(step[i], n_prev[i], n_now[i]) for i in range(hv.size)])
             n_prev = n_now.copy()
@@ -320,53 +214,6 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
     return out, state
 
 
-def flow_step(reference, state, space, targets, dp, t, prev=None, redo=None):
-    """One sub-step of the vertices of ``space`` by ``t`` (A,) of their displacements, on
-    the reference: each traced from where it lies (:mod:`~meshslide.core.trace`, about a
-    microsecond a vertex), the boundary's vertices and any whose trace did not finish by
-    the space's own slide taken back onto the reference (which moves them along their
-    boundary, or stops or slides them as ``boundary=`` says).  Returns the step's result
-    relative to the reference and the new state; a vertex with ``t == 0`` keeps its place
-    exactly.  Given ``prev`` (a result of this step) and ``redo`` (local ids whose ``t``
-    changed since), only those vertices are traced again: the guard's rounds change a few."""
-    act = space.active
-    P, home_f, home_c = state
-    tp = reference.topology
-    step = dp * t[:, None]
-    idx = np.arange(act.size) if prev is None else np.asarray(redo, dtype=np.int64)
-    ids = act[idx]
-    with threads_for(idx.size, 1e-6, 1):
-        f_i, c_i, s_i, w_i = trace_steps(
-            reference.vertices, reference.vertex_normals, tp.arrays, tp.max_face_size,
-            np.ascontiguousarray(home_f[ids]), np.ascontiguousarray(home_c[ids]),
-            np.ascontiguousarray(space.normals[ids]), np.ascontiguousarray(step[idx]), 1, CHARTS[space.chart],
-            MAX_WALK_FACES)
-    edge = tp.boundary_vertex[ids] | (s_i != STATUS_OK)
-    if edge.any():
-        whole = space._locate(np.ascontiguousarray(targets * t[:, None]), step)
-        # Only those vertices are taken back (the search a vertex is most of a step's cost).
-        e = idx[edge]
-        sub = SlideResult(whole.moved[e], act[e], whole.face[e], whole.face_coords[e], whole.falloff[e],
-                          whole.displacement[e], whole.status[e], whole.walked[e], whole.mesh)
-        back, _ = take_back(reference, state, sub, TAKE_BACK_RINGS)
-        f_i[edge] = back.face
-        c_i[edge] = back.face_coords
-        s_i[edge] = back.status
-    still = t[idx] == 0.0
-    f_i[still] = home_f[ids[still]]
-    c_i[still] = home_c[ids[still]]
-    m_i = reference.evaluate(f_i, c_i)
-    m_i[still] = P[ids[still]]
-    if prev is None:
-        face, coords, status, crossed, moved = f_i, c_i, s_i, w_i, m_i
-    else:
-        face, coords = prev[0].face.copy(), prev[0].face_coords.copy()
-        status, crossed, moved = prev[0].status.copy(), prev[0].walked.copy(), prev[0].moved.copy()
-        face[idx], coords[idx], status[idx], crossed[idx], moved[idx] = f_i, c_i, s_i, w_i, m_i
-    res = SlideResult(moved, act, face, coords, space.falloff, step, status, crossed, reference, base=P)
-    return res, state_after(state, act, moved, face, coords)
-
-
 def _step_handles(reference: Mesh, state, handles: Sequence[Handle]):
     """The handles of one step: painted weights read where the vertices now lie."""
     out = []
@@ -387,13 +234,3 @@ def _min_rotate(a, n1, n2):
     return a + np.cross(v, a) + np.cross(v, np.cross(v, a)) / (1.0 + c)
 
 
-def home_of(reference: Mesh, state):
-    """Where each vertex's own corner is on the reference (the input's normals at rest): the
-    state's places when its vertices are at home, as for a slide of the input."""
-    return (state[1], state[2]) if state[0] is reference.vertices else home_locations(reference)
-
-
-def home_state(mesh: Mesh):
-    """The state of a mesh whose vertices are where they are: positions and home places."""
-    face, coords = home_locations(mesh)
-    return mesh.vertices, face, coords

@@ -21,16 +21,16 @@ and only the shortest may hold a handle back.  The vertices the guard touched ar
 reported (``SlideResult.held``).
 
 This module holds no kernel (its array work is numpy's and the kernels' of
-:mod:`~meshslide.core.flow`), so its rules can change without recompiling any.
+:mod:`~meshslide.core.flow_step`), so its rules can change without recompiling any.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .flow import face_corners, flow_step, home_of, touched_faces, turned_corners
-from .space import SlideResult
-from .strokes import reproject, state_after
+from .flow_step import face_corners, flow_step, home_of, touched_faces, turned_corners
+from .reproject import reproject, state_after
+from .result import SlideResult
 
 __all__ = ["FaceTest", "guard", "guarded_step", "radial", "KEEP_CORNER_AREA", "GUARD_SMOOTHINGS", "GUARD_PATCHES",
            "GUARD_HALVINGS", "GUARD_ROUNDS", "STEP_HALVINGS"]
@@ -38,9 +38,8 @@ __all__ = ["FaceTest", "guard", "guarded_step", "radial", "KEEP_CORNER_AREA", "G
 # A corner triangle counts as reflex below this fraction of its area on the input mesh: a
 # corner at zero area would turn over at the next step.
 KEEP_CORNER_AREA = 0.001
-# The rounds of smoothing the steps of the faces that would turn over: on the koala at
-# |d| = r, 4 rounds put the handle where 16 do (2.50 / 1.96 % of |d| from the paper's
-# slide in 16 parts), and a brush drag on the ICT head costs 0.6 of the engine time.
+# The rounds of smoothing the steps of the faces that would turn over: 4 put the handle
+# about where 16 do, at a fraction of the cost (docs/algorithm.md, measurements behind the kernels).
 GUARD_SMOOTHINGS = 4
 # The rounds of moving the faces that would turn over as patches.
 GUARD_PATCHES = 8

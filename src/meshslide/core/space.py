@@ -17,9 +17,8 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass
 from functools import cached_property
-from typing import NamedTuple, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -34,20 +33,15 @@ from .falloff import Falloff
 from .checks import check_handle, handle_basis
 from .region import REGIONS, support_region
 from .transports import DEFAULT_TRANSPORT, TRANSPORTS, carry_region_basis
+from .flow import flow
+from .flow_step import home_state
+from .guard import radial
+from .limits import MAX_SLIDE_EDGES, MAX_STEPS, MAX_WALK_FACES
+from .result import Handle, SlideResult
 
 __all__ = ["DeformationSpace", "Handle", "SlideResult", "STATUS_OK", "STATUS_BOUNDARY", "STATUS_STALLED",
            "BOUNDARY_MODES", "MAX_SLIDE_EDGES", "MAX_STEPS"]
 
-# Faces a single located point may cross beyond its 1-ring before it stops.
-MAX_WALK_FACES = 4096
-# The farthest a slide may carry a vertex, in edge lengths of its region (the mean
-# radius of the active vertices' 1-ring charts), and the most parts a slide may be made
-# in.  A located point walks at most MAX_WALK_FACES faces, and a slide in parts takes
-# one for every four edge lengths (strokes.AUTO_STEP_EDGES), so together they bound a
-# slide's work by its region: at most MAX_STEPS traced parts of each active vertex.
-# A longer move is refused with these limits named, never run without end.
-MAX_SLIDE_EDGES = 4096.0
-MAX_STEPS = 1024
 BOUNDARY_MODES = ("stop", "slide")
 # Vertices beyond its 1-ring that a chart keeps from one drag to the next (a drag of a
 # few edge lengths grows a chart by a handful; 16 keep 400 bytes a vertex).
@@ -55,195 +49,18 @@ GROWN_KEPT = 16
 # The charts' layouts (which vertices each 1-ring chart holds, where) depend on the
 # connectivity and the region only: the last few are kept per topology, so that a frame
 # of the deformer, or a stroke over the same region, builds only the charts'
-# coordinates (a 512-vertex region of the ICT head: 0.15 ms of 0.53).
+# coordinates, the smaller part of the work.
 _ring_layout = PerRegion(lambda t, active: ring_layout(t.arrays, active))
 
-
-class Handle(NamedTuple):
-    """One handle of a multi-handle slide: its vertex, region and falloff (or weights)."""
-
-    vertex: int
-    radius: float | None = None
-    falloff: Falloff = "cubic"
-    weights: np.ndarray | None = None
-
-
-@dataclass(frozen=True, eq=False)
-class SlideResult:
-    """The outcome of a slide.
-
-    Attributes
-    ----------
-    positions : (V, 3) float64, read-only
-        Every vertex; inactive ones bit-identical to the input.  Assembled on first use
-        (a drag on a large mesh need not copy the whole mesh); ``moved`` holds the active
-        rows alone.
-    moved : (A, 3) float64
-        The new positions of the active vertices, ``positions[active]``.
-    active : (A,) int64
-        The active vertex ids (sorted).
-    face : (A,) int64
-    face_coords : (A, 2) float64
-        The sliding map: where on the input mesh each active vertex now lies
-        (``mesh.evaluate(face, face_coords) == positions[active]``).
-    falloff : (A,) float64
-        The falloff (or weight) of each active vertex; with several handles, the sum of
-        theirs.
-    displacement : (A, 3) float64
-        Each active vertex's own displacement ``d_p`` (equation 7) in 3D, tangent at the vertex.
-    status : (A,) int8
-        ``STATUS_OK`` (0): landed where its displacement reached; ``STATUS_BOUNDARY`` (1):
-        stopped on, or slid along, an open boundary (a boundary vertex always moves along
-        its boundary); ``STATUS_STALLED`` (2): stopped short after the face budget or
-        where the surface folds within the vertex's chart.
-    walked : (A,) int32
-        Faces crossed beyond the vertex's 1-ring to reach the landing face.
-    mesh : Mesh
-        The input mesh (the surface the sliding map refers to).
-    base : (V, 3) float64, optional
-        Where the vertices stood before the slide, when that is not ``mesh.vertices``
-        (a stroke of :class:`~meshslide.core.strokes.Strokes`: the surface is the
-        reference, the vertices were where the earlier strokes left them).
-    held : (k,) int64, optional
-        A fold-free slide's vertices that its guard held back (a step of theirs would
-        have turned a face over, :mod:`~meshslide.core.flow`); ``None`` for the paper's slide.
-    """
-
-    moved: np.ndarray
-    active: np.ndarray
-    face: np.ndarray
-    face_coords: np.ndarray
-    falloff: np.ndarray
-    displacement: np.ndarray
-    status: np.ndarray
-    walked: np.ndarray
-    mesh: Mesh
-    base: np.ndarray | None = None
-    held: np.ndarray | None = None
-
-    @cached_property
-    def positions(self) -> np.ndarray:
-        P = (self.mesh.vertices if self.base is None else self.base).copy()
-        P[self.active] = self.moved
-        P.setflags(write=False)
-        return P
-
-    def quality(self) -> dict:
-        """How well the slide kept the shape: a report.
-
-        Returns
-        -------
-        dict
-            ``surface_distance``: the largest distance of a moved vertex from the face of
-            the input mesh it is mapped to (rounding only: every moved vertex is
-            evaluated on an input face); ``flipped_faces``: (k,) ids of faces whose
-            orientation turned over (a fold: the slid face's vector area points against
-            the sum of the surface's normals where its corners now lie, the vertex
-            normals interpolated there); ``stalled`` / ``on_boundary``: counts of
-            those statuses; ``held_back``: (h,) ids of the vertices a fold-free slide's
-            guard held back (empty for the paper's slide).
-        """
-        m = self.mesh
-        on_face = m.evaluate(self.face, self.face_coords)
-        dist = np.linalg.norm(on_face - self.moved, axis=1).max(initial=0.0)
-        touched = np.zeros(m.n_vertices, bool)
-        touched[self.active] = True
-        t = m.topology
-        faces = np.unique(t.corner_face[touched[t.face_vertices]])
-        after = m.with_positions(self.positions).face_vector_areas[faces]
-        # The surface's normal where each corner now lies: the vertex normals interpolated
-        # at its landing point (continuous as a point crosses from face to face; a landing
-        # face's own normal is ill-defined for a point on an edge, and on the koala's rough
-        # triangles it differs from its neighbours' by tens of degrees), or its own.
-        from ..mesh.evaluate import corner_weights
-
-        landing = m.vertex_normals.copy()
-        w, ids = corner_weights(t.face_offsets, self.face, self.face_coords, int(t.max_face_size))
-        landing[self.active] = np.einsum("nj,njk->nk", w, m.vertex_normals[t.face_vertices[np.maximum(ids, 0)]])
-        corner_n = landing[t.face_vertices]
-        sums = np.add.reduceat(corner_n, t.face_offsets[:-1], axis=0)[faces] if faces.size else np.zeros((0, 3))
-        flipped = faces[np.einsum("ij,ij->i", after, sums) <= 0.0]
-        return {
-            "surface_distance": float(dist),
-            "flipped_faces": flipped,
-            "stalled": int(np.sum(self.status == STATUS_STALLED)),
-            "on_boundary": int(np.sum(self.status == STATUS_BOUNDARY)),
-            "held_back": np.zeros(0, np.int64) if self.held is None else self.held,
-        }
-
-    def carry(self, values, *, tol: float = 0.0):
-        """Attribute data re-sampled where each active vertex landed (texture that stays on the surface).
-
-        Parameters
-        ----------
-        values : (V, k) per-vertex or (C, k) per-corner array (for example UVs)
-            Per-vertex data: an active vertex takes the value interpolated at its landing
-            point.  Per-corner data (UVs with seams): each corner of an active vertex takes
-            the landing face's interpolated value when that face lies in the corner's own
-            island (:meth:`Mesh.corner_islands`); a corner whose vertex crossed a seam
-            keeps its value, and the number of such corners is returned too.
-
-        Returns
-        -------
-        new_values : array of the same shape
-        kept : int
-            Corners left unchanged because their vertex crossed into another island
-            (0 for per-vertex data).
-        """
-        from ..mesh.evaluate import corner_weights
-
-        m = self.mesh
-        t = m.topology
-        X = np.asarray(values, dtype=np.float64)
-        flat = X.reshape(X.shape[0], -1)
-        w, ids = corner_weights(t.face_offsets, self.face, self.face_coords, int(t.face_sizes.max()))
-        safe = np.where(ids >= 0, ids, 0)
-        if X.shape[0] == m.n_vertices and X.shape[0] != m.n_corners:
-            src = flat[t.face_vertices[safe]]
-            new = flat.copy()
-            new[self.active] = np.einsum("nj,njk->nk", w, src)
-            return new.reshape(X.shape), 0
-        if X.shape[0] != m.n_corners:
-            raise SlideError(f"values must have one row per vertex ({m.n_vertices}) or per corner ({m.n_corners}); got {X.shape}")
-        landed = np.einsum("nj,njk->nk", w, flat[safe])
-        islands = m.corner_islands(flat, tol)
-        local = np.full(m.n_vertices, -1)
-        local[self.active] = np.arange(self.active.size)
-        corners = np.flatnonzero(local[t.face_vertices] >= 0)
-        i = local[t.face_vertices[corners]]
-        ok = islands[t.corner_face[corners]] == islands[self.face[i]]
-        new = flat.copy()
-        new[corners[ok]] = landed[i[ok]]
-        return new.reshape(X.shape), int(np.sum(~ok))
-
-    def apply_to(self, posed) -> np.ndarray:
-        """The sliding map evaluated on another pose of the same mesh: (V, 3) positions.
-
-        ``posed`` is a :class:`Mesh` (or (V, 3) positions) with the input's topology; the
-        active vertices go to their faces and face coordinates on it, the others keep
-        the posed positions.  This is how a slide computed on a rest pose follows an
-        animation.
-        """
-        P = posed.vertices if isinstance(posed, Mesh) else np.asarray(posed, dtype=np.float64)
-        if P.shape != self.mesh.vertices.shape:
-            raise SlideError(f"the posed mesh has positions of shape {P.shape}; the slide's mesh has {self.mesh.vertices.shape}")
-        target = posed if isinstance(posed, Mesh) and posed.topology is self.mesh.topology else self.mesh.with_positions(P)
-        out = target.vertices.copy()
-        out[self.active] = target.evaluate(self.face, self.face_coords)
-        return out
 
 
 def _normals_near(mesh: Mesh, handles, active, owner=None):
     """The vertex and face normals a space reads: the mesh's own when it has computed them
     for the whole surface already, else only those round the region (the rest are
     computed on the spot by the kernels that walk there, to the same bits), so that
-    building a space costs what its region costs, not what the mesh does.
-
-    Filling a wider ball instead (twice the region's reach, as far as a normal curve from
-    the handle may run before it gives up) spares the on-the-spot normals of the curves
-    that do not arrive, but was measured no faster where a third of them run into the
-    eye (the ICT brow, 6 ms a stroke either way) and slower where they all arrive (500
-    vertices on a 221k-vertex sphere: 3.3 ms became 6.3 ms).
+    building a space costs what its region costs, not what the mesh does.  A wider
+    ball gains nothing where curves fail and costs where they arrive
+    (docs/algorithm.md, measurements behind the kernels).
     """
     if "vertex_normals" in mesh.__dict__:  # a cached_property already evaluated
         return mesh.vertex_normals, mesh.face_normals
@@ -261,7 +78,7 @@ def check_displacements(displacement, n_handles: int) -> np.ndarray:
     if d.shape != (n_handles, 3):
         want = "a 3-vector, shape (3,)" if n_handles == 1 else f"one 3-vector per handle, shape ({n_handles}, 3)"
         raise SlideError(f"displacement must be {want}; got shape {d.shape}")
-    # On the Python floats: np.isfinite and np.all were a twentieth of a small drag.
+    # On the Python floats: numpy's checks cost more than the few numbers they test.
     if not all(math.isfinite(x) for row in d.tolist() for x in row):
         raise SlideError(f"displacement must be finite; got {d.tolist()}")
     return d
@@ -389,8 +206,8 @@ class DeformationSpace:
         # space for every step of its flow from them.
         self._handle_specs = tuple(Handle(r[0], h.radius, h.falloff, h.weights) for r, h in zip(regions, handles))
         self._options = dict(chart=chart, transport=transport, region=region, boundary=boundary)
-        # A region's ids come sorted and distinct; several are merged (np.unique was
-        # 40 us of a 512-vertex stroke for nothing when there is one).
+        # A region's ids come sorted and distinct; several are merged (np.unique would
+        # sort one region's ids again for nothing).
         self.active = (regions[0][1].astype(np.int64, copy=False) if len(regions) == 1
                        else np.unique(np.concatenate([r[1] for r in regions])).astype(np.int64))
         with threads_for(self.active.size):
@@ -421,8 +238,8 @@ class DeformationSpace:
             self.region_bases[k] = (a1, a2)
             carried.append((act, f) + carry_region_basis(mesh, N, v, a1, a2, act, transport))
         if H == 1:
-            # One region is the active set itself: its arrays are taken as they are (the
-            # zeroed (1, A, ...) arrays and scattered copies were 3 ms of a 77k-vertex stroke).
+            # One region is the active set itself: its arrays are taken as they are, with
+            # no zeroed (1, A, ...) arrays and scattered copies.
             _, f, frames, settled = carried[0]
             self.falloffs = np.ascontiguousarray(f, dtype=np.float64)[None]
             self.frame_sets = np.ascontiguousarray(frames, dtype=np.float64)[None]
@@ -442,7 +259,7 @@ class DeformationSpace:
         # What the charts grew beyond the 1-ring (normal curves walked by a drag), kept
         # for the next drag: up to GROWN_KEPT vertices a chart.  Only the first
         # ``count[i]`` entries of row i are ever read, so the rest is left unwritten
-        # (at 77k active vertices, filling it was 31 MB written a stroke).
+        # (filling it would write GROWN_KEPT rows a vertex every stroke).
         self._grown = grown_charts(A, GROWN_KEPT)
         self._grow_lock = threading.Lock()  # displace from several threads at once: one at a time
         for a in (self.active, self.falloffs, self.frame_sets, self.region_bases):
@@ -576,8 +393,6 @@ class DeformationSpace:
         d = check_displacements(displacement, len(self.handles))
         self.check_reach(self.reach(d))
         if fold_free:
-            from .flow import flow, home_state
-
             k = None if steps is None else check_steps(steps)
             return flow(self.mesh, home_state(self.mesh), self._handle_specs, d, self._options, k, first=self)[0]
         if steps not in (None, 1):
@@ -613,9 +428,6 @@ class DeformationSpace:
             Guard the steps so that no face turns over (default: the paper's map).
         """
         if fold_free:
-            from .flow import home_state
-            from .guard import radial
-
             return radial(self.mesh, home_state(self.mesh), self, amount)[0]
         return self._locate(*self._radial_targets(amount))
 
@@ -638,7 +450,8 @@ class DeformationSpace:
         distance along it (H, A), and the same direction in 3D (H, A, 3)."""
         m = self.mesh
         t = m.topology
-        # A normal curve a vertex and handle (about 2 us), one parallel loop a handle.
+        # A normal curve a vertex and handle, one parallel loop a handle (the cost an item
+        # threads_for weighs (docs/algorithm.md, measurements behind the kernels)).
         with threads_for(self.active.size * len(self.handles), 2e-6, len(self.handles)):
             out = [toward(m.vertices, self._N, t.arrays, self.active, self.basis, h, self._mode) for h in self.handles]
         return tuple(np.stack([o[k] for o in out]) for k in range(3))
@@ -646,7 +459,8 @@ class DeformationSpace:
     def _locate(self, targets, dp) -> SlideResult:
         m = self.mesh
         tp = m.topology
-        # A drag: the locate and the evaluation in one parallel loop, about 0.3 us a vertex.
+        # A drag: the locate and the evaluation in one parallel loop (the cost a vertex
+        # threads_for weighs (docs/algorithm.md, measurements behind the kernels)).
         with self._grow_lock, threads_for(self.active.size, 3e-7, 1) as n_threads:
             face, coords, status, walked, moved = self._locate_kernel(m, tp, targets, n_threads)
         return SlideResult(moved, self.active, face, coords, self.falloff, dp, status, walked, m)

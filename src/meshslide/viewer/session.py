@@ -335,7 +335,7 @@ class BrushSession:
         does).  Returns the press's whole slide so far, relative to the original, with
         its base the committed positions (what :meth:`release` commits, exactly)."""
         from ..core.flow import flow
-        from ..core.space import Handle
+        from ..core.result import Handle
 
         if not np.all(np.isfinite(d)):
             raise MeshslideError(f"a drag must be finite; got {d.tolist()}")
@@ -346,7 +346,7 @@ class BrushSession:
             specs = [Handle(handle, self.space_radius, self.falloff, None)]
             first = fl.pop("first", None)
             part, state = flow(reference, fl["state"], specs, step[None, :], {"region": self.region}, None,
-                               first=first)
+                               first=first, build=DeformationSpace.from_handles)
             fl["state"], fl["d"] = state, d.copy()
             np.maximum.at(fl["falloff"], part.active, part.falloff)
             fl["moved"][part.active] = True
