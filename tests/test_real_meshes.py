@@ -137,6 +137,7 @@ def test_the_fan_agrees_with_a_curve_a_vertex_and_walks_where_it_does_not_hold(m
     dozen vertices, the median under 1), and where it does
     not the vertex walks its own curve and gets that curve's frame bit for bit; with no
     tolerance at all every vertex walks, and the space is the normal-curve one."""
+    from meshslide.core import fan as F
     from meshslide.core import transport as T
 
     name, m = mesh
@@ -159,7 +160,7 @@ def test_the_fan_agrees_with_a_curve_a_vertex_and_walks_where_it_does_not_hold(m
         else:
             assert np.percentile(angle, 99) < 5.0, h
     assert walked_somewhere
-    monkeypatch.setattr(T, "FAN_TOLERANCE", -1.0)
+    monkeypatch.setattr(F, "FAN_TOLERANCE", -1.0)
     fan = ms.DeformationSpace(m, h, 8 * e, transport="fan")
     assert np.array_equal(fan.frame_sets, own.frame_sets)
 
@@ -192,6 +193,7 @@ def test_vertices_on_another_component_are_settled_without_a_walk():
     """The ball round the ICT brow takes in an eyeball and the inside of the head, which
     are other components: no normal curve from the handle reaches them (walked, every one
     fails), so they are not walked to, and the curve transports settle them alike."""
+    from meshslide.core import fan as F
     from meshslide.core import transport as T
 
     m = ms.load(DATA / "generic_neutral_mesh.obj")
@@ -204,7 +206,7 @@ def test_vertices_on_another_component_are_settled_without_a_walk():
     other = comp[own.active] != comp[h]
     assert other.sum() > 100
     _, arrived, _ = T.normal_curve_frames(m.vertices, own.normals, t.arrays, h, own.region_bases[0, 0], own.active[other],
-                                          T.MAX_CURVE_STEPS, T.TRANSPORT_STRETCH, 1)
+                                          T.MAX_CURVE_STEPS, F.TRANSPORT_STRETCH, 1)
     assert not arrived.any()
     assert own._settled[0, other].all() and fan._settled[0, other].all() and geo._settled[0, other].all()
     assert np.array_equal(fan.frame_sets[0, other], own.frame_sets[0, other])

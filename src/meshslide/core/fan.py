@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import kernel, prange, slice_bounds, worker_slices
+from .._jit import get_num_threads, kernel, prange, slice_bounds, worker_slices
 from ..mesh.normals import normals_cache, vnormal
 from .geometry import dot3, norm3, row, tadd, tcross, tlerp, tscale, tsub, tunit, turn
 from .normal_curve import cross_face, edge_normal
@@ -420,6 +420,49 @@ def fan_buffer(rows):
             with _FAN_POOL_LOCK:
                 if len(_FAN_POOL) < FAN_POOL_SIZE:
                     _FAN_POOL.append(buf)
+
+
+def fan_options(stretch=None, spacing=None, tolerance=None, min_cos=None, min_frame_cos=None):
+    """A fan transport's options, those left at None taken from this module's
+    ``TRANSPORT_STRETCH``, ``FAN_SPACING``, ``FAN_TOLERANCE``, ``FAN_NORMAL_COS`` and
+    ``FAN_FRAME_COS`` as they are at the call: ``(stretch, spacing, tolerance, min_cos,
+    min_frame_cos)``."""
+    return (TRANSPORT_STRETCH if stretch is None else stretch, FAN_SPACING if spacing is None else spacing,
+            FAN_TOLERANCE if tolerance is None else tolerance, FAN_NORMAL_COS if min_cos is None else min_cos,
+            FAN_FRAME_COS if min_frame_cos is None else min_frame_cos)
+
+
+@contextmanager
+def walked_fan(mesh, N, handle, a1, active, options, geodesic, widen=0):
+    """The fan that serves the active vertices, planned (:func:`plan_fan`) and walked
+    (:func:`walk_fan`; ``geodesic``: its curves geodesics, else normal sections), with
+    the checks a vertex's reading of it must pass: ``(plan, curves, checks)``, the curves'
+    crossings in a pooled buffer (:func:`fan_buffer`) while the context lasts.
+
+    ``options`` are :func:`fan_options`'s; ``widen`` > 0 lets each curve reach as far as
+    those up to ``widen`` curves either side of it (a vertex read off a curve that is
+    not its sector's)."""
+    stretch, spacing, tolerance, min_cos, min_frame_cos = options
+    t = mesh.topology
+    P = mesh.vertices
+    plan = FanPlan(*plan_fan(P, N, t.arrays, handle, a1, active, spacing))
+    reach, e = plan.reach, plan.e
+    K = reach.size
+    if widen > 0 and K > 2:
+        near = reach.copy()
+        for s in range(1, min(widen, (K - 1) // 2) + 1):
+            np.maximum(near, np.roll(reach, s), out=near)
+            np.maximum(near, np.roll(reach, -s), out=near)
+        reach = near
+    # A curve out of room stops there; the vertices beyond walk their own curves.
+    room = np.ceil(FAN_ROOM * reach / e).astype(np.int64) + 8 if e > 0.0 else np.full(K, 8, np.int64)
+    offsets = np.zeros(K + 1, np.int64)
+    np.cumsum(room, out=offsets[1:])
+    with fan_buffer(int(offsets[-1])) as samples:
+        start, count = walk_fan(P, N, t.arrays, handle, a1, plan.angles, reach, stretch, offsets, samples,
+                                get_num_threads(), geodesic)
+        yield plan, FanCurves(start, count, samples), FanChecks(stretch, tolerance * spacing * e, min_cos,
+                                                                min_frame_cos)
 
 
 @kernel(nrt=False)

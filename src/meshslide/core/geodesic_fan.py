@@ -44,10 +44,9 @@ import math
 
 import numpy as np
 
-from .._jit import get_num_threads, kernel, prange
+from .._jit import kernel, prange
 from .geometry import dot3, norm3, row, tlerp, tsub
-from .fan import (FAN_FRAME_COS, FAN_NORMAL_COS, FAN_ROOM, FAN_SPACING, FAN_TOLERANCE, FanChecks, FanCurves, FanPlan,
-                  TRANSPORT_STRETCH, fan_at, fan_buffer, handle_frame, plan_fan, unit_in_plane, walk_fan)
+from .fan import fan_at, fan_options, handle_frame, unit_in_plane, walked_fan
 from ..mesh.normals import vnormal
 from .transport import complete_frames
 
@@ -166,35 +165,16 @@ def geodesic_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, tol
     """The first frame vectors ``a1'`` carried along the fan of geodesics from the handle,
     (A, 3), and where they hold (A,) bool (elsewhere the caller walks or settles them).
 
-    Options left at None take ``TRANSPORT_STRETCH``, ``FAN_SPACING``, ``FAN_TOLERANCE``,
-    ``FAN_NORMAL_COS``, ``FAN_FRAME_COS`` (:mod:`.transport`) and ``GEODESIC_SEARCH``."""
-    stretch = TRANSPORT_STRETCH if stretch is None else stretch
-    spacing = FAN_SPACING if spacing is None else spacing
-    tolerance = FAN_TOLERANCE if tolerance is None else tolerance
-    min_cos = FAN_NORMAL_COS if min_cos is None else min_cos
-    min_frame_cos = FAN_FRAME_COS if min_frame_cos is None else min_frame_cos
+    Options left at None take :mod:`~meshslide.core.fan`'s
+    (:func:`~meshslide.core.fan.fan_options`) and ``GEODESIC_SEARCH``.  A vertex may lie
+    a few curves from the sector its chord names: the curves round a sector reach as far
+    as its neighbours' vertices, ``GEODESIC_REACH`` either side (a curve's cost is its
+    length)."""
+    options = fan_options(stretch, spacing, tolerance, min_cos, min_frame_cos)
     search = GEODESIC_SEARCH if search is None else search
-    t = mesh.topology
-    P = mesh.vertices
-    plan = FanPlan(*plan_fan(P, N, t.arrays, handle, a1, active, spacing))
-    reach, e = plan.reach, plan.e
-    # A vertex may lie a few curves from the sector its chord names: the curves round a
-    # sector reach as far as its neighbours' vertices (a curve's cost is its length).
-    K = reach.size
-    if K > 2:
-        near = reach.copy()
-        for s in range(1, min(GEODESIC_REACH, (K - 1) // 2) + 1):
-            np.maximum(near, np.roll(reach, s), out=near)
-            np.maximum(near, np.roll(reach, -s), out=near)
-        reach = near
-    room = np.ceil(FAN_ROOM * reach / e).astype(np.int64) + 8 if e > 0.0 else np.full(K, 8, np.int64)
-    offsets = np.zeros(K + 1, np.int64)
-    np.cumsum(room, out=offsets[1:])
-    with fan_buffer(int(offsets[-1])) as samples:
-        start, count = walk_fan(P, N, t.arrays, handle, a1, plan.angles, reach, stretch, offsets, samples,
-                                get_num_threads(), True)
-        return _geodesic_frames(P, N, t.arrays, handle, a1, active, plan, FanCurves(start, count, samples),
-                                FanChecks(stretch, tolerance * spacing * e, min_cos, min_frame_cos), search)
+    with walked_fan(mesh, N, handle, a1, active, options, True, GEODESIC_REACH) as (plan, curves, checks):
+        return _geodesic_frames(mesh.vertices, N, mesh.topology.arrays, handle, a1, active, plan, curves, checks,
+                                search)
 
 
 def geodesic_transport(mesh, N, handle, a1, a2, active, stretch):

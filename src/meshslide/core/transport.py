@@ -47,7 +47,7 @@ its representation ``{a1', a2'}`` in its own tangent plane, so that one displace
     ``"normal-curve"``.]
 ``"upwind"``
     A fast-marching front over the active vertices from the handle, each vertex given
-    the frame of the update that set its marched distance (see ``_upwind_frames``).
+    the frame of the update that set its marched distance (:func:`~meshslide.core.fast_marching.march`).
     Smooth by construction, but marched distances are first order, so it strays from
     parallel transport by up to a few tenths of a degree (``docs/algorithm.md``).
     [Parallel transport along the geodesics in the mean, at first order; not in the
@@ -57,16 +57,13 @@ its representation ``{a1', a2'}`` in its own tangent plane, so that one displace
 
 from __future__ import annotations
 
-import heapq
-
 import numpy as np
 
 from .._jit import get_num_threads, kernel, prange, slice_bounds, worker_slices
-from .geometry import cross3, dot3, min_rotate_t, norm3, row, tadd, tcross, tlerp, tscale, tsub, turn
-from .fan import (FAN_FRAME_COS, FAN_NORMAL_COS, FAN_ROOM, FAN_SPACING, FAN_TOLERANCE, FanChecks, FanCurves, FanPlan,
-                  TRANSPORT_STRETCH, fan_at, fan_buffer, plan_fan, unit_in_plane, walk_fan)
+from .geometry import cross3, dot3, norm3, row, tadd, tcross, tlerp, tscale, tsub, turn
+from .fan import fan_at, fan_options, unit_in_plane, walked_fan
 from .normal_curve import STATUS_OK, normal_curve
-from .fast_marching import characteristic
+from .fast_marching import march
 from ..mesh.normals import normals_cache, vnormal
 
 FAN_MIN_ACTIVE = 64  # below this many active vertices the fan walks no fan: a curve a vertex costs no more
@@ -183,26 +180,10 @@ def fan_frames(mesh, N, handle, a1, active, stretch=None, spacing=None, toleranc
                min_frame_cos=None):
     """The first frame vectors ``a1'`` of the fan transport, (A, 3), and where they hold (A,) bool.
 
-    Options left at None take the module's ``TRANSPORT_STRETCH``, ``FAN_SPACING``,
-    ``FAN_TOLERANCE``, ``FAN_NORMAL_COS`` and ``FAN_FRAME_COS`` as they are at the call."""
-    stretch = TRANSPORT_STRETCH if stretch is None else stretch
-    spacing = FAN_SPACING if spacing is None else spacing
-    tolerance = FAN_TOLERANCE if tolerance is None else tolerance
-    min_cos = FAN_NORMAL_COS if min_cos is None else min_cos
-    min_frame_cos = FAN_FRAME_COS if min_frame_cos is None else min_frame_cos
-    t = mesh.topology
-    P = mesh.vertices
-    plan = FanPlan(*plan_fan(P, N, t.arrays, handle, a1, active, spacing))
-    reach, e = plan.reach, plan.e
-    # A curve out of room stops there; the vertices beyond walk their own curves.
-    room = np.ceil(FAN_ROOM * reach / e).astype(np.int64) + 8 if e > 0.0 else np.full(reach.size, 8, np.int64)
-    offsets = np.zeros(reach.size + 1, np.int64)
-    np.cumsum(room, out=offsets[1:])
-    with fan_buffer(int(offsets[-1])) as samples:
-        start, count = walk_fan(P, N, t.arrays, handle, a1, plan.angles, reach, stretch, offsets, samples,
-                                get_num_threads(), False)
-        return _fan_frames(P, N, t.arrays, handle, a1, active, plan, FanCurves(start, count, samples),
-                           FanChecks(stretch, tolerance * spacing * e, min_cos, min_frame_cos))
+    Options left at None take :mod:`~meshslide.core.fan`'s (:func:`~meshslide.core.fan.fan_options`)."""
+    options = fan_options(stretch, spacing, tolerance, min_cos, min_frame_cos)
+    with walked_fan(mesh, N, handle, a1, active, options, False) as (plan, curves, checks):
+        return _fan_frames(mesh.vertices, N, mesh.topology.arrays, handle, a1, active, plan, curves, checks)
 
 
 @kernel(nrt=False)
@@ -343,99 +324,6 @@ def _paper_frames(P, N, topo, handle, a1, a2, active, local):
 
 
 @kernel
-def _upwind_frames(P, N, topo, handle, a1, active, local, seed, seed_frames, seed_dist):
-    """Fast marching over the active vertices from the handle, carrying the frame along the
-    characteristics (the discrete geodesics from the handle).
-
-    Each vertex is settled in order of its marched distance; its frame comes from the
-    update that gave it that distance: across a triangle (two settled corners) it is the
-    two frames met at the crossing point of the characteristic, weighted (1-λ, λ), then
-    carried to the vertex; along an edge it is the neighbour's frame carried across.
-    Carrying is the minimal rotation between the normals.  Vertices the front does not
-    reach inside the region are left unsettled (``ok`` False).
-    """
-    (face_offsets, face_vertices, corner_face, vertex_offsets, vertex_corners) = (
-        topo.face_offsets, topo.face_vertices, topo.corner_face, topo.vertex_offsets, topo.vertex_corners)
-    A = active.size
-    dist = np.full(A, np.inf)
-    frames = np.zeros((A, 3))
-    tentative = np.zeros((A, 3))
-    done = np.zeros(A, np.bool_)
-    ih = local[handle]
-    heap = [(0.0, ih)]
-    dist[ih] = 0.0
-    tentative[ih] = a1
-    # Seeds: vertices near the handle whose frames and distances the normal curve gives
-    # exactly; the front starts from them (a point source is where marching is worst).
-    for k in range(seed.size):
-        dist[seed[k]] = seed_dist[k]
-        tentative[seed[k]] = seed_frames[k]
-        heapq.heappush(heap, (seed_dist[k], seed[k]))
-    # Rows are read as tuples and frames carried as tuples (min_rotate_t): the same
-    # arithmetic on small arrays makes about ten of them a neighbour updated.
-    while len(heap) > 0:
-        dcur, i = heapq.heappop(heap)
-        if done[i] or dcur > dist[i]:
-            continue
-        done[i] = True
-        frames[i, 0], frames[i, 1], frames[i, 2] = tentative[i, 0], tentative[i, 1], tentative[i, 2]
-        v = active[i]
-        nv = row(N, v)
-        fi = row(frames, i)
-        # Update the unsettled neighbours of v: every corner round v gives the faces in
-        # which v's neighbours sit.
-        for k in range(vertex_offsets[v], vertex_offsets[v + 1]):
-            h = vertex_corners[k]
-            s = face_offsets[corner_face[h]]
-            n = face_offsets[corner_face[h] + 1] - s
-            for jj in range(1, n):
-                c = s + (h - s + jj) % n
-                p = face_vertices[c]
-                ip = local[p]
-                if ip < 0 or done[ip]:
-                    continue
-                npp = row(N, p)
-                best = dist[ip]
-                best_f = row(tentative, ip)
-                improved = False
-                # Along the edge (only for neighbours joined to v by an edge).
-                if jj == 1 or jj == n - 1:
-                    d = dist[i] + norm3(tsub(row(P, p), row(P, v)))
-                    if d < best:
-                        best = d
-                        best_f = min_rotate_t(fi, nv, npp)
-                        improved = True
-                # Across the fan triangles (p, v, u) of this face with u settled.
-                for step in (-1, 1):
-                    cu = s + (c - s + step) % n
-                    u = face_vertices[cu]
-                    iu = local[u]
-                    if u == v or iu < 0 or not done[iu]:
-                        continue
-                    d, lam = characteristic(P, p, v, u, dist[i], dist[iu])
-                    if d < best:
-                        nu = row(N, u)
-                        nc = tadd(tscale(1.0 - lam, nv), tscale(lam, nu))
-                        L = norm3(nc)
-                        if L == 0.0:
-                            continue
-                        nc = (nc[0] / L, nc[1] / L, nc[2] / L)
-                        fc = tadd(tscale(1.0 - lam, min_rotate_t(fi, nv, nc)),
-                                  tscale(lam, min_rotate_t(row(frames, iu), nu, nc)))
-                        best = d
-                        best_f = min_rotate_t(fc, nc, npp)
-                        improved = True
-                if improved:
-                    g = unit_in_plane(npp, best_f)
-                    if norm3(g) == 0.0:
-                        continue
-                    dist[ip] = best
-                    tentative[ip, 0], tentative[ip, 1], tentative[ip, 2] = g
-                    heapq.heappush(heap, (best, ip))
-    return frames, done, dist
-
-
-@kernel
 def with_a2(N, active, a1):
     """The carried bases (A, 2, 3): each ``a1'`` and ``a2' = n × a1'`` (one pass, where
     ``np.cross`` and ``np.stack`` make temporaries)."""
@@ -517,8 +405,12 @@ def upwind_transport(mesh, N, handle, a1, a2, active, stretch):
     near = np.flatnonzero(np.linalg.norm(P[active] - P[handle], axis=1) < UPWIND_SEED_EDGES * e)
     f0, ok0, L0 = normal_curve_frames(P, N, t.arrays, handle, a1, active[near], MAX_CURVE_STEPS, stretch,
                                       get_num_threads())
-    seed = near[ok0]
-    frames, ok, _ = _upwind_frames(P, N, t.arrays, handle, a1, active, local, seed, f0[ok0], L0[ok0])
+    # The front starts from the handle and from the vertices near it whose frames and
+    # distances the normal curve gives exactly (a point source is where marching is worst).
+    seeds = np.concatenate((np.full(1, handle, np.int64), active[near[ok0]]))
+    seed_dist = np.concatenate((np.zeros(1), L0[ok0]))
+    seed_frames = np.concatenate((np.asarray(a1, np.float64).reshape(1, 3), f0[ok0]))
+    _, _, ok, frames, _ = march(P, N, t.arrays, active, local, np.inf, seeds, seed_dist, seed_frames)
     settled = ~ok
     if settled.any():
         # Not reached over the region: the normal curve if it gets there, else the handle's frame.
