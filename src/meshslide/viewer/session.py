@@ -26,8 +26,9 @@ from pathlib import Path
 import numpy as np
 
 from ..core import FALLOFFS, DeformationSpace, SlideResult
+from ..core.checks import check_radius
 from ..core.region import REGIONS
-from ..errors import MeshslideError
+from ..errors import MeshslideError, SlideError
 from ..mesh import Mesh
 from .picking import Pick, fan_triangles, pick_handle
 
@@ -187,13 +188,12 @@ class BrushSession:
     # ------------------------------------------------------------------ settings
     @staticmethod
     def _check_radius(radius) -> float:
+        """The region's check (:func:`~meshslide.core.checks.check_radius`), its message
+        worded for the brush."""
         try:
-            r = float(radius)
-        except (TypeError, ValueError):
-            raise MeshslideError(f"brush radius must be a number; got {radius!r}") from None
-        if not np.isfinite(r) or r <= 0:
-            raise MeshslideError(f"brush radius must be a finite length > 0; got {radius!r}")
-        return r
+            return check_radius(radius)
+        except SlideError as e:
+            raise MeshslideError(f"brush {e}") from None
 
     @staticmethod
     def _check_falloff(falloff) -> str:
