@@ -39,8 +39,8 @@ def tarc_factor(n1, n2, m, d):
     """
     # Each estimate is taken as s = sin(φ/2) (the min over s is the min over φ, φ ≤ π),
     # so one asin does for the three: the angle between a and b as half the chord of
-    # their unit vectors, the chord's angle to each from d.  Written with atan2, two asin
-    # and a sin this was a third of a ring chart's cost.
+    # their unit vectors, the chord's angle to each from d: atan2, two asin and a sin
+    # would be a large part of a ring chart's cost (docs/algorithm.md, measurements behind the kernels).
     k1 = dot3(n1, m)
     k2 = dot3(n2, m)
     a = (n1[0] - k1 * m[0], n1[1] - k1 * m[1], n1[2] - k1 * m[2])

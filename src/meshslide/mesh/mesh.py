@@ -62,7 +62,7 @@ def _faces_to_csr(faces) -> tuple[np.ndarray, np.ndarray]:
 def _check_vertices(vertices, finite: bool = True) -> np.ndarray:
     # An array nobody can write any more (read-only, owning its data: a SlideResult's
     # positions, a frame read from a file and handed over) is shared instead of copied:
-    # on a 221k-vertex mesh the copy was a third of a 500-vertex stroke.
+    # on a large mesh the copy would cost more than a small stroke (docs/algorithm.md, measurements behind the kernels).
     if (isinstance(vertices, np.ndarray) and vertices.dtype == np.float64 and not vertices.flags.writeable
             and vertices.flags.owndata and vertices.flags.c_contiguous):
         V = vertices

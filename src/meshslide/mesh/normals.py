@@ -300,7 +300,7 @@ def vnormal_cached(P, N, topo, v, cache):
     (a :class:`NormalsCache`: ``ids`` (C,), -1 where empty, C a power of two; ``normals``
     (C, 3)) that one thread owns; C = 0 keeps none.  Normal curves that stray beyond the filled normals
     (into an eye socket) pass the same few vertices again and again, and computing their
-    normals each time was half their cost on the ICT brow."""
+    normals each time would be much of their cost (docs/algorithm.md, measurements behind the kernels)."""
     C = cache.ids.size
     if C == 0 or not (N[v, 0] == 0.0 and N[v, 1] == 0.0 and N[v, 2] == 0.0):
         return vnormal(P, N, topo, v)
