@@ -143,68 +143,37 @@ def _enter(front, q, n):
 
 
 @kernel(nrt=False)
-def _update(P, N, topo, front, local, v, i, c, iq, edge):
-    """The best update of the vertex at corner ``c`` (slot ``iq``, -1 if it has none) from
-    the settled vertex ``v`` (slot ``i``): along the edge (``edge``: ``v`` its neighbour
-    in the face), and across the fan triangles ``(q, v, u)`` of the face with ``u``
-    settled.  Returns ``(distance, frame, improved)``; a front that carries frames takes
-    a triangle's frame as the two frames met where the characteristic crosses ``vu``,
-    weighted ``(1-λ, λ)`` and carried to the vertex (the minimal rotation between the
-    normals), an edge's as the neighbour's carried across."""
-    face_offsets, face_vertices = topo.face_offsets, topo.face_vertices
-    s = face_offsets[topo.corner_face[c]]
-    m = face_offsets[topo.corner_face[c] + 1] - s
-    q = face_vertices[c]
-    carry = front.frames.shape[0] > 0
-    zero = (0.0, 0.0, 0.0)
-    best = front.dist[iq] if iq >= 0 else np.inf
-    best_f = row(front.tentative, iq) if carry and iq >= 0 else zero
-    nv = row(N, v) if carry else zero
-    nq = row(N, q) if carry else zero
-    fi = row(front.frames, i) if carry else zero
-    improved = False
-    if edge:
-        d = front.dist[i] + norm3(tsub(row(P, q), row(P, v)))
-        if d < best:
-            best = d
-            if carry:
-                best_f = min_rotate_t(fi, nv, nq)
-            improved = True
-    for step in (-1, 1):
-        u = face_vertices[s + (c - s + step) % m]
-        iu = _slot_of(local, front.keys, front.slots, u)
-        if u == v or iu < 0 or not front.done[iu]:
-            continue
-        d, lam = characteristic(P, q, v, u, front.dist[i], front.dist[iu])
-        if d < best:
-            if carry:
-                nu = row(N, u)
-                nc = tadd(tscale(1.0 - lam, nv), tscale(lam, nu))
-                L = norm3(nc)
-                if L == 0.0:
-                    continue
-                nc = (nc[0] / L, nc[1] / L, nc[2] / L)
-                fc = tadd(tscale(1.0 - lam, min_rotate_t(fi, nv, nc)),
-                          tscale(lam, min_rotate_t(row(front.frames, iu), nu, nc)))
-                best_f = min_rotate_t(fc, nc, nq)
-            best = d
-            improved = True
-    return best, best_f, improved
+def _across(N, frames, at, lam):
+    """The frame a triangle update carries to ``q`` from the settled ``v`` and ``u`` (slots
+    ``i``, ``iu``; ``at = (v, i, q, u, iu)``): their frames met where the characteristic
+    crosses ``vu`` (at ``λ``), each turned by the minimal rotation to the normal there,
+    weighted ``(1-λ, λ)`` and carried to ``q``.  Returns ``(frame, ok)``; not ok where the
+    normals there cancel."""
+    v, i, q, u, iu = at
+    nv = row(N, v)
+    nu = row(N, u)
+    nc = tadd(tscale(1.0 - lam, nv), tscale(lam, nu))
+    L = norm3(nc)
+    if L == 0.0:
+        return nc, False
+    nc = (nc[0] / L, nc[1] / L, nc[2] / L)
+    fc = tadd(tscale(1.0 - lam, min_rotate_t(row(frames, i), nv, nc)), tscale(lam, min_rotate_t(row(frames, iu), nu, nc)))
+    return min_rotate_t(fc, nc, row(N, q)), True
 
 
 @kernel
 def march(P, N, topo, members, local, radius, seeds, seed_dist, seed_frames):
     """Fast marching from the vertices ``seeds`` at distances ``seed_dist``: each vertex is
-    settled in order of its marched distance, the front stopping at ``radius``.
-
-    ``members`` (A,) and ``local`` ((V,) each vertex's index in ``members``, -1 elsewhere)
-    keep the front to those vertices, their slots; both empty, the front goes wherever
-    the surface does, its cost following the vertices it reaches, never the mesh.  Given
-    ``seed_frames`` ((S, 3), else (0, 3)) the front carries a frame along the
-    characteristics (the discrete geodesics from the seeds), projected into each
-    vertex's tangent plane (``N``); a vertex whose frame vanishes is not updated.
-    Returns ``(ids, dist, done, frames, order)`` by slot, ``order`` the slots in the
-    order the front settled them.
+    settled in order of its marched distance, its neighbours updated along the edges and
+    across the fan triangles ``(q, v, u)`` of each face with ``u`` settled; the front
+    stops at ``radius``.  ``members`` (A,) and ``local`` ((V,) each vertex's index in
+    ``members``, -1 elsewhere) keep the front to those vertices, their slots; both empty,
+    the front goes wherever the surface does, its cost following the vertices it
+    reaches, never the mesh.  Given ``seed_frames`` ((S, 3), else (0, 3)) the front
+    carries a frame along the characteristics (:func:`_across`; along an edge the
+    neighbour's frame carried across), projected into each vertex's tangent plane
+    (``N``); a vertex whose frame vanishes is not updated.  Returns ``(ids, dist, done,
+    frames, order)`` by slot, ``order`` the slots in the order the front settled them.
     """
     carry = seed_frames.shape[0] > 0
     front = _start(members, carry)
@@ -220,41 +189,72 @@ def march(P, N, topo, members, local, radius, seeds, seed_dist, seed_frames):
         if carry:
             front.tentative[i, 0], front.tentative[i, 1], front.tentative[i, 2] = row(seed_frames, k)
         heapq.heappush(heap, (seed_dist[k], i))
-    order = np.empty(front.ids.size, np.int64)
+    # The front's arrays as local names: numba counts the references of a tuple's members
+    # at every access.
+    ids, dist, done, frames, tentative, keys, slots = front
+    fv = topo.face_vertices
+    order = np.empty(ids.size, np.int64)
     n_done = 0
     while len(heap) > 0:
         d0, i = heapq.heappop(heap)
-        if front.done[i] or d0 > front.dist[i]:
+        if done[i] or d0 > dist[i]:
             continue
-        front.done[i] = True
+        done[i] = True
         if carry:
-            front.frames[i, 0], front.frames[i, 1], front.frames[i, 2] = row(front.tentative, i)
+            frames[i, 0], frames[i, 1], frames[i, 2] = row(tentative, i)
         if n_done == order.size:
             order = np.concatenate((order, np.empty(order.size, np.int64)))
         order[n_done] = i
         n_done += 1
-        v = front.ids[i]
+        v = ids[i]
         for k in range(topo.vertex_offsets[v], topo.vertex_offsets[v + 1]):
             h = topo.vertex_corners[k]
             s = topo.face_offsets[topo.corner_face[h]]
             m = topo.face_offsets[topo.corner_face[h] + 1] - s
             for jj in range(1, m):
                 c = s + (h - s + jj) % m
-                iq = _slot_of(local, front.keys, front.slots, topo.face_vertices[c])
-                if (iq < 0 and local.size > 0) or (iq >= 0 and front.done[iq]):
+                q = fv[c]
+                iq = _slot_of(local, keys, slots, q)
+                if (iq < 0 and local.size > 0) or (iq >= 0 and done[iq]):
                     continue
-                best, best_f, improved = _update(P, N, topo, front, local, v, i, c, iq, jj == 1 or jj == m - 1)
+                best = dist[iq] if iq >= 0 else np.inf
+                best_f = row(tentative, iq) if carry and iq >= 0 else (0.0, 0.0, 0.0)
+                improved = False
+                if jj == 1 or jj == m - 1:
+                    d = dist[i] + norm3(tsub(row(P, q), row(P, v)))
+                    if d < best:
+                        best = d
+                        if carry:
+                            best_f = min_rotate_t(row(frames, i), row(N, v), row(N, q))
+                        improved = True
+                for step in (-1, 1):
+                    u = fv[s + (c - s + step) % m]
+                    if u == v:
+                        continue
+                    iu = _slot_of(local, keys, slots, u)
+                    if iu < 0 or not done[iu]:
+                        continue
+                    d, lam = characteristic(P, q, v, u, dist[i], dist[iu])
+                    if d < best:
+                        if carry:
+                            g, fine = _across(N, frames, (v, i, q, u, iu), lam)
+                            if not fine:
+                                continue
+                            best_f = g
+                        best = d
+                        improved = True
                 if not improved or best >= radius:
                     continue
                 if carry:
-                    best_f = unit_in_plane(row(N, topo.face_vertices[c]), best_f)
+                    best_f = unit_in_plane(row(N, q), best_f)
                     if norm3(best_f) == 0.0:
                         continue
                 if iq < 0:
-                    iq, front = _enter(front, topo.face_vertices[c], n)
+                    iq, front = _enter(Front(ids, dist, done, frames, tentative, keys, slots), q, n)
+                    ids, dist, done, frames, tentative, keys, slots = front
                     n += 1
-                front.dist[iq] = best
+                dist[iq] = best
                 if carry:
-                    front.tentative[iq, 0], front.tentative[iq, 1], front.tentative[iq, 2] = best_f
+                    tentative[iq, 0], tentative[iq, 1], tentative[iq, 2] = best_f
                 heapq.heappush(heap, (best, iq))
-    return front.ids[:n], front.dist[:n], front.done[:n], front.frames[:n], order[:n_done]
+    return ids[:n], dist[:n], done[:n], frames[:n], order[:n_done]
