@@ -86,6 +86,28 @@ def unit_in_plane(n, a):
 
 
 @kernel(nrt=False)
+def frame_between(checks, c, n, Xp, at0, at1, a):
+    """A vertex's frame read off two curves of the fan at its distance ``c`` from the
+    handle: ``at0``, ``at1`` are each curve's ``(point, frame, length, normal cosine)``
+    there (:func:`fan_at`), ``a`` the vertex's place between them (0 on the first).
+    Returns ``(frame, passed)``: the two frames weighted and turned into the plane of
+    ``n``, and whether the fan describes the vertex (``checks``, a :class:`FanChecks`):
+    neither curve longer than ``stretch`` times the distance, both points within ``tol``
+    of the vertex ``Xp`` with normals within ``min_cos``, and the two frames within
+    ``min_frame_cos`` of each other."""
+    stretch, tol, min_cos, min_frame_cos = checks
+    Y0, G0, L0, cos0 = at0
+    Y1, G1, L1, cos1 = at1
+    if max(L0, L1) > stretch * c or min(cos0, cos1) < min_cos:
+        return G0, False
+    if max(norm3(tsub(Y0, Xp)), norm3(tsub(Y1, Xp))) > tol:
+        return G0, False
+    if dot3(G0, G1) < min_frame_cos * norm3(G0) * norm3(G1):
+        return G0, False
+    return unit_in_plane(n, tlerp(G0, G1, a)), True
+
+
+@kernel(nrt=False)
 def handle_frame(P, N, topo, handle, a1):
     """The handle's point, normal and the orthonormal pair ``e1`` (``a1`` in its plane),
     ``e2 = n × e1`` from which the fan's directions are measured."""
@@ -218,9 +240,9 @@ def crossing_vector(samples, r, col):
 
 @kernel(parallel=True)
 def walk_fan(P, N, topo, handle, a1, angles, reach, stretch, offsets, samples, n_threads, geodesic):
-    """The fan's curves from the handle, each walked once with the frame carried: normal
-    sections (:func:`section_curve`), or with ``geodesic`` geodesics of the vertex-normal
-    field (:func:`geodesic_curve`, see :mod:`.geodesic_fan`), in the same rows and columns.
+    """The fan's curves from the handle, each walked once with the frame carried
+    (:func:`fan_curve`): normal sections, or with ``geodesic`` geodesics of the
+    vertex-normal field (see :mod:`.geodesic_fan`), in the same rows and columns.
 
     Curve ``k`` is the normal curve in the half-plane of the handle's normal and the
     direction at the angle ``angles[k]`` from ``a1``, walked as
@@ -251,12 +273,8 @@ def walk_fan(P, N, topo, handle, a1, angles, reach, stretch, offsets, samples, n
                 w = tadd(tscale(math.cos(angles[k]), e1), tscale(math.sin(angles[k]), e2))
                 start[k] = r
                 rows = (r, r + offsets[k + 1] - offsets[k])
-                if geodesic:
-                    count[k] = geodesic_curve(P, N, topo, handle, (X0, n0, e1), w, reach[k], stretch, rows, samples,
-                                              cache)
-                else:
-                    count[k] = section_curve(P, N, topo, handle, (X0, n0, e1), w, reach[k], stretch, rows, samples,
-                                             cache)
+                count[k] = fan_curve(P, N, topo, handle, (X0, n0, e1), w, reach[k], stretch, rows, samples, cache,
+                                     geodesic)
                 r += count[k]
     return start, count
 
@@ -316,48 +334,6 @@ def start_curve(P, topo, handle, origin, w, samples, r):
     keep_crossing(samples, r, 0.0, 0.0, 0.0, X0, e1, n0)
     exit_h, tau, Y = first_crossing(P, topo, handle, X0, m, w)
     return m, exit_h, tau, Y
-
-
-@kernel(nrt=False)
-def section_curve(P, N, topo, handle, origin, w, reach, stretch, rows, samples, cache):
-    """One curve of :func:`walk_fan` from the handle's ``origin = (X0, n0, e1)`` (point,
-    normal, first frame vector), in the direction ``w``, kept in rows ``rows = (r, r_end)``
-    of ``samples``: how many rows it kept."""
-    X0, n0, e1 = origin
-    r, r_end = rows
-    m, exit_h, tau, Y = start_curve(P, topo, handle, origin, w, samples, r)
-    n = 1
-    room = r_end - r
-    if exit_h < 0 or reach == 0.0:
-        return n
-    f = e1
-    nX = n0
-    Xc = X0
-    length = 0.0
-    reached = 0.0
-    u = w
-    budget = stretch * reach
-    while True:
-        nY = edge_normal(P, N, topo, exit_h, tau, cache)
-        step_v = tsub(Y, Xc)
-        seg = norm3(step_v)
-        if seg > 0.0:
-            u = step_v
-        length += seg
-        f, _ = turn(f, f, 1, nX, nY)
-        Xc = Y
-        nX = nY
-        c, reached = keep_next(samples, r + n, X0, Y, f, nY, length, reached)
-        n += 1
-        if c >= reach or length > budget or n == room:
-            return n
-        tw = topo.twin[exit_h]
-        if tw < 0:
-            return n
-        has_s, _, best, tau, Y = cross_face(P, topo, tw, m, X0, Xc, u, handle, -1)
-        if has_s or best < 0:
-            return n
-        exit_h = best
 
 
 @kernel(nrt=False)
@@ -466,11 +442,16 @@ def walked_fan(mesh, N, handle, a1, active, options, geodesic, widen=0):
 
 
 @kernel(nrt=False)
-def geodesic_curve(P, N, topo, handle, origin, w, reach, stretch, rows, samples, cache):
-    """One geodesic of :func:`walk_fan`, leaving the handle's ``origin = (X0, n0, e1)``
-    in the direction ``w`` (unit, in the handle's tangent plane), kept in rows
-    ``rows = (r, r_end)`` of ``samples``: how many rows it kept (see the module's notes
-    for the walk)."""
+def fan_curve(P, N, topo, handle, origin, w, reach, stretch, rows, samples, cache, geodesic):
+    """One curve of :func:`walk_fan` from the handle's ``origin = (X0, n0, e1)`` (point,
+    normal, first frame vector), in the direction ``w`` (unit, in the handle's tangent
+    plane), kept in rows ``rows = (r, r_end)`` of ``samples``: how many rows it kept.
+
+    A normal section cuts every face with the plane of ``n0`` and ``w`` through the
+    handle, the frame turned at each crossing by the minimal rotation between the
+    normals; with ``geodesic`` the direction of travel ``T`` is turned with the frame and
+    the next face is cut by the plane through the crossing spanned by its normal and
+    ``T`` (see :mod:`.geodesic_fan` for the walk)."""
     X0, n0, e1 = origin
     r, r_end = rows
     m, exit_h, tau, Y = start_curve(P, topo, handle, origin, w, samples, r)
@@ -479,17 +460,22 @@ def geodesic_curve(P, N, topo, handle, origin, w, reach, stretch, rows, samples,
     if exit_h < 0 or reach == 0.0:
         return n
     f = e1
-    T = w
+    T = w  # the geodesic's direction of travel
+    u = w  # the normal section's last chord
     nX = n0
-    length = 0.0
-    budget = stretch * reach
     Xc = X0
+    length = 0.0
     reached = 0.0
+    budget = stretch * reach
     while True:
         nY = edge_normal(P, N, topo, exit_h, tau, cache)
-        length += norm3(tsub(Y, Xc))
-        # The frame and the direction of travel, turned together.
-        f, T = turn(f, T, 2, nX, nY)
+        step_v = tsub(Y, Xc)
+        seg = norm3(step_v)
+        if seg > 0.0:
+            u = step_v
+        length += seg
+        # The frame, and the geodesic's direction of travel with it.
+        f, T = turn(f, T, 2 if geodesic else 1, nX, nY)
         Xc = Y
         nX = nY
         c, reached = keep_next(samples, r + n, X0, Y, f, nY, length, reached)
@@ -499,15 +485,16 @@ def geodesic_curve(P, N, topo, handle, origin, w, reach, stretch, rows, samples,
         tw = topo.twin[exit_h]
         if tw < 0:
             return n
-        # The next face is cut by the plane through the crossing spanned by its normal
-        # and the direction of travel (T stays in the tangent plane of nY to rounding;
-        # the cross product ignores any part along nY).
-        mc = tcross(nY, T)
-        Lm = norm3(mc)
-        if Lm == 0.0:
-            return n
-        mc = tscale(1.0 / Lm, mc)
-        has_s, _, best, tau, Y = cross_face(P, topo, tw, mc, Xc, Xc, T, handle, -1)
+        if geodesic:
+            # T stays in the tangent plane of nY to rounding; the cross product ignores
+            # any part along nY.
+            mc = tcross(nY, T)
+            Lm = norm3(mc)
+            if Lm == 0.0:
+                return n
+            has_s, _, best, tau, Y = cross_face(P, topo, tw, tscale(1.0 / Lm, mc), Xc, Xc, T, handle, -1)
+        else:
+            has_s, _, best, tau, Y = cross_face(P, topo, tw, m, X0, Xc, u, handle, -1)
         if has_s or best < 0:
             return n
         exit_h = best

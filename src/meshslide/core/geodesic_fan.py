@@ -45,8 +45,8 @@ import math
 import numpy as np
 
 from .._jit import kernel, prange
-from .geometry import dot3, norm3, row, tlerp, tsub
-from .fan import fan_at, fan_options, handle_frame, unit_in_plane, walked_fan
+from .geometry import dot3, norm3, row, tsub
+from .fan import fan_at, fan_options, frame_between, handle_frame, walked_fan
 from ..mesh.normals import vnormal
 from .transport import complete_frames
 
@@ -93,7 +93,6 @@ def _geodesic_frames(P, N, topo, handle, a1, active, plan, curves, checks, searc
     """
     sector, chord = plan.sector, plan.chord
     start, count, samples = curves
-    stretch, tol, min_cos, min_frame_cos = checks
     A = active.size
     K = count.size
     out = np.zeros((A, 3))
@@ -146,15 +145,11 @@ def _geodesic_frames(P, N, topo, handle, a1, active, plan, curves, checks, searc
                 d1 = _wrap(theta - _angle_at(Y1, X0, e1, e2))
         if not good:
             continue
-        if max(L0, L1) > stretch * c or min(cos0, cos1) < min_cos:
-            continue
-        if max(norm3(tsub(Y0, Xp)), norm3(tsub(Y1, Xp))) > tol:
-            continue
-        if dot3(G0, G1) < min_frame_cos * norm3(G0) * norm3(G1):
-            continue
         span = d0 - d1
         a = d0 / span if span > 0.0 else 0.0
-        f1 = unit_in_plane(n, tlerp(G0, G1, a))
+        f1, passed = frame_between(checks, c, n, Xp, (Y0, G0, L0, cos0), (Y1, G1, L1, cos1), a)
+        if not passed:
+            continue
         out[i, 0], out[i, 1], out[i, 2] = f1
         ok[i] = norm3(f1) > 0.0
     return out, ok

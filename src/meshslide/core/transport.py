@@ -60,8 +60,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import get_num_threads, kernel, prange, slice_bounds, worker_slices
-from .geometry import cross3, dot3, norm3, row, tadd, tcross, tlerp, tscale, tsub, turn
-from .fan import fan_at, fan_options, unit_in_plane, walked_fan
+from .geometry import cross3, dot3, norm3, row, tadd, tcross, tscale, tsub, turn
+from .fan import fan_at, fan_options, frame_between, unit_in_plane, walked_fan
 from .normal_curve import STATUS_OK, normal_curve
 from .fast_marching import march
 from ..mesh.normals import normals_cache, vnormal
@@ -144,7 +144,6 @@ def _fan_frames(P, N, topo, handle, a1, active, plan, curves, checks):
     ``plan``: a :class:`FanPlan`; ``curves``: a :class:`FanCurves`; ``checks``: a :class:`FanChecks`."""
     sector, alpha, chord = plan.sector, plan.alpha, plan.chord
     start, count, samples = curves
-    stretch, tol, min_cos, min_frame_cos = checks
     A = active.size
     K = count.size
     out = np.zeros((A, 3))
@@ -163,14 +162,11 @@ def _fan_frames(P, N, topo, handle, a1, active, plan, curves, checks):
         n = vnormal(P, N, topo, p)
         found0, X0, G0, L0, cos0 = fan_at(samples, start[k0], count[k0], c, n)
         found1, X1, G1, L1, cos1 = fan_at(samples, start[k1], count[k1], c, n)
-        if not (found0 and found1) or max(L0, L1) > stretch * c or min(cos0, cos1) < min_cos:
+        if not (found0 and found1):
             continue
-        Xp = row(P, p)
-        if max(norm3(tsub(X0, Xp)), norm3(tsub(X1, Xp))) > tol:
+        f1, passed = frame_between(checks, c, n, row(P, p), (X0, G0, L0, cos0), (X1, G1, L1, cos1), a)
+        if not passed:
             continue
-        if dot3(G0, G1) < min_frame_cos * norm3(G0) * norm3(G1):
-            continue
-        f1 = unit_in_plane(n, tlerp(G0, G1, a))
         out[i, 0], out[i, 1], out[i, 2] = f1
         ok[i] = norm3(f1) > 0.0
     return out, ok
