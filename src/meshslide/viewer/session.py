@@ -26,8 +26,9 @@ from pathlib import Path
 import numpy as np
 
 from ..core import FALLOFFS, DeformationSpace, SlideResult
+from ..core.checks import check_radius
 from ..core.region import REGIONS
-from ..errors import MeshslideError
+from ..errors import MeshslideError, SlideError
 from ..mesh import Mesh
 from .picking import Pick, fan_triangles, pick_handle
 
@@ -187,13 +188,12 @@ class BrushSession:
     # ------------------------------------------------------------------ settings
     @staticmethod
     def _check_radius(radius) -> float:
+        """The region's check (:func:`~meshslide.core.checks.check_radius`), its message
+        worded for the brush."""
         try:
-            r = float(radius)
-        except (TypeError, ValueError):
-            raise MeshslideError(f"brush radius must be a number; got {radius!r}") from None
-        if not np.isfinite(r) or r <= 0:
-            raise MeshslideError(f"brush radius must be a finite length > 0; got {radius!r}")
-        return r
+            return check_radius(radius)
+        except SlideError as e:
+            raise MeshslideError(f"brush {e}") from None
 
     @staticmethod
     def _check_falloff(falloff) -> str:
@@ -335,7 +335,7 @@ class BrushSession:
         does).  Returns the press's whole slide so far, relative to the original, with
         its base the committed positions (what :meth:`release` commits, exactly)."""
         from ..core.flow import flow
-        from ..core.space import Handle
+        from ..core.result import Handle
 
         if not np.all(np.isfinite(d)):
             raise MeshslideError(f"a drag must be finite; got {d.tolist()}")
@@ -346,7 +346,7 @@ class BrushSession:
             specs = [Handle(handle, self.space_radius, self.falloff, None)]
             first = fl.pop("first", None)
             part, state = flow(reference, fl["state"], specs, step[None, :], {"region": self.region}, None,
-                               first=first)
+                               first=first, build=DeformationSpace.from_handles)
             fl["state"], fl["d"] = state, d.copy()
             np.maximum.at(fl["falloff"], part.active, part.falloff)
             fl["moved"][part.active] = True
