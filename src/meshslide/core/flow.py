@@ -293,11 +293,13 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
         act = space.active
         targets, dp = space._targets(step)
         t = np.ones(act.size)
-        back, new_state = flow_step(reference, state, space, targets, dp, t)
+        located = {}  # the boundary's places for this step's targets, for the guard's rounds too
+        back, new_state = flow_step(reference, state, space, targets, dp, t, located=located)
         hl = np.searchsorted(act, hv)
         planned = np.linalg.norm(dp[hl], axis=1)
         if guard:
-            back, new_state, dp, changed = guarded_step(reference, state, space, targets, dp, back, new_state, home)
+            back, new_state, dp, changed = guarded_step(reference, state, space, targets, dp, back, new_state, home,
+                                                        located)
             held[act[changed]] = True
         taken = np.where(planned > 0, np.linalg.norm(dp[hl], axis=1) / np.maximum(planned, 1e-300), 1.0)
         left -= taken * want
@@ -320,7 +322,7 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
     return out, state
 
 
-def flow_step(reference, state, space, targets, dp, t, prev=None, redo=None):
+def flow_step(reference, state, space, targets, dp, t, prev=None, redo=None, located=None):
     """One sub-step of the vertices of ``space`` by ``t`` (A,) of their displacements, on
     the reference: each traced from where it lies (:mod:`~meshslide.core.trace`, about a
     microsecond a vertex), the boundary's vertices and any whose trace did not finish by
@@ -328,7 +330,10 @@ def flow_step(reference, state, space, targets, dp, t, prev=None, redo=None):
     boundary, or stops or slides them as ``boundary=`` says).  Returns the step's result
     relative to the reference and the new state; a vertex with ``t == 0`` keeps its place
     exactly.  Given ``prev`` (a result of this step) and ``redo`` (local ids whose ``t``
-    changed since), only those vertices are traced again: the guard's rounds change a few."""
+    changed since), only those vertices are traced again: the guard's rounds change a few.
+    ``located``: a dict that keeps, for these ``targets``, the places of the vertices the
+    space's slide took back (:func:`edge_places`), so the guard's rounds do not slide the
+    whole region again for a vertex whose part ``t`` it has already slid."""
     act = space.active
     P, home_f, home_c = state
     tp = reference.topology
@@ -343,15 +348,8 @@ def flow_step(reference, state, space, targets, dp, t, prev=None, redo=None):
             MAX_WALK_FACES)
     edge = tp.boundary_vertex[ids] | (s_i != STATUS_OK)
     if edge.any():
-        whole = space._locate(np.ascontiguousarray(targets * t[:, None]), step)
-        # Only those vertices are taken back (the search a vertex is most of a step's cost).
-        e = idx[edge]
-        sub = SlideResult(whole.moved[e], act[e], whole.face[e], whole.face_coords[e], whole.falloff[e],
-                          whole.displacement[e], whole.status[e], whole.walked[e], whole.mesh)
-        back, _ = take_back(reference, state, sub, TAKE_BACK_RINGS)
-        f_i[edge] = back.face
-        c_i[edge] = back.face_coords
-        s_i[edge] = back.status
+        f_i[edge], c_i[edge], s_i[edge] = edge_places(reference, state, space, targets, t, step, idx[edge],
+                                                      {} if located is None else located)
     still = t[idx] == 0.0
     f_i[still] = home_f[ids[still]]
     c_i[still] = home_c[ids[still]]
@@ -365,6 +363,41 @@ def flow_step(reference, state, space, targets, dp, t, prev=None, redo=None):
         face[idx], coords[idx], status[idx], crossed[idx], moved[idx] = f_i, c_i, s_i, w_i, m_i
     res = SlideResult(moved, act, face, coords, space.falloff, step, status, crossed, reference, base=P)
     return res, state_after(state, act, moved, face, coords)
+
+
+def edge_places(reference, state, space, targets, t, step, e, located):
+    """The places on the reference of the vertices ``e`` (local ids) by the space's own
+    slide of ``t`` of their ``targets``, taken back onto the reference: (face, coords,
+    status).  The slide is of the whole region (about 1 us a vertex); each vertex's place
+    depends on its own target and part only, so ``located`` ({part: (known, face, coords,
+    status)}, each (A,)) keeps the places of every part slid for these targets, and a
+    vertex found there is not slid again."""
+    act = space.active
+    te = t[e]
+    face = np.zeros(e.size, np.int64)
+    coords = np.zeros((e.size, 2))
+    status = np.zeros(e.size, np.int8)
+    need = np.ones(e.size, bool)
+    for part, (known, kf, kc, ks) in located.items():
+        hit = need & (te == part) & known[e]
+        face[hit], coords[hit], status[hit] = kf[e[hit]], kc[e[hit]], ks[e[hit]]
+        need &= ~hit
+    if need.any():
+        whole = space._locate(np.ascontiguousarray(targets * t[:, None]), step)
+        m = e[need]
+        # Only those vertices are taken back (the search a vertex is most of a step's cost).
+        sub = SlideResult(whole.moved[m], act[m], whole.face[m], whole.face_coords[m], whole.falloff[m],
+                          whole.displacement[m], whole.status[m], whole.walked[m], whole.mesh)
+        back, _ = take_back(reference, state, sub, TAKE_BACK_RINGS)
+        face[need], coords[need], status[need] = back.face, back.face_coords, back.status
+        for part in np.unique(te[need]):
+            if part not in located:
+                located[part] = (np.zeros(act.size, bool), np.zeros(act.size, np.int64), np.zeros((act.size, 2)),
+                                 np.zeros(act.size, np.int8))
+            known, kf, kc, ks = located[part]
+            w = te[need] == part
+            known[m[w]], kf[m[w]], kc[m[w]], ks[m[w]] = True, back.face[w], back.face_coords[w], back.status[w]
+    return face, coords, status
 
 
 def _step_handles(reference: Mesh, state, handles: Sequence[Handle]):
@@ -383,8 +416,14 @@ def _min_rotate(a, n1, n2):
     c = float(n1 @ n2)
     if c <= -1.0 + 1e-12:
         return a
-    v = np.cross(n1, n2)
-    return a + np.cross(v, a) + np.cross(v, np.cross(v, a)) / (1.0 + c)
+    v = _cross(n1, n2)
+    return a + _cross(v, a) + _cross(v, _cross(v, a)) / (1.0 + c)
+
+
+def _cross(a, b):
+    """``np.cross`` of two 3-vectors, the same products and differences, without its
+    general-axis set-up (a tenth of a millisecond a call, three calls a handle a step)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def home_of(reference: Mesh, state):

@@ -160,7 +160,7 @@ def _move_patches(reference, state, new_state, act, local, is_handle, fixed, pat
     return state_after(new_state, v, reference.evaluate(face, coords), face, coords), i[go]
 
 
-def guard(reference, state, space, targets, dp, back, new_state, test: FaceTest, hold_handles=True):
+def guard(reference, state, space, targets, dp, back, new_state, test: FaceTest, hold_handles=True, located=None):
     """The guard of one step of ``space``'s vertices from ``state`` (``back``, ``new_state``:
     the step as traced): where it would turn a face over, the steps of the faces that
     turn are smoothed, then those faces move as patches, then their steps are taken back
@@ -174,7 +174,9 @@ def guard(reference, state, space, targets, dp, back, new_state, test: FaceTest,
     faces' scale (a sliver whose corners' traced moves diverge, a face thin from the
     flow's compression).  In the line search the handles give way last; with
     ``hold_handles=False`` they do not give way at all, and where only a handle's step
-    would mend a face the guard returns None.
+    would mend a face the guard returns None.  ``located``: the places the traced step took
+    from the space's slide for these ``targets`` (:func:`~meshslide.core.flow.flow_step`),
+    if it kept them.
 
     Returns the step's result and state, the (A, 3) steps taken and which vertices the
     guard changed; or None.
@@ -184,13 +186,18 @@ def guard(reference, state, space, targets, dp, back, new_state, test: FaceTest,
     if bad.size == 0:
         return back, new_state, dp, changed
     roles = _Roles(reference, space)
-    back, new_state, dp, bad = _smooth(reference, state, space, targets, dp, back, new_state, test, roles, changed, bad)
+    # The places the space's own slide gives the boundary's vertices, kept for the guard's
+    # rounds: their targets do not change within one guard.
+    located = {} if located is None else located
+    back, new_state, dp, bad = _smooth(reference, state, space, targets, dp, back, new_state, test, roles, changed, bad,
+                                       located)
     if bad.size == 0:
         return back, new_state, dp, changed
     patched = _patch(reference, state, space, dp, back, new_state, test, roles, changed, bad)
     if patched is not None:
         return patched
-    return _line_search(reference, state, space, targets, dp, back, new_state, test, roles, changed, hold_handles)
+    return _line_search(reference, state, space, targets, dp, back, new_state, test, roles, changed, hold_handles,
+                        located)
 
 
 class _Roles:
@@ -208,7 +215,7 @@ class _Roles:
         self.movable = ~(self.is_handle | self.fixed)
 
 
-def _smooth(reference, state, space, targets, dp, back, new_state, test, roles, changed, bad):
+def _smooth(reference, state, space, targets, dp, back, new_state, test, roles, changed, bad, located):
     """Each movable corner of a face that would turn over takes the mean of those faces'
     mean steps (a vertex outside the region counting as still) and is traced again, up to
     ``GUARD_SMOOTHINGS`` times: the step's result and state, the steps and the faces still
@@ -235,7 +242,8 @@ def _smooth(reference, state, space, targets, dp, back, new_state, test, roles, 
             break
         step[redo] = acc[redo] / n[redo, None]
         changed[redo] = True
-        back, new_state = flow_step(reference, state, space, targets, step, ones, prev=(back, new_state), redo=redo)
+        back, new_state = flow_step(reference, state, space, targets, step, ones, prev=(back, new_state), redo=redo,
+                                     located=located)
         bad = test.update(new_state, act[redo])
         if bad.size == 0:
             break
@@ -268,7 +276,8 @@ def _patch(reference, state, space, dp, back, traced, test, roles, changed, bad)
     return None
 
 
-def _line_search(reference, state, space, targets, dp, back, new_state, test, roles, changed, hold_handles):
+def _line_search(reference, state, space, targets, dp, back, new_state, test, roles, changed, hold_handles,
+                 located):
     """The steps of the vertices of every face still turned over halved, ``GUARD_HALVINGS``
     times, then set to none (those vertices keep their place exactly), a face's other
     corners before its handle: the guard's result, or None where ``hold_handles`` is False
@@ -300,7 +309,8 @@ def _line_search(reference, state, space, targets, dp, back, new_state, test, ro
             break
         t[i] = np.where(t[i] > smallest, t[i] * 0.5, 0.0)
         changed[i] = True
-        back, new_state = flow_step(reference, state, space, targets, dp, t, prev=(back, new_state), redo=i)
+        back, new_state = flow_step(reference, state, space, targets, dp, t, prev=(back, new_state), redo=i,
+                                     located=located)
         bad = test.update(new_state, act[i])
         if bad.size == 0:
             break
@@ -313,21 +323,23 @@ def _line_search(reference, state, space, targets, dp, back, new_state, test, ro
     return back, new_state, dp * t[:, None], changed
 
 
-def guarded_step(reference, state, space, targets, dp, back, new_state, home):
+def guarded_step(reference, state, space, targets, dp, back, new_state, home, located=None):
     """One guarded step of a flow: :func:`guard` without holding a handle back, and where
     that cannot mend the step, the whole step taken at half its length (on a curved mesh
     neighbours' traced steps diverge in proportion to their length), down to
-    2^-``STEP_HALVINGS`` of it, where the guard may hold a handle.  Returns what
-    :func:`guard` does."""
+    2^-``STEP_HALVINGS`` of it, where the guard may hold a handle.  ``located``: what the
+    traced step (``back``) kept of the space's slide (:func:`~meshslide.core.flow.flow_step`).
+    Returns what :func:`guard` does."""
     test = FaceTest(reference, state, space.active, home)
     ones = np.ones(space.active.size)
     scale = 1.0
     for tries in range(STEP_HALVINGS + 1):
         if tries:
             scale *= 0.5
-            back, new_state = flow_step(reference, state, space, targets * scale, dp * scale, ones)
+            located = {}
+            back, new_state = flow_step(reference, state, space, targets * scale, dp * scale, ones, located=located)
         got = guard(reference, state, space, targets * scale, dp * scale, back, new_state, test,
-                    hold_handles=tries == STEP_HALVINGS)
+                    hold_handles=tries == STEP_HALVINGS, located=located)
         if got is not None:
             return got
     raise AssertionError("the guard with hold_handles=True always returns a step")
@@ -342,9 +354,10 @@ def radial(reference, state, space, amount):
     act = space.active
     targets, dp = space._radial_targets(amount)
     ones = np.ones(act.size)
-    back, new_state = flow_step(reference, state, space, targets, dp, ones)
+    located = {}
+    back, new_state = flow_step(reference, state, space, targets, dp, ones, located=located)
     test = FaceTest(reference, state, act, home_of(reference, state))
-    back, new_state, dp, changed = guard(reference, state, space, targets, dp, back, new_state, test)
+    back, new_state, dp, changed = guard(reference, state, space, targets, dp, back, new_state, test, located=located)
     P, face, coords = new_state
     res = SlideResult(P[act], act, face[act], coords[act], space.falloff, dp, back.status, back.walked, reference,
                       base=state[0], held=act[changed])
