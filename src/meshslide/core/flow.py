@@ -187,11 +187,13 @@ def flow(reference: Mesh, state, handles: Sequence[Handle], d, options: dict, st
         act = space.active
         targets, dp = space._targets(step)
         t = np.ones(act.size)
-        back, new_state = flow_step(reference, state, space, targets, dp, t)
+        located = {}  # the boundary's places for this step's targets, for the guard's rounds too
+        back, new_state = flow_step(reference, state, space, targets, dp, t, located=located)
         hl = np.searchsorted(act, hv)
         planned = np.linalg.norm(dp[hl], axis=1)
         if guard:
-            back, new_state, dp, changed = guarded_step(reference, state, space, targets, dp, back, new_state, home)
+            back, new_state, dp, changed = guarded_step(reference, state, space, targets, dp, back, new_state, home,
+                                                        located)
             held[act[changed]] = True
         taken = np.where(planned > 0, np.linalg.norm(dp[hl], axis=1) / np.maximum(planned, 1e-300), 1.0)
         left -= taken * want
@@ -230,7 +232,13 @@ def _min_rotate(a, n1, n2):
     c = float(n1 @ n2)
     if c <= -1.0 + 1e-12:
         return a
-    v = np.cross(n1, n2)
-    return a + np.cross(v, a) + np.cross(v, np.cross(v, a)) / (1.0 + c)
+    v = _cross(n1, n2)
+    return a + _cross(v, a) + _cross(v, _cross(v, a)) / (1.0 + c)
+
+
+def _cross(a, b):
+    """``np.cross`` of two 3-vectors, the same products and differences, without its
+    general-axis set-up (a tenth of a millisecond a call, three calls a handle a step)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
