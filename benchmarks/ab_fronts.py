@@ -15,10 +15,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import pathlib
-import shutil
 import statistics
 import sys
-import tempfile
 import time
 
 import numpy as np
@@ -49,13 +47,7 @@ def main(argv=None):
     ap.add_argument("base", type=pathlib.Path, help="folder holding the other version's meshslide package")
     ap.add_argument("--calls", type=int, default=151)
     args = ap.parse_args(argv)
-    tmp = pathlib.Path(tempfile.mkdtemp(prefix="meshslide-ab-"))
-    try:
-        shutil.copytree(args.base / "meshslide", tmp / "meshslide_base",
-                        ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
-        sys.path.insert(0, str(tmp))
-        base = importlib.import_module("meshslide_base")
-        print(f"this: {pathlib.Path(ms.__file__).parent}   base: {args.base / 'meshslide'}")
+    with AB.base_package(args.base) as base:
         for label, V, faces, h, count in AB.workloads():
             this, other = fronts(ms, V, faces, h, count), fronts(base, V, faces, h, count)
             for what in this:
@@ -75,8 +67,6 @@ def main(argv=None):
                 print(f"  {what:<8} this {1e3 * min(tm):7.3f} / {1e3 * statistics.median(tm):7.3f} ms   "
                       f"base {1e3 * min(tb):7.3f} / {1e3 * statistics.median(tb):7.3f} ms (min / median)   "
                       f"{min(tm) / min(tb):5.3f}x / {statistics.median(tm) / statistics.median(tb):5.3f}x base")
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
 
 
 if __name__ == "__main__":

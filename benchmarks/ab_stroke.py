@@ -19,6 +19,7 @@ stroke beside the default's.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import pathlib
 import shutil
@@ -91,18 +92,28 @@ def timed(fn):
     return time.perf_counter() - t0
 
 
+@contextlib.contextmanager
+def base_package(src: pathlib.Path):
+    """The other version's ``meshslide`` (in the folder ``src``) imported as
+    ``meshslide_base`` from a copy in a temporary folder (its imports are all relative, so
+    it runs as it is), the copy removed afterwards."""
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix="meshslide-ab-"))
+    try:
+        shutil.copytree(src / "meshslide", tmp / "meshslide_base",
+                        ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
+        sys.path.insert(0, str(tmp))
+        print(f"this: {pathlib.Path(ms.__file__).parent}   base: {src / 'meshslide'}")
+        yield importlib.import_module("meshslide_base")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("base", type=pathlib.Path, help="folder holding the other version's meshslide package")
     ap.add_argument("--rounds", type=int, default=41)
     args = ap.parse_args(argv)
-    tmp = pathlib.Path(tempfile.mkdtemp(prefix="meshslide-ab-"))
-    try:
-        shutil.copytree(args.base / "meshslide", tmp / "meshslide_base",
-                        ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
-        sys.path.insert(0, str(tmp))
-        base = importlib.import_module("meshslide_base")
-        print(f"this: {pathlib.Path(ms.__file__).parent}   base: {args.base / 'meshslide'}")
+    with base_package(args.base) as base:
         for label, V, faces, h, count in workloads():
             runs = {"this": stroke_fn(ms, V, faces, h, count, {}),
                     "base": stroke_fn(base, V, faces, h, count, {}),
@@ -125,8 +136,6 @@ def main(argv=None):
             for k, v in med.items():
                 ref = med["base, drag"] if k.endswith("drag") else med["base"]
                 print(f"  {k:<22} {1e3 * v:8.2f} ms   {v / ref:5.2f}x base{' drag' if k.endswith('drag') else ''}")
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
 
 
 if __name__ == "__main__":
