@@ -311,12 +311,15 @@ def test_quiet_goes_before_or_after_the_sub_command(torus, tmp_path, capsys):
 
 
 def test_ctrl_c_during_a_slide_says_nothing_was_written(torus, tmp_path, capsys, monkeypatch):
-    import meshslide.core.flow as flow
+    import meshslide.core.space as space
+    import meshslide.core.strokes as strokes
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(flow, "flow", interrupted)  # the command line's default slide
+    # The command line's default slide is the fold-free flow, named where it is called.
+    monkeypatch.setattr(strokes, "flow", interrupted)
+    monkeypatch.setattr(space, "flow", interrupted)
     code, _, err = run(["slide", torus, tmp_path / "o.obj", "--handle", 5, "-r", 1, "-d", 0.1, 0, 0], capsys)
     assert code == 130 and err == "meshslide: interrupted; nothing was written (every output is as it was)\n"
     assert "bake" not in err and names(tmp_path) == {"torus.obj"}
