@@ -963,5 +963,13 @@ def main(argv=None) -> int:
         return 143
 
 
+def _exit(status: int) -> None:
+    """Leave with ``status``: what the command did is decided and said, so a Ctrl+C or
+    SIGTERM during the interpreter's exit changes nothing and is not reported."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    _exit(main())

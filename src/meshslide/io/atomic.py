@@ -141,13 +141,12 @@ def atomic_path(path) -> Iterator[str]:
         raise FormatError(f"cannot write {os.fspath(path)!r}: the folder {folder!r} does not exist")
     remove_stale(folder, base)
     tmp = os.path.join(folder, f".{base}.{os.getpid()}.{secrets.token_hex(4)}.tmp{suffix}")
+    group = _GROUP.get()
+    # The file is made inside the block that removes it: an interrupt (Ctrl+C, SIGTERM)
+    # can arrive between any two statements, the one after its creation too.
     try:
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    except OSError as exc:
-        raise FormatError(f"cannot write {os.fspath(path)!r}: {exc.strerror or exc}") from exc
-    os.close(fd)
-    group = _GROUP.get()
-    try:
+        os.close(fd)
         yield tmp
         _finish(tmp, dest)
         if group is not None:
@@ -193,25 +192,26 @@ def committed_together() -> Iterator[None]:
     outer = _GROUP.get()
     group: list = []
     token = _GROUP.set(group)
+    renamed = 0
+    renaming = False
+    # One block from the first write to the last rename: an interrupt between any two
+    # statements removes every temporary file not yet renamed.
     try:
-        yield
-    except BaseException:
-        for tmp, _ in group:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-        raise
-    finally:
-        _GROUP.reset(token)
-    if outer is not None:  # nested: the outer block commits
-        outer.extend(group)
-        return
-    try:
-        for k, (tmp, dest) in enumerate(group):
+        try:
+            yield
+        finally:
+            _GROUP.reset(token)
+        if outer is not None:  # nested: the outer block commits
+            outer.extend(group)
+            return
+        renaming = True
+        for tmp, dest in group:
             _replace(tmp, dest)
+            renamed += 1
     except BaseException as exc:
-        for tmp, _ in group[k:]:
+        for tmp, _ in group[renamed:]:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
-        if isinstance(exc, OSError):
-            raise FormatError(f"cannot write {dest!r}: {exc.strerror or exc}") from exc
+        if renaming and isinstance(exc, OSError) and renamed < len(group):
+            raise FormatError(f"cannot write {group[renamed][1]!r}: {exc.strerror or exc}") from exc
         raise
