@@ -10,6 +10,9 @@ measures:
 * every moved vertex's distance from its landing face (mean edges);
 * where the fold-free slide puts the handle, against the paper's slide in 16 parts,
   in % of |d|;
+* the region's shape after the fold-free slide, over the faces round the vertices it moved:
+  the smallest face's area and roundness (area over the sum of its squared edges), each
+  against the same face on the input, and the largest face's area against its input's;
 * at |d| = 0.1 r, the mean over the active vertices of |fold-free - paper| / |d|;
 * at |d| = r, the cost of a fold-free slide over the paper's one-part slide of the same
   region, both measured in this process, in turns (best of five each).
@@ -58,6 +61,30 @@ def _directions(m, h):
     return [("across", a), ("along", np.cross(n, a))]
 
 
+def region_shape(m, P, vertices):
+    """Over the faces round ``vertices`` at positions ``P``: the smallest area and roundness
+    (area over the sum of squared edges) against the input's, and the largest area against
+    the input's."""
+    t = m.topology
+    mark = np.zeros(m.n_faces, bool)
+    for v in vertices:
+        mark[t.corner_face[t.vertex_corners[t.vertex_offsets[v]:t.vertex_offsets[v + 1]]]] = True
+    faces = np.flatnonzero(mark)
+    lo, hi = t.face_offsets[faces], t.face_offsets[faces + 1]
+    owner = np.repeat(np.arange(faces.size), hi - lo)
+    corner = np.concatenate([np.arange(a, b) for a, b in zip(lo, hi)])
+    a, b = t.face_vertices[corner], t.face_vertices[t.next_corner[corner]]
+
+    def measure(X):
+        c = np.cross(X[a], X[b])
+        area = 0.5 * np.linalg.norm(np.stack([np.bincount(owner, c[:, k], faces.size) for k in range(3)], 1), axis=1)
+        return area, area / np.bincount(owner, np.sum((X[b] - X[a]) ** 2, axis=1), faces.size)
+
+    area0, round0 = measure(m.vertices)
+    area1, round1 = measure(P)
+    return float((area1 / area0).min()), float((round1 / round0).min()), float((area1 / area0).max())
+
+
 def _best(fn, n=5):
     best = np.inf
     for _ in range(n):
@@ -94,6 +121,7 @@ def measure(name, path, point, fractions=FRACTIONS, radii=RADII, timing=True):
                     "handle_off_pct": float(100 * np.linalg.norm(ff.positions[h] - in16.positions[h]) / np.linalg.norm(d)),
                     "seconds": seconds,
                 }
+                row["least_area"], row["least_round"], row["most_area"] = region_shape(m, ff.positions, ff.active)
                 if frac == 0.1:
                     both = np.intersect1d(paper.active, ff.active)
                     gap = np.linalg.norm(ff.positions[both] - paper.positions[both], axis=1)
@@ -130,10 +158,13 @@ def table(rows, commit, date) -> str:
         "slide puts the handle from the paper's slide in 16 parts, in % of |d| (worst of the two",
         "directions); *agree*: at |d| = 0.1 r, the mean over the active vertices of",
         "|fold-free - paper| / |d|; *cost*: a fold-free slide of |d| = r over the paper's one-part",
-        "slide of the same region, measured in turns in one process (mean of the two directions).",
+        "slide of the same region, measured in turns in one process (mean of the two directions);",
+        "*shape*: over the faces round the vertices the fold-free slide moved, the smallest face's area",
+        "and roundness (area over the sum of its squared edges) and the largest face's area, each",
+        "against the same face on the input (worst of the two directions).",
         "",
-        "| mesh | r (edges) | \\|d\\| / r | flipped: paper | paper, 16 parts | fold-free | held back | on face (edges) | handle (% of \\|d\\|) | agree (% of \\|d\\|) | cost |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| mesh | r (edges) | \\|d\\| / r | flipped: paper | paper, 16 parts | fold-free | held back | on face (edges) | handle (% of \\|d\\|) | shape: least area / roundness, most area | agree (% of \\|d\\|) | cost |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     keys = []
     for r in rows:
@@ -148,7 +179,8 @@ def table(rows, commit, date) -> str:
                 f"{np.mean([r['paper_ms'] for r in g]):.2f} ms)") if "cost_ratio" in g[0] else ""
         lines.append(f"| {k[0]} | {k[1]} | {k[2]:g} | {s('flipped_paper')} | {s('flipped_paper_16')} | "
                      f"{s('flipped_fold_free')} | {s('held_back')} | {max(r['on_face_edges'] for r in g):.1e} | "
-                     f"{max(r['handle_off_pct'] for r in g):.2f} | {agree} | {cost} |")
+                     f"{max(r['handle_off_pct'] for r in g):.2f} | {min(r['least_area'] for r in g):.3f} / "
+                     f"{min(r['least_round'] for r in g):.3f}, {max(r['most_area'] for r in g):.1f} | {agree} | {cost} |")
     return "\n".join(lines) + "\n"
 
 

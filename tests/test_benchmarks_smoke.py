@@ -135,7 +135,10 @@ def test_the_folds_benchmark_runs_and_its_table_reads_its_rows(monkeypatch):
     assert len(rows) == 4  # two directions, two displacements
     for r in rows:
         assert r["flipped_fold_free"] == 0 and r["on_face_edges"] <= 1e-9
+        # The region's shape: a slide squeezes some faces and stretches others, none to nothing.
+        assert 0.0 < r["least_area"] < 1.0 < r["most_area"] and 0.0 < r["least_round"] < 1.0
     assert all(r["flipped_paper"] > 0 for r in rows if r["d_over_r"] == 1.0)
+    assert all(r["least_area"] < 0.5 for r in rows if r["d_over_r"] == 1.0)  # the flow's snowplough ahead
     assert all("agree_pct" in r for r in rows if r["d_over_r"] == 0.1)
     text = folds.table(rows, "abc1234", "2026-01-01")
     assert "at abc1234" in text
