@@ -172,8 +172,9 @@ def flow_step(reference, state, space, targets, dp, t, prev=None, redo=None, loc
 def edge_places(reference, state, space, targets, t, step, e, located):
     """The places on the reference of the vertices ``e`` (local ids) by the space's own
     slide of ``t`` of their ``targets``, taken back onto the reference: (face, coords,
-    status).  The slide is of the whole region; each vertex's place depends on its own
-    target and part only, so ``located`` ({part: (known, face, coords, status)}, each
+    status).  Each vertex's place depends on its own target and part only, so the slide
+    locates the vertices not yet found alone (the locate of a whole region, for the dozen
+    boundary vertices a step has, was most of a brush frame), and ``located`` ({part: (known, face, coords, status)}, each
     (A,)) keeps the places of every part slid for these targets, and a vertex found there
     is not slid again."""
     act = space.active
@@ -187,8 +188,8 @@ def edge_places(reference, state, space, targets, t, step, e, located):
         face[hit], coords[hit], status[hit] = kf[e[hit]], kc[e[hit]], ks[e[hit]]
         need &= ~hit
     if need.any():
-        whole = space._locate(np.ascontiguousarray(targets * t[:, None]), step)
         m = e[need]
+        whole = space._locate(np.ascontiguousarray(targets * t[:, None]), step, rows=m)
         # Only those vertices are taken back (the search a vertex is most of a step's cost).
         sub = SlideResult(whole.moved[m], act[m], whole.face[m], whole.face_coords[m], whole.falloff[m],
                           whole.displacement[m], whole.status[m], whole.walked[m], whole.mesh)

@@ -456,12 +456,21 @@ class DeformationSpace:
             out = [toward(m.vertices, self._N, t.arrays, self.active, self.basis, h, self._mode) for h in self.handles]
         return tuple(np.stack([o[k] for o in out]) for k in range(3))
 
-    def _locate(self, targets, dp) -> SlideResult:
+    def _locate(self, targets, dp, rows=None) -> SlideResult:
+        """The slide to ``targets`` (A, 2); with ``rows`` (local ids), of those vertices only:
+        the others' targets are taken as none, which the locate answers at once with the
+        vertex's own place (a vertex's place depends on its own target and chart alone)."""
         m = self.mesh
         tp = m.topology
+        n = self.active.size
+        if rows is not None:
+            rows = np.asarray(rows, dtype=np.int64)
+            some = np.zeros_like(targets)
+            some[rows] = targets[rows]
+            targets, n = some, rows.size
         # A drag: the locate and the evaluation in one parallel loop (the cost a vertex
         # threads_for weighs (docs/algorithm.md, measurements behind the kernels)).
-        with self._grow_lock, threads_for(self.active.size, 3e-7, 1) as n_threads:
+        with self._grow_lock, threads_for(n, 3e-7, 1) as n_threads:
             face, coords, status, walked, moved = self._locate_kernel(m, tp, targets, n_threads)
         return SlideResult(moved, self.active, face, coords, self.falloff, dp, status, walked, m)
 
