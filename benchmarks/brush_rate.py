@@ -5,11 +5,16 @@ headless, software-rendered Chromium draws only a frame or two a second, so the 
 own rate cannot be measured on this machine), presses a handle whose brush (radius 3,
 about 11 mean edges) covers about 1.2k vertices, drags away from it for a few seconds
 through the worker, as a pointer does, and reports for each slide the frames sent,
-the server's engine and send time per frame, the bytes of positions per frame and the
-folded faces at the end.  The two slides run one after the other in one process, so
+the server's engine and send time per frame, the bytes of positions per frame, the
+patch's moves as the fold-free region travels with the handle (each sends face lists and
+whole chunks once, outside the frames' bytes) and the folded faces at the end.  The two slides run one after the other in one process, so
 their ratio is the figure to compare (the machine is shared and its speed swings).
 
-Run: ``python benchmarks/brush_rate.py [--seconds S] [--out benchmarks/results/brush_rate.md]``
+``--burners K`` runs K busy-looping processes beside it for the whole run, so that the
+rate is measured on a machine as loaded as a shared one gets (the load average the
+table gives counts them).
+
+Run: ``python benchmarks/brush_rate.py [--seconds S] [--burners K] [--out benchmarks/results/brush_rate.md]``
 (needs the ``viewer`` extra).
 """
 
@@ -21,6 +26,7 @@ import os
 import pathlib
 import socket
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -67,6 +73,7 @@ def run(mesh, fold_free: bool, handle: int, radius: float, seconds: float, trave
                 "engine_ms": 1e3 * (st.engine_total - e0) / max(frames, 1),
                 "send_ms": 1e3 * (st.send_total - s0) / max(frames, 1),
                 "kB": float(np.mean(sent)) / 1e3 if sent else 0.0,
+                "moves": app.patch_moves, "move_MB": app.patch_move_bytes / 1e6,
                 "travel": float(np.linalg.norm(app.session.space.mesh.vertices[handle] - res.positions[handle])),
                 "flipped": int(res.quality()["flipped_faces"].size)}
     finally:
@@ -78,24 +85,32 @@ def main(argv=None) -> None:
     ap.add_argument("--seconds", type=float, default=4.0)
     ap.add_argument("--handle", type=int, default=11936)
     ap.add_argument("--radius", type=float, default=3.0)
+    ap.add_argument("--burners", type=int, default=0, help="busy-looping processes to run beside it")
     ap.add_argument("--out", type=pathlib.Path, default=None, help="write the table here (markdown)")
     a = ap.parse_args(argv)
     mesh = ms.load(HEAD)
     travel = a.radius  # a drag of one brush radius: the paper's map folds there, the flow must not
-    rows = [run(mesh, ff, a.handle, a.radius, a.seconds, travel) for ff in (True, False)]
+    burners = [subprocess.Popen([sys.executable, "-c", "while 1: pass"]) for _ in range(max(a.burners, 0))]
+    try:
+        rows = [run(mesh, ff, a.handle, a.radius, a.seconds, travel) for ff in (True, False)]
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    finally:
+        for b in burners:
+            b.kill()
+            b.wait()
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                             text=True).stdout.strip() or "?"
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     lines = [f"# The brush's update rate (benchmarks/brush_rate.py)", "",
              f"{datetime.date.today().isoformat()}, commit {commit}, load average {load:.1f} on "
-             f"{os.cpu_count()} cores; ICT head ({mesh.n_vertices:,} vertices), handle {a.handle}, "
+             f"{os.cpu_count()} cores{f' ({a.burners} busy loops beside it)' if a.burners else ''}; ICT head ({mesh.n_vertices:,} vertices), handle {a.handle}, "
              f"radius {a.radius:g}, a drag of one radius over {a.seconds:g} s.", "",
              "| slide | active at press / end | updates/s | engine ms | send ms | kB per update | "
-             "handle travel | flipped faces |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "patch moves (MB) | handle travel | flipped faces |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         lines.append(f"| {'fold-free' if r['fold_free'] else 'paper'} | {r['active_press']:,} / {r['active_end']:,} "
                      f"| {r['rate']:.1f} | {r['engine_ms']:.1f} | {r['send_ms']:.1f} | {r['kB']:.1f} "
+                     f"| {r['moves']} ({r['move_MB']:.1f}) "
                      f"| {r['travel']:.2f} | {r['flipped']} |")
     ff, paper = rows
     lines += ["", f"fold-free / paper: {ff['rate'] / paper['rate']:.2f}x the updates a second, "

@@ -31,7 +31,7 @@ from meshes import plane_grid, quad_sphere
 from meshslide.viewer import BrushSession, ModeUnavailable, Worker, _apply, cast_ray, fan_triangles, mode_available
 from meshslide.viewer.footprint import level_segments, region_distance
 from meshslide.viewer.pattern import face_classes
-from meshslide.viewer.scene import Layout
+from meshslide.viewer.scene import Layout, MeshView
 from meshslide.viewer.session import AMOUNT_CAP, drag_amount
 
 DATA = Path(__file__).parent / "data"
@@ -434,6 +434,54 @@ def test_a_press_moves_the_triangles_with_an_active_corner_into_a_patch_sized_by
     (a1, n1), (a2, n2) = sizes
     assert a2 > 3 * a1 and 0.7 < (n2 / a2) / (n1 / a1) < 1.3  # the frame's size follows the brush
     assert n2 < 0.5 * sum(p.vertices.size for p in lay.parts)
+
+
+class _Node:
+    """A scene node as MeshView uses it: what was last sent, kept."""
+
+    def __init__(self, vertices, faces, **_):
+        self.vertices, self.faces, self.visible, self.removed = vertices, faces, True, False
+
+    def remove(self):
+        self.removed = True
+
+
+class _Scene:
+    def __init__(self):
+        self.nodes = []
+
+    def add_mesh_simple(self, name, vertices, faces, **kw):
+        self.nodes.append(_Node(vertices, faces, **kw))
+        return self.nodes[-1]
+
+
+def test_the_patch_travels_with_the_region_and_the_release_restores_every_chunk_it_left():
+    m = sphere(24)
+    P0 = m.vertices
+    lay = Layout(m, face_classes(m), chunk_faces=400)
+    view = MeshView(_Scene(), lay, P0, m.vertex_normals, lift=0.0)
+    first = np.flatnonzero(np.linalg.norm(P0 - [0, 0, 1], axis=1) < 0.4)
+    view.begin(first, P0, m.vertex_normals)
+    # A drag moves the first region, then the patch travels to a second one far from it:
+    # the chunks the first patch took from are drawn whole again at the moved positions.
+    P1 = P0.copy()
+    P1[first] *= 1.01
+    second = np.flatnonzero(np.linalg.norm(P0 - [1, 0, 0], axis=1) < 0.4)
+    sent = view.move(second, P1, m.vertex_normals)
+    assert sent > 0 and view.covers(second) and not view.covers(first)
+    taken = {i for i, _ in view.patch.kept}
+    left = [i for i, p in enumerate(lay.parts) if np.isin(first, p.vertices).any() and i not in taken]
+    assert left
+    for i in left:
+        assert np.array_equal(view.mesh_handles[i].faces, lay.parts[i].faces)
+    for i, p in enumerate(lay.parts):  # what a chunk draws is where the vertices are
+        assert np.array_equal(view.mesh_handles[i].vertices, P1[p.vertices].astype(np.float32))
+    # Esc or the release: every chunk either patch took from shows the positions given.
+    view.end(P0, m.vertex_normals)
+    assert view.patch is None
+    for part, h in zip(lay.parts, view.mesh_handles):
+        assert np.array_equal(h.vertices, P0[part.vertices].astype(np.float32))
+        assert np.array_equal(h.faces, part.faces)
 
 
 def test_the_footprint_is_the_region_rim_on_the_surface():

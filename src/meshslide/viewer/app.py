@@ -95,6 +95,10 @@ class BrushApp:
         self.last_update: DragUpdate | None = None
         #: Bytes of vertex positions the last drag frame sent.
         self.last_bytes = 0
+        #: This press's moves of the patch (the fold-free region travelling with the
+        #: handle) and the bytes they sent: face lists and whole chunks, once a move.
+        self.patch_moves = 0
+        self.patch_move_bytes = 0
         self.message = ""
         #: The errors notified since the last press, and how often each came: {message: count}.
         self.errors: dict[str, int] = {}
@@ -104,6 +108,8 @@ class BrushApp:
         self._stroke = (0, None)
         self._drag: dict | None = None  # the drag in progress on the page: {"from": point, "cancelled": bool}
         self._normals = np.array(mesh.vertex_normals)
+        self._shown = mesh.vertices  # the positions the page shows
+        self._moved = np.zeros(mesh.n_vertices, bool)
 
         self.server = server = viser.ViserServer(host=host, port=port, label=label, verbose=verbose)
         try:
@@ -339,6 +345,9 @@ class BrushApp:
         self._clear_errors()
         active = s.space.active
         self._normals[active] = s.mesh.vertex_normals[active]
+        self._shown = s.mesh.vertices
+        self._moved = np.zeros(s.mesh.n_vertices, bool)  # every vertex a frame of this press moved
+        self.patch_moves = self.patch_move_bytes = 0
         with self.server.atomic():
             self.view.begin(active, s.mesh.vertices, self._normals)
         self._stroke = (self.worker.stats.frames, None)
@@ -365,7 +374,8 @@ class BrushApp:
         patch = self.view.patch
         if patch is None:
             return
-        moved = np.unique(np.concatenate([v for _, v, _ in patch.colours] or [np.zeros(0, np.int64)]))
+        moved = np.union1d(np.concatenate([v for _, v, _ in patch.colours] or [np.zeros(0, np.int64)]),
+                           np.flatnonzero(self._moved))
         self._normals[moved] = s.mesh.vertex_normals[moved]
         with self.server.atomic():
             self.view.end(s.mesh.vertices, self._normals)
@@ -437,15 +447,22 @@ class BrushApp:
         res = upd.result
         self.last_update = upd
         self._normals[res.active] = res.mesh.face_normals[res.face]  # the landing faces, on the original surface
+        # The vertices this frame moves: the fold-free flow's result holds every vertex
+        # the press has moved so far, most of them left behind by the handle.
+        shown = self._shown
+        moving = res.active[np.any(upd.positions[res.active] != shown[res.active], axis=1)]
+        self._shown = upd.positions
+        self._moved[moving] = True
         with self.server.atomic():
-            if not self.view.covers(res.active):
-                # The fold-free slide's region travels with the handle: the patch grows to
-                # the vertices moved so far and those a brush radius and a half round the
-                # handle now (sent once, as at the press).
+            if not self.view.covers(moving):
+                # The fold-free slide's region travels with the handle: the patch moves to
+                # the vertices this frame moves and those a brush radius and a quarter round
+                # the handle now, and gives the rest back to their chunks (sent once, as
+                # at the press).
                 near = np.flatnonzero(np.linalg.norm(upd.positions - upd.positions[self.selected], axis=1)
-                                      < 1.5 * self.session.space_radius)
-                grown = np.union1d(np.flatnonzero(self.view.patch_vertices), np.union1d(res.active, near))
-                self.view.begin(grown, upd.positions, self._normals)
+                                      < 1.25 * self.session.space_radius)
+                self.patch_moves += 1
+                self.patch_move_bytes += self.view.move(np.union1d(moving, near), upd.positions, self._normals)
             self.last_bytes = self.view.show_patch(upd.positions, self._normals)
             if self.selected is not None:
                 self.marker.position = tuple(upd.positions[self.selected])

@@ -14,9 +14,14 @@ smaller face list once) and become the *patch*: one small node per colour and on
 wireframe, holding those triangles' vertices alone.  Every drag frame sends the
 patch's vertices, so an update costs about twelve bytes per active vertex and its
 ring whatever the chunk size (on a 27k-vertex head, a 1k-vertex brush sends ~40 kB a
-frame, not the 150-300 kB of the chunks it touches).  The release
-(:meth:`MeshView.end`) gives the triangles back to their chunks at the committed
-positions and removes the patch.  The chunks' nodes are never replaced (a node
+frame, not the 150-300 kB of the chunks it touches).  The fold-free flow's region
+travels with the handle: when a frame moves a vertex outside the patch, the patch moves
+(:meth:`MeshView.move`) to the vertices that frame moves and those round the handle,
+and the triangles it leaves, whose vertices the drag has left behind, go back to their
+chunks, so the patch stays the size of the brush rather than of the drag's whole
+track.  The release (:meth:`MeshView.end`) gives the triangles back to their chunks
+and draws every chunk the press's patches took from at the committed positions, and
+removes the patch.  The chunks' nodes are never replaced (a node
 removed under the pointer would end the drag), only their vertices and faces change.
 
 The wireframe is lifted off the surface by a small fraction of an edge along the
@@ -196,6 +201,8 @@ class MeshView:
         self.patch: Patch | None = None
         self.patch_vertices = np.zeros(layout.n_vertices, bool)  # the vertices the patch was built for
         self._patch_nodes: list = []
+        self._taken_parts: set = set()  # the chunks this press's patches took triangles from
+        self._taken_wires: set = set()
         self.mesh_handles = []
         for i, p in enumerate(layout.parts):
             h = scene.add_mesh_simple(f"/brush/mesh/c{p.chunk}_{p.colour}", positions[p.vertices].astype(np.float32),
@@ -241,26 +248,64 @@ class MeshView:
         """Mouse-down: take the triangles and edges with an active corner out of their
         chunks into the patch, drawn at ``positions`` (call inside ``server.atomic()``)."""
         self.end(positions, normals)
+        self._take(active, positions, normals)
+
+    def move(self, active: np.ndarray, positions: np.ndarray, normals: np.ndarray) -> int:
+        """During a drag: the patch moved to the triangles and edges with a corner in
+        ``active``; those it leaves go back to their chunks, drawn at ``positions`` (the
+        fold-free flow's region travels with the handle and leaves still vertices behind
+        it).  Returns the number of bytes queued."""
+        patch = self.patch
+        if patch is None:
+            return self._take(active, positions, normals)
+        new = self.layout.patch(active)
+        # A chunk both patches take from is sent its vertices, which the triangles it gets
+        # back moved, and its new face list (by _take), not its whole face list between.
+        again = {i for i, _ in new.kept}
+        again_wires = {k for k, _ in new.kept_wires}
+        sent = self._give_back(positions, normals, [i for i, _ in patch.kept if i not in again],
+                               [k for k, _ in patch.kept_wires if k not in again_wires])
+        for i in again:
+            self.mesh_handles[i].vertices = v = positions[self.layout.parts[i].vertices].astype(np.float32)
+            sent += v.nbytes
+        for k in again_wires:
+            w = self.layout.wires[k].vertices
+            self.wire_handles[k].vertices = v = (positions[w] + self.lift * normals[w]).astype(np.float32)
+            sent += v.nbytes
+        return sent + self._take(active, positions, normals, new)
+
+    def _take(self, active, positions, normals, patch=None) -> int:
+        """The patch of ``active`` (``patch``, when already made) out of its chunks; the
+        bytes queued."""
         lay = self.layout
-        patch = lay.patch(active)
+        patch = lay.patch(active) if patch is None else patch
+        sent = 0
         for i, faces in patch.kept:
             self.mesh_handles[i].faces = faces
+            self._taken_parts.add(i)
+            sent += faces.nbytes
         for k, faces in patch.kept_wires:
             self.wire_handles[k].faces = faces
+            self._taken_wires.add(k)
+            sent += faces.nbytes
         nodes = []
         for colour, verts, faces in patch.colours:
+            v = positions[verts].astype(np.float32)
             nodes.append((verts, False, self.scene.add_mesh_simple(
-                f"/brush/patch/c{colour}", positions[verts].astype(np.float32), faces,
+                f"/brush/patch/c{colour}", v, faces,
                 color=PALETTE[colour % len(PALETTE)], side="double", cast_shadow=False, receive_shadow=False)))
+            sent += v.nbytes + faces.nbytes
         if patch.wire is not None:
             verts, faces = patch.wire
+            v = (positions[verts] + self.lift * normals[verts]).astype(np.float32)
             nodes.append((verts, True, self.scene.add_mesh_simple(
-                "/brush/patch/wire", (positions[verts] + self.lift * normals[verts]).astype(np.float32), faces,
-                color=WIRE_COLOUR, wireframe=True, cast_shadow=False, receive_shadow=False,
-                visible=self.wireframe)))
+                "/brush/patch/wire", v, faces, color=WIRE_COLOUR, wireframe=True, cast_shadow=False,
+                receive_shadow=False, visible=self.wireframe)))
+            sent += v.nbytes + faces.nbytes
         self.patch, self._patch_nodes = patch, nodes
         self.patch_vertices = np.zeros(lay.n_vertices, bool)
         self.patch_vertices[np.asarray(active, dtype=np.int64)] = True
+        return sent
 
     def covers(self, active: np.ndarray) -> bool:
         """Whether every vertex of ``active`` is one the patch lets move."""
@@ -277,24 +322,34 @@ class MeshView:
         return sent
 
     def end(self, positions: np.ndarray, normals: np.ndarray) -> None:
-        """Release or cancel: the patch's triangles back in their chunks at ``positions``,
-        and the patch removed (call inside ``server.atomic()``)."""
-        patch = self.patch
-        if patch is None:
+        """Release or cancel: the patch's triangles back in their chunks, every chunk the
+        press's patches took from drawn at ``positions``, and the patch removed (call
+        inside ``server.atomic()``)."""
+        if self.patch is None:
             return
-        for i, _ in patch.kept:
+        self._give_back(positions, normals, sorted(self._taken_parts), sorted(self._taken_wires))
+        self._taken_parts, self._taken_wires = set(), set()
+
+    def _give_back(self, positions, normals, parts, wires) -> int:
+        """The patch removed and the chunks ``parts`` (and wire chunks ``wires``) whole
+        again, drawn at ``positions``; the bytes queued."""
+        sent = 0
+        for i in parts:
             p = self.layout.parts[i]
             h = self.mesh_handles[i]
-            h.vertices = positions[p.vertices].astype(np.float32)
+            h.vertices = v = positions[p.vertices].astype(np.float32)
             h.faces = p.faces
-        for k, _ in patch.kept_wires:
+            sent += v.nbytes + p.faces.nbytes
+        for k in wires:
             w = self.layout.wires[k]
             h = self.wire_handles[k]
-            h.vertices = (positions[w.vertices] + self.lift * normals[w.vertices]).astype(np.float32)
+            h.vertices = v = (positions[w.vertices] + self.lift * normals[w.vertices]).astype(np.float32)
             h.faces = w.faces
+            sent += v.nbytes + w.faces.nbytes
         for _, _, h in self._patch_nodes:
             h.remove()
         self.patch, self._patch_nodes = None, []
+        return sent
 
     def show_wireframe(self, visible: bool) -> None:
         self.wireframe = bool(visible)
