@@ -145,7 +145,9 @@ def _child(out_json: str, what: str, argv: list[str]) -> int:
                 stack.s[-1][1] += dt
             d = ev.data["dispatcher"]
             f = d.py_func
-            records.append({"name": f"{f.__module__}.{f.__qualname__}", "seconds": dt, "self": dt - inner,
+            # A parallel kernel's serial twin (meshslide._jit.ParallelKernel) by a name of its own.
+            twin = ":serial" if str(getattr(getattr(d, "_cache", None), "kernel_name", "")).endswith(":serial") else ""
+            records.append({"name": f"{f.__module__}.{f.__qualname__}{twin}", "seconds": dt, "self": dt - inner,
                             "args": str(ev.data.get("args")), "nested": bool(stack.s)})
 
     event.register("numba:compile", Compiles())

@@ -81,8 +81,12 @@ def test_the_demo_compiles_its_own_specializations_first():
     assert plan["needs"]["demo"] and all(0 <= i < len(plan["jobs"]) for i in plan["needs"]["demo"])
     assert 0 < len(demo) < len(plan["jobs"])
     names = {plan["jobs"][i]["kernel"].rsplit(".", 1)[1] for i in demo}
-    assert {"locate_targets", "build_ring_charts", "trace_steps"} <= names  # the fold-free slide's
+    # The fold-free slide's parallel kernels, by their serial twins (a fraction of the compile).
+    assert {"locate_targets:serial", "build_ring_charts:serial", "trace_steps:serial"} <= names
+    assert not {"locate_targets", "build_ring_charts", "trace_steps"} & names
     assert "surface_distances" not in names  # the surface region is another feature's
+    parallel = {j["kernel"] for j in plan["jobs"] if j["step"] == "parallel loops"}
+    assert {"meshslide.core.displace.locate_targets", "meshslide.core.trace.trace_steps"} <= parallel
     assert warmup._wanted(["demo", *warmup.step_names()]) == warmup._wanted(None)
 
 
@@ -160,6 +164,72 @@ def test_killing_the_process_ends_its_compile_workers(tmp_path):
     assert _workers_of(p.pid) == []
 
 
+_NEED = r"""
+import json, sys
+from numba.core import event
+from meshslide import warmup
+compiled = []
+class L(event.Listener):
+    def on_start(self, ev): pass
+    def on_end(self, ev): compiled.append(ev.data["dispatcher"].py_func.__qualname__)
+event.register("numba:compile", L())
+c = warmup.compile_in_background(["mesh"], processes=2, stay=True)
+waits = []
+c.on_wait = waits.append
+# At once, before the workers are done: each kernel the cache lacks waits for them, and
+# those of another step ("files") are taken as the calls come.
+steps = dict((name, fn) for name, _, fn in warmup._steps())
+m = warmup.warm_up_mesh()
+steps["mesh"](m, 0)
+steps["files"](m, 0)
+r = c.end()
+print(json.dumps({"compiled_here": compiled, "pool": r, "waits": len(waits),
+                  "exit": [p.returncode for p in c.procs], "total": len(c.schedule.done)}))
+"""
+
+
+def test_a_call_waits_for_the_workers_rather_than_compile_and_they_end_with_the_run(tmp_path):
+    cache = tmp_path / "cache"
+    p = subprocess.run([sys.executable, "-c", _NEED], env=_env(cache), capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr[-3000:]
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    assert out["compiled_here"] == []  # every specialization came from the workers
+    assert out["waits"] > 0 and out["waits"] % 2 == 0  # each wait started and ended
+    assert out["pool"]["failed"] == {} and out["pool"]["processes"] == 2
+    files = {j["name"].rsplit(".", 1)[0] for j in out["pool"]["jobs"]}
+    assert "meshslide.io._scan" in files  # the "files" step's, taken when called
+    assert all(code is not None for code in out["exit"])
+    assert not list(cache.rglob("*.tmp.*"))
+
+
+_END = r"""
+import json, time
+from meshslide import warmup
+c = warmup.compile_in_background(None, processes=2, stay=True)
+while c.result["compiled"] < 3:
+    time.sleep(0.05)
+t = time.perf_counter()
+r = c.end()
+print(json.dumps({"seconds": time.perf_counter() - t, "exit": [p.returncode for p in c.procs],
+                  "compiled": r["compiled"], "failed": r["failed"], "total": r["total"]}))
+"""
+
+
+def test_ending_the_workers_leaves_the_rest_and_no_half_written_file(tmp_path):
+    cache = tmp_path / "cache"
+    p = subprocess.run([sys.executable, "-c", _END], env=_env(cache), capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr[-3000:]
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    assert out["seconds"] < 10.0 and all(code is not None for code in out["exit"])
+    assert 3 <= out["compiled"] < out["total"] and out["failed"] == {}
+    assert not list(cache.rglob("*.tmp.*"))
+    # What they saved is whole: a process on the cache loads it.
+    code = "from meshslide import warmup; print(len(warmup.pending_jobs()), len(warmup._load_plan()['jobs']))"
+    left, total = map(int, subprocess.run([sys.executable, "-c", code], env=_env(cache), capture_output=True, text=True,
+                                          check=True).stdout.split())
+    assert 0 < left <= total - 3
+
+
 def test_processes_setting(monkeypatch):
     monkeypatch.setenv("MESHSLIDE_COMPILE_PROCESSES", "0")
     assert warmup.compile_processes() == 0
@@ -175,12 +245,20 @@ def test_the_command_line_compiles_ahead_what_its_command_runs():
     def steps(*argv):
         return _kernel_steps(_parser().parse_args(list(argv)))
 
-    names = warmup.step_names()
-    assert steps("demo") == names  # the fold-free slide runs nearly every step's kernels
-    assert steps("slide", "a.obj", "b.obj", "--handle", "3", "-d", "0", "0", "1") == names
-    assert steps("gather", "a.obj", "b.obj", "--handle", "3") == names
+    names = set(warmup.step_names())
+    assert steps("demo") == ["demo"]  # what the demo ran when the plan was recorded
+    slide = ["slide", "a.obj", "b.obj", "--handle", "3", "-d", "0", "0", "1"]
+    base = {"mesh", "files", "slide", "two components"}
+    assert set(steps(*slide)) == base | {"fold-free slide", "slide in parts"}
+    assert set(steps(*slide, "--paper")) == base
+    assert set(steps(*slide, "--paper", "--steps", "3")) == base | {"slide in parts"}
+    assert set(steps(*slide, "--region", "surface", "--transport", "upwind")) == base | {
+        "fold-free slide", "slide in parts", "surface region", "upwind transport"}
+    assert set(steps("gather", "a.obj", "b.obj", "--handle", "3")) == base | {"gather and spread"}
     assert set(steps("render", "a.obj", "b.png")) == {"mesh", "files", "picture"}
     assert steps("view", "a.obj") is None
+    for argv in (slide, slide + ["--paper", "--steps", "3", "--boundary", "slide", "--chart", "paper"]):
+        assert set(steps(*argv)) <= names
 
 
 def test_a_cold_render_compiles_in_processes_and_says_so(tmp_path):

@@ -24,8 +24,10 @@ import os
 if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
     os.environ["GOMP_SPINCOUNT"] = os.environ.get("MESHSLIDE_SPINCOUNT", "30000")
 
+import functools  # noqa: E402
 import hashlib  # noqa: E402
 import shutil  # noqa: E402
+import signal  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from contextlib import contextmanager  # noqa: E402
@@ -38,7 +40,8 @@ from numba.core import config as _numba_config  # noqa: E402
 from numba.core.registry import CPUDispatcher as _Dispatcher  # noqa: E402
 
 __all__ = ["kernel", "kernel_cache_dir", "kernel_sources_digest", "prange", "get_num_threads", "threads_for", "launch_seconds", "PARALLEL_MIN_WORK",
-           "worker_slices", "slice_bounds"]
+           "worker_slices", "slice_bounds", "ParallelKernel", "parallel_kernels", "compile_parallel", "is_cached",
+           "kernel_name"]
 
 prange = numba.prange
 # The threads the calling thread's parallel kernels run on, read in Python and handed to
@@ -189,8 +192,40 @@ class _KernelCacheImpl(_caching.CompileResultCacheImpl):
     _locator_classes = [_KernelLocator]
 
 
+class _SerialKernelCacheImpl(_KernelCacheImpl):
+    """The serial twin's files (see :class:`ParallelKernel`): its own index beside the
+    parallel kernel's, since numba keys a specialization on its function's code and
+    argument types alone, which the two share."""
+
+    def get_filename_base(self, fullname, abiflags):
+        return super().get_filename_base(fullname + ".serial", abiflags)
+
+
+# What a process does when the kernel cache lacks a specialization it calls: numba
+# compiles it there and then, unless compile processes this process started are
+# compiling it (or can): then this is the hook (``meshslide.warmup.Compiling`` sets it
+# while they run), called as ``compile_elsewhere(kernel_name, types)``; it waits for
+# them and returns True when the cache then holds it.
+compile_elsewhere = None
+# A compile process sets this: SIGTERM then ends it between two saves, never inside one
+# (numba writes a temporary file and renames it; a process ended in between leaves the
+# temporary file behind).
+hold_sigterm_in_saves = False
+
+
 class _KernelCache(_caching.FunctionCache):
     _impl_class = _KernelCacheImpl
+
+    def __init__(self, py_func, name: str):
+        super().__init__(py_func)
+        self.kernel_name = name
+
+    def load_overload(self, sig, target_context):
+        data = super().load_overload(sig, target_context)
+        hook = compile_elsewhere
+        if data is None and hook is not None and hook(self.kernel_name, tuple(sig)):
+            data = super().load_overload(sig, target_context)
+        return data
 
     def save_overload(self, sig, data):
         # numba saves a specialization by reading the function's index, adding it, writing
@@ -198,8 +233,129 @@ class _KernelCache(_caching.FunctionCache):
         # specializations of one function at once (the compile processes of a cold run,
         # or two tools started together) could drop one from the index or, interleaved,
         # leave one's data under the other's name.  One lock a cache folder orders them.
-        with _folder_lock(Path(self._cache_path)):
+        with _sigterm_held(), _folder_lock(Path(self._cache_path)):
             super().save_overload(sig, data)
+
+
+class _SerialKernelCache(_KernelCache):
+    _impl_class = _SerialKernelCacheImpl
+
+
+@contextmanager
+def _sigterm_held():
+    """SIGTERM held back from this thread while inside (with :data:`hold_sigterm_in_saves`,
+    on POSIX): a pending one ends the process when the block ends."""
+    if not (hold_sigterm_in_saves and hasattr(signal, "pthread_sigmask")):
+        yield
+        return
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+
+
+def is_cached(dispatcher, types: tuple) -> bool:
+    """Whether this process has ``dispatcher``'s code for ``types`` or the kernel cache holds it."""
+    if types in getattr(dispatcher, "overloads", {}):
+        return True
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    if cache_file is None:
+        return False
+    try:
+        return any(key[0] == types for key in cache_file._load_index())
+    except Exception:  # an unreadable index is a miss
+        return False
+
+
+def kernel_name(dispatcher) -> str:
+    """The name a kernel's dispatcher goes by in the compile plan: ``module.function``, and
+    ``module.function:serial`` for a parallel kernel's serial twin."""
+    cache = getattr(dispatcher, "_cache", None)
+    if isinstance(cache, _KernelCache):
+        return cache.kernel_name
+    f = dispatcher.py_func
+    return f"{f.__module__}.{f.__name__}"
+
+
+# --------------------------------------------------------------------------- parallel kernels and their serial twins
+#
+# A parallel loop costs several times a serial one's compile: numba's parfor passes, and
+# for each loop a gufunc wrapper and code libraries of its own (locate_targets: 8.7 s
+# parallel against 2.4 s serial, docs/benchmarks.md).  Every prange loop of meshslide
+# writes rows of its own (its reductions run in serial loops beside it), so serial or
+# parallel it gives the same bits, as it does on any thread count.  A kernel(parallel=True)
+# is therefore two dispatchers of one function, cached apart: the parallel one, and its
+# serial twin (numba runs prange as range).  A call runs the parallel specialization
+# when the process has it or the kernel cache holds it, else the serial twin; so a first
+# run compiles the serial twins only, and the parallel specializations are compiled
+# when asked for (:func:`compile_parallel`: warm_up's last step, the tools that run for
+# long call it in the background).  Which one runs never changes a result.
+PARALLEL_RECHECK = 2.0  # seconds the serial twin runs before the kernel cache is asked again
+_parallel_kernels: list = []
+# A process that sets this runs the serial twins alone, whatever the cache holds (the
+# compile plan's record of what a first run calls, meshslide.warmup).
+serial_only = False
+
+
+class ParallelKernel:
+    """A ``kernel(parallel=True)``: :attr:`parallel` and :attr:`serial`, numba dispatchers
+    of one function; a call runs the first when it is compiled (in this process or in the
+    kernel cache), else the second (see above)."""
+
+    def __init__(self, parallel, serial):
+        self.parallel = parallel
+        self.serial = serial
+        self.py_func = parallel.py_func
+        functools.update_wrapper(self, self.py_func)
+        self._parallel_ready = False
+        self._serial_until = -np.inf
+
+    def __call__(self, *args):
+        if self._parallel_ready:
+            return self.parallel(*args)
+        if time.monotonic() < self._serial_until:
+            return self.serial(*args)
+        return self._choose(args)(*args)
+
+    def _choose(self, args):
+        """The parallel dispatcher once it has code for the arguments' types in this process
+        or in the cache (from then on, for any types: a process's calls of one kernel have
+        one type signature), else the serial twin for the next ``PARALLEL_RECHECK`` seconds."""
+        if not serial_only and (self.parallel.overloads or
+                                is_cached(self.parallel, tuple(self.parallel.typeof_pyval(a) for a in args))):
+            self._parallel_ready = True
+            return self.parallel
+        self._serial_until = time.monotonic() + PARALLEL_RECHECK
+        return self.serial
+
+    @property
+    def runs_parallel(self) -> bool:
+        """Whether calls run the parallel specialization now (once decided, it stays)."""
+        return self._parallel_ready
+
+    def compile_parallel(self) -> int:
+        """Compile (or load from the kernel cache) the parallel specializations of the types
+        the serial twin has run with, so that the calls run them; returns how many."""
+        for types in list(self.serial.overloads):
+            self.parallel.compile(types)
+        if self.parallel.overloads:
+            self._parallel_ready = True
+        return len(self.parallel.overloads)
+
+    def __repr__(self) -> str:
+        return f"<ParallelKernel {kernel_name(self.parallel)}>"
+
+
+def parallel_kernels() -> list:
+    """Every :class:`ParallelKernel` of the modules imported so far."""
+    return list(_parallel_kernels)
+
+
+def compile_parallel() -> int:
+    """:meth:`ParallelKernel.compile_parallel` of every parallel kernel; returns how many
+    specializations the calls now run in parallel."""
+    return sum(k.compile_parallel() for k in parallel_kernels())
 
 
 @contextmanager
@@ -224,8 +380,10 @@ def _folder_lock(folder: Path):
             os.close(fd)
 
 
-def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
-    """Compile ``fn`` with meshslide's flags; ``parallel=True`` enables ``prange``.
+def kernel(fn=None, *, parallel: bool = False, nrt: bool = True, twin: bool = True):
+    """Compile ``fn`` with meshslide's flags; ``parallel=True`` enables ``prange``, and
+    makes a :class:`ParallelKernel` with a serial twin (``twin=False``: the parallel
+    dispatcher alone).
 
     ``nrt=False`` is for the helpers the walking kernels call in their inner loops: they
     read and write the arrays they are handed but never allocate or keep one, so they
@@ -243,14 +401,24 @@ def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
         # plain types it compiles once, but runs slower without its constants folded and
         # with signed indices checked for wraparound (docs/algorithm.md, the first run).
         d = numba.njit(nogil=True, parallel=parallel, fastmath=False, error_model="numpy", _nrt=nrt)(f)
-        if isinstance(d, _Dispatcher):  # not with NUMBA_DISABLE_JIT=1
-            d._cache = _KernelCache(f)  # what cache=True does (Dispatcher.enable_caching), with the locator above
-        return d
+        if not isinstance(d, _Dispatcher):  # NUMBA_DISABLE_JIT=1: the plain function
+            return d
+        name = f"{f.__module__}.{f.__name__}"
+        d._cache = _KernelCache(f, name)  # what cache=True does (Dispatcher.enable_caching), with the locator above
+        if not (parallel and twin):
+            return d
+        serial = numba.njit(nogil=True, parallel=False, fastmath=False, error_model="numpy", _nrt=nrt)(f)
+        serial._cache = _SerialKernelCache(f, name + ":serial")
+        both = ParallelKernel(d, serial)
+        _parallel_kernels.append(both)
+        return both
 
     return wrap if fn is None else wrap(fn)
 
 
-@kernel(parallel=True)
+# The launch is measured on a parallel dispatcher with no serial twin (a twin would
+# measure a plain call); the slides large enough to ask what a launch costs load it.
+@kernel(parallel=True, twin=False)
 def _wake(out):  # an empty parallel loop: what a launch costs beyond its work
     for i in prange(out.size):
         out[i] = i

@@ -279,19 +279,20 @@ class _Out:
             event.unregister("numba:compile", listener)
             self._hide()
             if self.compiled:
-                from ._jit import kernel_cache_dir
+                from . import _jit  # the module, not a name of it: cli.py stays out of the kernel cache's digest
 
                 self.print(f"compiled {self.compiled} kernels in {time.perf_counter() - self._compile_t0:.0f} s, once: "
-                           f"the next runs load them from {kernel_cache_dir()}")
+                           f"the next runs load them from {_jit.kernel_cache_dir()}")
 
     def compile_ahead(self, steps, first=None) -> None:
-        """Compile what the command's kernels need and the kernel cache lacks, in worker
-        processes (:func:`meshslide.warmup.compile_in_background`), before the command runs:
-        on a first run the command starts compiling at once, on every core, before it reads
-        its input, and the spinner shows how far it is; with the cache warm it returns at once.
-        With ``first`` (``["demo"]``) it returns once those specializations are compiled, and
-        the workers go on with the rest of ``steps`` while the command runs; the command
-        waits for them at its end (:meth:`end_compile`), so that the next one compiles nothing."""
+        """Compile what the command's kernels need and the kernel cache lacks (the plan's
+        specializations of the warm-up ``steps``), in worker processes
+        (:func:`meshslide.warmup.compile_in_background`), and return at once: the command
+        runs as far as its kernels are in the cache, and a call of one that is not waits
+        for the workers to compile it, before any other (the spinner shows how far they
+        are); ``first`` names the specializations they take first (``["demo"]``).  With
+        the cache warm it starts nothing.  The command ends the workers when it ends
+        (:meth:`end_compile`): what they have not compiled is left to the run that needs it."""
         from .warmup import compile_in_background, compile_processes, pending_jobs
 
         if compile_processes() < 2 or not pending_jobs(steps):
@@ -299,11 +300,11 @@ class _Out:
         t0 = time.perf_counter()
         lock = threading.Lock()
         processes = [0]
-        # What the spinner says while the command waits for the workers (None: it does
-        # not wait, the command's own steps are on the spinner).
-        self._compile_label = "compiling kernels (first run only)"
+        counts = [0, 0]
 
-        def show(done, total):
+        def show(done=None, total=None):
+            if done is not None:
+                counts[:] = [done, total]
             if not self._terminal:
                 return
             from rich.text import Text
@@ -311,7 +312,7 @@ class _Out:
             with lock:
                 if self._compile_label is None:
                     return
-                text = Text(f"{self._compile_label} in {processes[0]} processes: {done}/{total} compiled, "
+                text = Text(f"{self._compile_label} in {processes[0]} processes: {counts[0]}/{counts[1]} compiled, "
                             f"{time.perf_counter() - t0:.0f} s")
                 if self._live is None:
                     self._live = self.console.status(text)
@@ -321,39 +322,42 @@ class _Out:
 
         def started(n, total):
             processes[0] = n
-            show(0, total)
+            counts[:] = [0, total]
+
+        def waiting(now: bool):
+            # While a call waits for the workers the spinner shows their progress; after,
+            # the command's own step again.
+            with lock:
+                self._compile_label = f"{self._label + ': ' if self._label else ''}compiling kernels (first run only)" \
+                    if now else None
+            if now:
+                show()
+            elif self._terminal:
+                with lock:
+                    if self._label is not None:
+                        self._show()
+                    else:
+                        self._hide()
 
         self._compile_lock = lock
         self._compile_ahead_t0 = t0
         if self._compile_t0 is None:
             self._compile_t0 = t0
-        c = compile_in_background(steps, first=first, on_progress=show, started=started)
+        c = compile_in_background(steps, first=first, on_progress=show, started=started, stay=True)
+        c.on_wait = waiting
         self._compiling = c
-        try:
-            c.wait(c.first_done)
-        except BaseException:
-            self.end_compile(killed=True)
-            raise
-        finally:
-            with lock:
-                self._compile_label = None
-                self._hide()
 
     def end_compile(self, killed: bool = False) -> None:
-        """Wait for the compile workers :meth:`compile_ahead` started to compile the rest
-        (the spinner says so); ``killed``: end them at once."""
+        """End the compile workers :meth:`compile_ahead` started: each after the save in hand
+        (``killed``: at once)."""
         c, self._compiling = self._compiling, None
         if c is None:
             return
-        if not killed and not c.done.is_set():
-            with self._compile_lock:
-                self._compile_label = "compiling the other features' kernels for the next runs (first run only)"
         try:
-            r = c.join(killed=killed)
+            r = c.join(killed=True) if killed else c.end()
         finally:
             with self._compile_lock:
                 self._compile_label = None
-                self._hide()
         self.compiled += r["compiled"]
         if r["processes"] and not self._terminal and not killed:  # on a terminal watch_compiles says it at the end
             self.print(f"compiled {r['compiled']} kernels in {r['processes']} processes ... "
@@ -909,19 +913,33 @@ def _region_options(s, displacement=True) -> None:
 
 
 def _kernel_steps(args) -> list[str] | None:
-    """The warm-up steps (:func:`meshslide.warm_up`) whose kernels the command runs: what a
-    cold first run compiles in processes before it starts (None: none ahead).  A slide
-    needs nearly all of them (the fold-free flow runs the slide in parts, the transports'
-    curves and the strokes' take-back), so the commands that slide compile every step's,
-    and the next feature a user tries then starts at once."""
-    from .warmup import step_names
-
+    """The warm-up steps (:func:`meshslide.warm_up`) whose kernels the command runs (``demo``:
+    what the demo ran when the plan was recorded): what a first run compiles in processes
+    while it runs (None: none).  A kernel the command calls beyond them is compiled by
+    the workers too, when the call comes (:meth:`_Out.compile_ahead`)."""
     command = getattr(args, "command", None)
-    if command in ("demo", "slide", "gather", "spread"):
-        return step_names()
+    if command == "demo":
+        return ["demo"]
     if command == "render":
         return ["mesh", "files", "picture"]
-    return None
+    if command not in ("slide", "gather", "spread"):
+        return None
+    steps = ["mesh", "files", "slide", "two components"]
+    if command != "slide":
+        steps.append("gather and spread")
+    elif not args.paper:
+        steps += ["fold-free slide", "slide in parts"]  # the flow's sub-steps trace as a slide in parts does
+    elif args.steps not in ("auto", 1):
+        steps.append("slide in parts")
+    if getattr(args, "handles", None):
+        steps.append("several handles")
+    options = {("region", "surface"): "surface region", ("boundary", "slide"): "boundary slide",
+               ("transport", "normal-curve"): "normal-curve transport", ("transport", "upwind"): "upwind transport",
+               ("transport", "paper"): "paper's steps", ("chart", "paper"): "paper's steps"}
+    for (option, value), step in options.items():
+        if getattr(args, option, None) == value and step not in steps:
+            steps.append(step)
+    return steps
 
 
 def main(argv=None) -> int:

@@ -12,9 +12,11 @@ loads the compiled code and returns in a fraction of a second.
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import os
 import pickle
+import signal
 import subprocess
 import sys
 import tempfile
@@ -235,6 +237,9 @@ def _steps():
         ("brush drag", 0.5, brush),
         ("files", 8.0, files),
         ("picture", 5.0, picture),
+        # Last: the parallel specializations of the kernels the steps above ran serial
+        # (meshslide._jit.ParallelKernel); from then on the calls run them.
+        ("parallel loops", 20.0, lambda m, h: _jit.compile_parallel()),
     ]
 
 
@@ -283,10 +288,15 @@ def compile_processes() -> int:
 
 
 def _dispatcher(name: str):
+    """The numba dispatcher a plan's kernel name (:func:`meshslide._jit.kernel_name`) names."""
     import importlib
 
-    module, _, attr = name.rpartition(".")
-    return getattr(importlib.import_module(module), attr)
+    path, _, twin = name.partition(":")
+    module, _, attr = path.rpartition(".")
+    d = getattr(importlib.import_module(module), attr)
+    if isinstance(d, _jit.ParallelKernel):
+        return d.serial if twin == "serial" else d.parallel
+    return d
 
 
 def _job_types(job: dict) -> tuple:
@@ -295,16 +305,7 @@ def _job_types(job: dict) -> tuple:
 
 def _is_cached(dispatcher, types: tuple) -> bool:
     """Whether the kernel cache holds ``dispatcher``'s code for ``types`` (or the process has it)."""
-    if types in getattr(dispatcher, "overloads", {}):
-        return True
-    cache = getattr(dispatcher, "_cache", None)
-    cache_file = getattr(cache, "_cache_file", None)
-    if cache_file is None:
-        return False
-    try:
-        return any(key[0] == types for key in cache_file._load_index())
-    except Exception:  # an unreadable index is a miss: the worker compiles it again
-        return False
+    return _jit.is_cached(dispatcher, types)
 
 
 def _wanted(names=None) -> set[int]:
@@ -337,14 +338,28 @@ def pending_jobs(steps=None) -> list[int]:
     all) need and the kernel cache does not hold yet, with the ones they call, in the plan's
     order."""
     jobs = _load_plan()["jobs"]
-    out = []
-    for i in sorted(_wanted(steps)):
-        try:
-            if not _is_cached(_dispatcher(jobs[i]["kernel"]), _job_types(jobs[i])):
-                out.append(i)
-        except Exception:  # a kernel the plan names that is gone, or types that no longer unpickle
-            continue
-    return out
+    return [i for i in sorted(_wanted(steps)) if _missing(jobs, i)]
+
+
+def _missing(jobs: list[dict], i: int) -> bool:
+    """Whether job ``i`` names a live kernel whose specialization the kernel cache lacks."""
+    try:
+        return not _is_cached(_dispatcher(jobs[i]["kernel"]), _job_types(jobs[i]))
+    except Exception:  # a kernel the plan names that is gone, or types that no longer unpickle
+        return False
+
+
+def _ranks(jobs: list[dict], pending) -> dict[int, float]:
+    """Each pending job's longest chain of compile seconds: its own and its callers' above it."""
+    callers: dict[int, list[int]] = {i: [] for i in pending}
+    for i in pending:
+        for c in jobs[i]["callees"]:
+            if c in callers:
+                callers[c].append(i)
+    rank: dict[int, float] = {}
+    for i in sorted(pending, reverse=True):  # callers come after their callees in the plan
+        rank[i] = jobs[i]["seconds"] + max((rank.get(c, 0.0) for c in callers[i]), default=0.0)
+    return rank
 
 
 class _Schedule:
@@ -362,26 +377,32 @@ class _Schedule:
         self.done: set[int] = set()
         self.failed: dict[int, str] = {}
         self.cond = threading.Condition()
-        callers: dict[int, list[int]] = {i: [] for i in pending}
-        for i in pending:
-            for c in jobs[i]["callees"]:
-                if c in callers:
-                    callers[c].append(i)
-        self.rank: dict[int, float] = {}
-        for i in sorted(pending, reverse=True):  # callers come after their callees in the plan
-            self.rank[i] = jobs[i]["seconds"] + max((self.rank.get(c, 0.0) for c in callers[i]), default=0.0)
+        self.rank = _ranks(jobs, pending)
 
-    def _ready(self, i: int) -> bool:
+    def add(self, new) -> None:
+        """Take ``new`` jobs into the ``first`` set (those not done, running or waiting yet
+        into the schedule too), ahead of all others: what the run needs now."""
+        with self.cond:
+            fresh = set(new) - self.todo - self.running - self.done
+            self.rank.update(_ranks(self.jobs, fresh))
+            self.todo |= fresh
+            self.first |= set(new) - self.done
+            self.cond.notify_all()
+
+    def _ready(self, i: int) -> bool:  # under self.cond
         busy = {self.jobs[r]["kernel"] for r in self.running}
         return (self.jobs[i]["kernel"] not in busy and
                 all(c not in self.todo and c not in self.running for c in self.jobs[i]["callees"]))
 
-    def take(self, stop: threading.Event | None = None) -> int | None:
+    def take(self, stop: threading.Event | None = None, stay: bool = False) -> int | None:
         """The next job for a worker, waiting while the ready ones wait for running ones;
-        None when nothing is left (or ``stop`` is set)."""
+        None when nothing is left (``stay``: when ``stop`` is set, waiting for jobs
+        :meth:`add` brings until then) or ``stop`` is set."""
         with self.cond:
             while True:
-                if not self.todo or (stop is not None and stop.is_set()):
+                if stop is not None and stop.is_set():
+                    return None
+                if not self.todo and not stay:
                     return None
                 ready = [i for i in self.todo & self.first if self._ready(i)] or [
                     i for i in self.todo - self.first if self._ready(i)]
@@ -424,11 +445,17 @@ class Compiling:
     ``first_done`` is set when the specializations of the ``first`` set (and the ones they
     call) are all in the cache, ``done`` when every one is; :meth:`stop` lets each worker
     finish the specialization in hand and take no other, :meth:`join` waits for the
-    workers to end and returns the result (see :func:`compile_in_processes`).
+    workers to end and returns the result (see :func:`compile_in_processes`),
+    :meth:`end` ends them at once.
+
+    While the workers run, a kernel this process calls that the cache lacks is not
+    compiled here: the workers take it (and what it calls) before any other, and the call
+    waits for it (:meth:`need`, meshslide._jit.compile_elsewhere), so a run goes on as
+    far as its kernels are in the cache, however far the rest is.
     """
 
     def __init__(self, jobs: list[dict], pending: list[int], processes: int, first=None, on_progress=None,
-                 stop=None, started=None):
+                 stop=None, started=None, stay=False):
         self.t0 = time.perf_counter()
         self.jobs = jobs
         self.result = {"compiled": 0, "failed": {}, "seconds": 0.0, "first_seconds": 0.0, "processes": 0,
@@ -439,6 +466,10 @@ class Compiling:
         self._on_progress = on_progress
         self._lock = threading.Lock()
         self._joined = False
+        self._ending = False
+        self._stay = stay  # the workers wait for what need() brings until stop() or end()
+        self.on_wait = None  # called with True when a call starts waiting for the workers, False when it ends
+        self.index = {(j["kernel"], j["args"]): i for i, j in enumerate(jobs)}
         self.schedule = _Schedule(jobs, pending, first)
         if self.schedule.first_left() == 0:
             self.first_done.set()
@@ -451,6 +482,8 @@ class Compiling:
             return
         if started is not None:
             started(len(self.procs), len(pending))
+        if _jit.compile_elsewhere is None:
+            _jit.compile_elsewhere = self.need
         self.threads = [threading.Thread(target=self._feed, args=(p,), name="meshslide-compile-feed", daemon=True)
                         for p in self.procs]
         for t in self.threads:
@@ -460,7 +493,7 @@ class Compiling:
         jobs, schedule = self.jobs, self.schedule
         try:
             while True:
-                i = schedule.take(self._stop)
+                i = schedule.take(self._stop, self._stay)
                 if i is None:
                     return
                 try:
@@ -469,8 +502,8 @@ class Compiling:
                     reply = proc.stdout.readline()
                 except (OSError, ValueError):
                     reply = ""
-                if not reply:  # the worker died: its job is left to the run itself
-                    schedule.finish(i, "the worker process ended")
+                if not reply:  # the worker died (or was ended): its job is left to the run itself
+                    schedule.finish(i, None if self._ending else "the worker process ended")
                     return
                 ok = reply.split(" ", 2)
                 schedule.finish(i, None if ok[1] == "ok" else ok[2].strip())
@@ -495,6 +528,44 @@ class Compiling:
             if last:
                 self.first_done.set()
                 self.done.set()
+                with schedule.cond:
+                    schedule.cond.notify_all()
+
+    def need(self, name: str, types: tuple) -> bool:
+        """A call of this process needs ``name``'s specialization for ``types``, which the
+        cache lacks: if the plan has it, the workers compile it (and the ones it calls that
+        the cache lacks) before any other and this waits for them; True when they compiled
+        it, False when the call is to compile it itself (not in the plan, failed, or the
+        workers are gone)."""
+        i = self.index.get((name, str(types)))
+        s = self.schedule
+        if i is None or self.done.is_set():
+            return False
+        with s.cond:
+            known = s.todo | s.running | s.done
+        s.add(j for j in _closure(self.jobs, [i]) if j in known or _missing(self.jobs, j))
+        if self.on_wait is not None:
+            self.on_wait(True)
+        try:
+            with s.cond:
+                while i not in s.done and not self.done.is_set():
+                    s.cond.wait(0.2)
+                return i in s.done and i not in s.failed
+        finally:
+            if self.on_wait is not None:
+                self.on_wait(False)
+
+    def end(self) -> dict:
+        """End the workers now, leaving what they have not compiled to a later run: each ends
+        between two saves into the cache (SIGTERM, held back while one saves), nothing half
+        written is left.  Returns the result, as :meth:`join`."""
+        if not self._joined:
+            self._ending = True
+            self.stop()
+            for p in self.procs:
+                with contextlib.suppress(OSError):
+                    p.terminate()
+        return self.join()
 
     def wait(self, event: threading.Event) -> None:
         """Wait for ``event`` (``first_done`` or ``done``), interruptibly (Ctrl+C reaches the
@@ -521,6 +592,8 @@ class Compiling:
             raise
         finally:
             self._joined = True
+            if _jit.compile_elsewhere == self.need:
+                _jit.compile_elsewhere = None
             if killed:
                 self.stop()
             for p in self.procs:
@@ -543,7 +616,7 @@ class Compiling:
 
 
 def compile_in_background(steps=None, processes: int | None = None, first=None, on_progress=None, stop=None,
-                          started=None) -> Compiling:
+                          started=None, stay=False) -> Compiling:
     """Start compiling what ``steps`` need (warm-up step names, see :func:`warm_up`; None:
     every feature) into the kernel cache in ``processes`` worker processes (default
     :func:`compile_processes`), and return at once.
@@ -552,7 +625,10 @@ def compile_in_background(steps=None, processes: int | None = None, first=None, 
     warm-up step's name, or ``"demo"`` (what ``meshslide demo`` runs); its
     :attr:`Compiling.first_done` is set once they are all in the cache, so that the run can
     go on while the workers compile the rest.  The caller ends it with
-    :meth:`Compiling.join` (after :meth:`Compiling.stop` to leave the rest to a later run).
+    :meth:`Compiling.join` (after :meth:`Compiling.stop` to leave the rest to a later run),
+    or :meth:`Compiling.end`.  ``stay``: the workers do not end when they have compiled
+    ``steps``' specializations, but wait for those the process's calls need
+    (:meth:`Compiling.need`) until it ends them.
     """
     global last_compile
     processes = compile_processes() if processes is None else processes
@@ -560,7 +636,7 @@ def compile_in_background(steps=None, processes: int | None = None, first=None, 
     pending = pending_jobs(steps)
     first = _wanted(first) if first is not None else None
     # A plan that names none of ``first`` (recorded before it was) has the run wait for all.
-    c = Compiling(jobs, pending, processes, first or None, on_progress, stop, started)
+    c = Compiling(jobs, pending, processes, first or None, on_progress, stop, started, stay)
     last_compile = c.result
     return c
 
@@ -608,7 +684,15 @@ def _worker(parent: int) -> int:
                 os._exit(1)
             time.sleep(0.5)
 
+    # SIGTERM (Compiling.end) ends the worker at once, unless it is saving into the cache:
+    # then when the save is done (meshslide._jit.hold_sigterm_in_saves).  A process-wide
+    # signal goes to any thread not holding it back, so the watchdog always does.
+    _jit.hold_sigterm_in_saves = hasattr(signal, "pthread_sigmask")
+    if _jit.hold_sigterm_in_saves:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
     threading.Thread(target=watchdog, daemon=True).start()
+    if _jit.hold_sigterm_in_saves:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
     jobs = _load_plan()["jobs"]
     for line in sys.stdin:
         i = int(line)
@@ -661,9 +745,8 @@ def _record_plan() -> dict:
             t0, inner, callees = local.s.pop()
             dt = time.perf_counter() - t0
             d = ev.data["dispatcher"]
-            f = d.py_func
-            name = f"{f.__module__}.{f.__name__}"
-            mine = f.__module__.startswith("meshslide") and getattr(d, "_cache", None) is not None
+            name = _jit.kernel_name(d)
+            mine = d.py_func.__module__.startswith("meshslide") and getattr(d, "_cache", None) is not None
             if mine:
                 key = (name, str(ev.data["args"]))
                 i = seen.get(key)
@@ -708,12 +791,14 @@ def _used_jobs() -> list[int]:
     for name, module in list(sys.modules.items()):
         if not name.startswith("meshslide"):
             continue
-        for d in list(vars(module).values()):
-            if isinstance(d, CPUDispatcher) and d.py_func.__module__ == name:
-                for types in d.overloads:
-                    i = index.get((f"{name}.{d.py_func.__name__}", str(types)))
-                    if i is not None:
-                        used.add(i)
+        for value in list(vars(module).values()):
+            both = [value.parallel, value.serial] if isinstance(value, _jit.ParallelKernel) else [value]
+            for d in both:
+                if isinstance(d, CPUDispatcher) and d.py_func.__module__ == name:
+                    for types in d.overloads:
+                        i = index.get((_jit.kernel_name(d), str(types)))
+                        if i is not None:
+                            used.add(i)
     return sorted(used)
 
 
@@ -732,7 +817,10 @@ def _write_plan() -> int:
         partial.replace(PLAN_FILE)
         # The demo in a process of its own, on the recorded cache: the plan's specializations it
         # used are the ``demo`` set the command compiles first.
+        # It runs the serial twins of the parallel kernels, as a first run does (the cache
+        # holds both: the warm-up's last step compiled the parallel ones).
         code = ("import json, sys, tempfile; from meshslide.cli import main; from meshslide.warmup import _used_jobs\n"
+                "from meshslide import _jit; _jit.serial_only = True\n"
                 "with tempfile.TemporaryDirectory(prefix='meshslide-plan-demo-') as d:\n"
                 "    if main(['-q', 'demo', d]):\n"
                 "        sys.exit('the demo failed')\n"
