@@ -441,7 +441,7 @@ def write_table(folder: pathlib.Path) -> pathlib.Path:
                 f"process {k + 1} {v:.1f} s" for k, v in sorted(split.items())) +
                 f" of compiling (wall, in the process); the demo's own process {here:.1f} s." +
                 (f" The demo's own specializations were all compiled after {first:.1f} s of the "
-                 f"{pool['seconds']:.1f} s the compile processes ran; it went on then." if first else "")]
+                 f"{pool['seconds']:.1f} s the compile processes ran." if first else "")]
     for r in runs:
         steps = r["runs"].get("cold warm_up", {}).get("warm_up_steps")
         if steps:

@@ -173,7 +173,8 @@ class L(event.Listener):
     def on_start(self, ev): pass
     def on_end(self, ev): compiled.append(ev.data["dispatcher"].py_func.__qualname__)
 event.register("numba:compile", L())
-c = warmup.compile_in_background(["mesh"], processes=2, stay=True)
+c = warmup.compile_in_background(["mesh"], processes=2, stay=True, lazy=True)
+before = len(c.procs)  # lazy: none until a call needs one
 waits = []
 c.on_wait = waits.append
 # At once, before the workers are done: each kernel the cache lacks waits for them, and
@@ -183,16 +184,19 @@ m = warmup.warm_up_mesh()
 steps["mesh"](m, 0)
 steps["files"](m, 0)
 r = c.end()
-print(json.dumps({"compiled_here": compiled, "pool": r, "waits": len(waits),
+print(json.dumps({"compiled_here": compiled, "pool": r, "waits": len(waits), "before": before,
                   "exit": [p.returncode for p in c.procs], "total": len(c.schedule.done)}))
 """
 
 
 def test_a_call_waits_for_the_workers_rather_than_compile_and_they_end_with_the_run(tmp_path):
+    """The workers start at the first call the cache cannot serve (``lazy``), compile what
+    each call needs before the rest, and end with the run."""
     cache = tmp_path / "cache"
     p = subprocess.run([sys.executable, "-c", _NEED], env=_env(cache), capture_output=True, text=True, timeout=900)
     assert p.returncode == 0, p.stderr[-3000:]
     out = json.loads(p.stdout.strip().splitlines()[-1])
+    assert out["before"] == 0
     assert out["compiled_here"] == []  # every specialization came from the workers
     assert out["waits"] > 0 and out["waits"] % 2 == 0  # each wait started and ended
     assert out["pool"]["failed"] == {} and out["pool"]["processes"] == 2

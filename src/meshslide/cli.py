@@ -290,8 +290,9 @@ class _Out:
         (:func:`meshslide.warmup.compile_in_background`), and return at once: the command
         runs as far as its kernels are in the cache, and a call of one that is not waits
         for the workers to compile it, before any other (the spinner shows how far they
-        are); ``first`` names the specializations they take first (``["demo"]``).  With
-        the cache warm it starts nothing.  The command ends the workers when it ends
+        are).  With ``first`` (``["demo"]``, what the command runs) the workers start at
+        once on those; without, at the first call the cache cannot serve.  With the cache
+        warm it starts nothing.  The command ends the workers when it ends
         (:meth:`end_compile`): what they have not compiled is left to the run that needs it."""
         from .warmup import compile_in_background, compile_processes, pending_jobs
 
@@ -343,7 +344,10 @@ class _Out:
         self._compile_ahead_t0 = t0
         if self._compile_t0 is None:
             self._compile_t0 = t0
-        c = compile_in_background(steps, first=first, on_progress=show, started=started, stay=True)
+        # The demo's set is what it runs: compiled from the start.  Another command's steps
+        # hold more than one run calls (other file formats, options): its workers start at
+        # the first call the cache cannot serve, so that a warm run starts none.
+        c = compile_in_background(steps, first=first, on_progress=show, started=started, stay=True, lazy=first is None)
         c.on_wait = waiting
         self._compiling = c
 

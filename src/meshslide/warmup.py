@@ -451,11 +451,12 @@ class Compiling:
     While the workers run, a kernel this process calls that the cache lacks is not
     compiled here: the workers take it (and what it calls) before any other, and the call
     waits for it (:meth:`need`, meshslide._jit.compile_elsewhere), so a run goes on as
-    far as its kernels are in the cache, however far the rest is.
+    far as its kernels are in the cache, however far the rest is.  ``lazy``: the workers
+    start at the first such call (none when the run finds all it calls in the cache).
     """
 
     def __init__(self, jobs: list[dict], pending: list[int], processes: int, first=None, on_progress=None,
-                 stop=None, started=None, stay=False):
+                 stop=None, started=None, stay=False, lazy=False):
         self.t0 = time.perf_counter()
         self.jobs = jobs
         self.result = {"compiled": 0, "failed": {}, "seconds": 0.0, "first_seconds": 0.0, "processes": 0,
@@ -473,17 +474,29 @@ class Compiling:
         self.schedule = _Schedule(jobs, pending, first)
         if self.schedule.first_left() == 0:
             self.first_done.set()
-        self.procs = [] if not pending or processes < 2 else [_start_worker() for _ in range(min(processes, len(pending)))]
-        self.result["processes"] = len(self.procs)
-        self._feeding = len(self.procs)
-        if not self.procs:
+        self.procs: list[subprocess.Popen] = []
+        self._feeding = 0
+        self._started = started
+        self._n_procs = 0 if not pending or processes < 2 else min(processes, len(pending))
+        if not self._n_procs:
             self.first_done.set()
             self.done.set()
             return
-        if started is not None:
-            started(len(self.procs), len(pending))
         if _jit.compile_elsewhere is None:
             _jit.compile_elsewhere = self.need
+        if not lazy:
+            self._start()
+
+    def _start(self) -> None:
+        """Start the workers and the threads that feed them."""
+        with self._lock:
+            if self.procs or self._joined:
+                return
+            self.procs = [_start_worker() for _ in range(self._n_procs)]
+            self._feeding = len(self.procs)
+        self.result["processes"] = len(self.procs)
+        if self._started is not None:
+            self._started(len(self.procs), self.result["total"])
         self.threads = [threading.Thread(target=self._feed, args=(p,), name="meshslide-compile-feed", daemon=True)
                         for p in self.procs]
         for t in self.threads:
@@ -539,8 +552,9 @@ class Compiling:
         workers are gone)."""
         i = self.index.get((name, str(types)))
         s = self.schedule
-        if i is None or self.done.is_set():
+        if i is None or self.done.is_set() or self._joined:
             return False
+        self._start()
         with s.cond:
             known = s.todo | s.running | s.done
         s.add(j for j in _closure(self.jobs, [i]) if j in known or _missing(self.jobs, j))
@@ -584,6 +598,13 @@ class Compiling:
         writing) and return the result."""
         if self._joined:
             return self.result
+        if not self.procs:  # none started (a lazy start no call asked for)
+            self._joined = True
+            if _jit.compile_elsewhere == self.need:
+                _jit.compile_elsewhere = None
+            self.first_done.set()
+            self.done.set()
+            return self.result
         try:
             if not killed:
                 self.wait(self.done)
@@ -616,7 +637,7 @@ class Compiling:
 
 
 def compile_in_background(steps=None, processes: int | None = None, first=None, on_progress=None, stop=None,
-                          started=None, stay=False) -> Compiling:
+                          started=None, stay=False, lazy=False) -> Compiling:
     """Start compiling what ``steps`` need (warm-up step names, see :func:`warm_up`; None:
     every feature) into the kernel cache in ``processes`` worker processes (default
     :func:`compile_processes`), and return at once.
@@ -628,7 +649,8 @@ def compile_in_background(steps=None, processes: int | None = None, first=None, 
     :meth:`Compiling.join` (after :meth:`Compiling.stop` to leave the rest to a later run),
     or :meth:`Compiling.end`.  ``stay``: the workers do not end when they have compiled
     ``steps``' specializations, but wait for those the process's calls need
-    (:meth:`Compiling.need`) until it ends them.
+    (:meth:`Compiling.need`) until it ends them; ``lazy``: they start at the first call
+    that needs one.
     """
     global last_compile
     processes = compile_processes() if processes is None else processes
@@ -636,7 +658,7 @@ def compile_in_background(steps=None, processes: int | None = None, first=None, 
     pending = pending_jobs(steps)
     first = _wanted(first) if first is not None else None
     # A plan that names none of ``first`` (recorded before it was) has the run wait for all.
-    c = Compiling(jobs, pending, processes, first or None, on_progress, stop, started, stay)
+    c = Compiling(jobs, pending, processes, first or None, on_progress, stop, started, stay, lazy)
     last_compile = c.result
     return c
 
