@@ -250,7 +250,8 @@ def test_the_command_line_compiles_ahead_what_its_command_runs():
         return _kernel_steps(_parser().parse_args(list(argv)))
 
     names = set(warmup.step_names())
-    assert steps("demo") == ["demo"]  # what the demo ran when the plan was recorded
+    # The demo: every feature's (its own first), but the parallel specializations.
+    assert steps("demo") == [name for name in warmup.step_names() if name != "parallel loops"]
     slide = ["slide", "a.obj", "b.obj", "--handle", "3", "-d", "0", "0", "1"]
     base = {"mesh", "files", "slide", "two components"}
     assert set(steps(*slide)) == base | {"fold-free slide", "slide in parts"}

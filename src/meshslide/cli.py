@@ -197,6 +197,7 @@ class _Out:
         self._compiling = None  # the compile workers compile_ahead started, while they run
         self._compile_ahead_t0 = None
         self._compile_label = None
+        self._compile_wait = False  # the command waits for its compile workers at its end
         self._compile_lock = threading.Lock()
 
     @property
@@ -291,9 +292,11 @@ class _Out:
         runs as far as its kernels are in the cache, and a call of one that is not waits
         for the workers to compile it, before any other (the spinner shows how far they
         are).  With ``first`` (``["demo"]``, what the command runs) the workers start at
-        once on those; without, at the first call the cache cannot serve.  With the cache
-        warm it starts nothing.  The command ends the workers when it ends
-        (:meth:`end_compile`): what they have not compiled is left to the run that needs it."""
+        once, on those first, and the command waits for the rest of ``steps`` at its end
+        (:meth:`end_compile`), so that the next feature compiles nothing; without, they
+        start at the first call the cache cannot serve, and the command ends them when it
+        ends: what they have not compiled is left to the run that needs it.  With the
+        cache warm it starts nothing."""
         from .warmup import compile_in_background, compile_processes, pending_jobs
 
         if compile_processes() < 2 or not pending_jobs(steps):
@@ -347,21 +350,31 @@ class _Out:
         # The demo's set is what it runs: compiled from the start.  Another command's steps
         # hold more than one run calls (other file formats, options): its workers start at
         # the first call the cache cannot serve, so that a warm run starts none.
-        c = compile_in_background(steps, first=first, on_progress=show, started=started, stay=True, lazy=first is None)
+        wait = first is not None
+        c = compile_in_background(steps, first=first, on_progress=show, started=started, stay=not wait, lazy=not wait)
+        self._compile_wait = wait
         c.on_wait = waiting
         self._compiling = c
+        self._compile_show = show
 
     def end_compile(self, killed: bool = False) -> None:
-        """End the compile workers :meth:`compile_ahead` started: each after the save in hand
-        (``killed``: at once)."""
+        """Wait for the compile workers :meth:`compile_ahead` started to compile the rest
+        (the spinner says so), or end them, each after the save in hand; ``killed``: end
+        them at once."""
         c, self._compiling = self._compiling, None
         if c is None:
             return
+        if not killed and self._compile_wait and not c.done.is_set():
+            with self._compile_lock:
+                self._compile_label = "compiling the other features' kernels for the next runs (first run only)"
+            self._compile_show()
         try:
-            r = c.join(killed=True) if killed else c.end()
+            r = c.join(killed=True) if killed else c.join() if self._compile_wait else c.end()
         finally:
             with self._compile_lock:
                 self._compile_label = None
+                if self._label is None:
+                    self._hide()
         self.compiled += r["compiled"]
         if r["processes"] and not self._terminal and not killed:  # on a terminal watch_compiles says it at the end
             self.print(f"compiled {r['compiled']} kernels in {r['processes']} processes ... "
@@ -917,13 +930,17 @@ def _region_options(s, displacement=True) -> None:
 
 
 def _kernel_steps(args) -> list[str] | None:
-    """The warm-up steps (:func:`meshslide.warm_up`) whose kernels the command runs (``demo``:
-    what the demo ran when the plan was recorded): what a first run compiles in processes
-    while it runs (None: none).  A kernel the command calls beyond them is compiled by
-    the workers too, when the call comes (:meth:`_Out.compile_ahead`)."""
+    """The warm-up steps (:func:`meshslide.warm_up`) whose kernels the command runs (the
+    demo: every feature's, its own first): what a first run compiles in processes while it
+    runs (None: none).  A kernel the command calls beyond them is compiled by the workers
+    too, when the call comes (:meth:`_Out.compile_ahead`)."""
+    from .warmup import step_names
+
     command = getattr(args, "command", None)
     if command == "demo":
-        return ["demo"]
+        # What the demo runs first, then what the other features run (not the parallel
+        # specializations: the serial twins serve them, warm_up() compiles those).
+        return [name for name in step_names() if name != "parallel loops"]
     if command == "render":
         return ["mesh", "files", "picture"]
     if command not in ("slide", "gather", "spread"):

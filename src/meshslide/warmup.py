@@ -703,6 +703,9 @@ def _worker(parent: int) -> int:
     def watchdog():
         while True:
             if os.getppid() != parent:
+                if _jit.hold_sigterm_in_saves:  # ends the process between two saves (below)
+                    os.kill(os.getpid(), signal.SIGTERM)
+                    time.sleep(60)
                 os._exit(1)
             time.sleep(0.5)
 
