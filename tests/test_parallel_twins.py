@@ -45,6 +45,8 @@ def _every_twin_once(path):
     m = ms.load(path)  # a mesh of its own: its normals are computed again
     out["normals"] = m.vertex_normals
     h = m.n_vertices // 3
+    out["local normals"], out["local face normals"] = normals.local_normals(m.vertices, m.topology,
+                                                                            np.arange(h, h + 40))
     d = 2.0 * m.mean_edge_length * np.array([0.6, 0.8, 0.0])
     for t in ("geodesic", "fan"):
         r = ms.DeformationSpace(m, h, 6.0 * m.mean_edge_length, transport=t).displace(d)
@@ -84,9 +86,10 @@ import json, sys
 import meshslide as ms
 from meshslide import warmup
 from meshslide.mesh import normals
+import numpy as np
 k = normals._fill_normals
 m = warmup.warm_up_mesh()
-m.vertex_normals
+normals.local_normals(m.vertices, m.topology, np.arange(5))
 out = {"parallel": k.runs_parallel, "serial_types": len(k.serial.overloads), "parallel_types": len(k.parallel.overloads)}
 if sys.argv[1] == "compile":
     out["compiled"] = k.compile_parallel()
