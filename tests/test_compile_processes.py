@@ -234,6 +234,19 @@ def test_ending_the_workers_leaves_the_rest_and_no_half_written_file(tmp_path):
     assert 0 < left <= total - 3
 
 
+def test_a_cache_found_whole_is_not_read_again(monkeypatch, tmp_path):
+    monkeypatch.setattr(warmup._jit, "kernel_cache_dir", lambda: tmp_path)
+    missing, calls = {0}, []
+    monkeypatch.setattr(warmup, "_missing", lambda jobs, i: calls.append(i) or i in missing)
+    assert warmup.pending_jobs(["mesh"]) == [0]
+    assert not list(tmp_path.glob("complete-*"))  # a specialization is missing: no mark
+    missing.clear()
+    assert warmup.pending_jobs(["mesh"]) == []
+    n = len(calls)
+    assert warmup.pending_jobs(["mesh"]) == [] and len(calls) == n  # the mark answers
+    assert warmup.pending_jobs(["mesh", "files"]) == [] and len(calls) > n  # another set is read
+
+
 def test_processes_setting(monkeypatch):
     monkeypatch.setenv("MESHSLIDE_COMPILE_PROCESSES", "0")
     assert warmup.compile_processes() == 0

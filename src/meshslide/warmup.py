@@ -338,7 +338,21 @@ def pending_jobs(steps=None) -> list[int]:
     all) need and the kernel cache does not hold yet, with the ones they call, in the plan's
     order."""
     jobs = _load_plan()["jobs"]
-    return [i for i in sorted(_wanted(steps)) if _missing(jobs, i)]
+    wanted = sorted(_wanted(steps))
+    # A warm run asks this before it starts: reading every wanted specialization's cache
+    # index (some 200 files for the demo) took 0.12-0.18 s at load 8, a warm demo being
+    # 3 s; once they were all there, a file named by the set says so.
+    import hashlib
+
+    key = hashlib.sha256(json.dumps([(jobs[i]["kernel"], jobs[i]["args"]) for i in wanted]).encode()).hexdigest()
+    mark = _jit.kernel_cache_dir() / f"complete-{key[:24]}"
+    if mark.exists():
+        return []
+    out = [i for i in wanted if _missing(jobs, i)]
+    if not out:
+        with contextlib.suppress(OSError):
+            mark.touch()
+    return out
 
 
 def _missing(jobs: list[dict], i: int) -> bool:
