@@ -145,7 +145,9 @@ def _child(out_json: str, what: str, argv: list[str]) -> int:
                 stack.s[-1][1] += dt
             d = ev.data["dispatcher"]
             f = d.py_func
-            records.append({"name": f"{f.__module__}.{f.__qualname__}", "seconds": dt, "self": dt - inner,
+            # A parallel kernel's serial twin (meshslide._jit.ParallelKernel) by a name of its own.
+            twin = ":serial" if str(getattr(getattr(d, "_cache", None), "kernel_name", "")).endswith(":serial") else ""
+            records.append({"name": f"{f.__module__}.{f.__qualname__}{twin}", "seconds": dt, "self": dt - inner,
                             "args": str(ev.data.get("args")), "nested": bool(stack.s)})
 
     event.register("numba:compile", Compiles())
@@ -313,6 +315,8 @@ def run(src: pathlib.Path, label: str, only: set | None, say=print, save=None, c
             record("cold demo", demo_cache, *demo)
             r = _finish(h)
             other["runs"]["cold demo"] = r
+            if save is not None:
+                save(results)  # the other version's row too (save writes both)
             say(f"{other['label']:>8} {'cold demo':<40} wall {r['wall']:7.2f} s  cpu {r['cpu']:7.2f} s  "
                 f"compiled {r['n_compiled']:4d}  load {r['load']:.1f}  (beside)", flush=True)
         else:
@@ -439,7 +443,7 @@ def write_table(folder: pathlib.Path) -> pathlib.Path:
                 f"process {k + 1} {v:.1f} s" for k, v in sorted(split.items())) +
                 f" of compiling (wall, in the process); the demo's own process {here:.1f} s." +
                 (f" The demo's own specializations were all compiled after {first:.1f} s of the "
-                 f"{pool['seconds']:.1f} s the compile processes ran; it went on then." if first else "")]
+                 f"{pool['seconds']:.1f} s the compile processes ran." if first else "")]
     for r in runs:
         steps = r["runs"].get("cold warm_up", {}).get("warm_up_steps")
         if steps:
