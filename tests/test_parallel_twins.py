@@ -84,9 +84,10 @@ def test_the_serial_twins_give_the_parallel_kernels_bits():
 _WHICH = r"""
 import json, sys
 import meshslide as ms
-from meshslide import warmup
+from meshslide import _jit, warmup
 from meshslide.mesh import normals
 import numpy as np
+_jit.serial_first = sys.argv[2] == "serial-first"
 k = normals._fill_normals
 m = warmup.warm_up_mesh()
 normals.local_normals(m.vertices, m.topology, np.arange(5))
@@ -98,14 +99,14 @@ print(json.dumps(out))
 """
 
 
-def _which(cache, what):
-    p = subprocess.run([sys.executable, "-c", _WHICH, what], env=_env(cache), capture_output=True, text=True,
+def _which(cache, what, mode="serial-first"):
+    p = subprocess.run([sys.executable, "-c", _WHICH, what, mode], env=_env(cache), capture_output=True, text=True,
                        timeout=900)
     assert p.returncode == 0, p.stderr[-3000:]
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
-def test_a_call_runs_the_serial_twin_until_the_parallel_kernel_is_compiled(tmp_path):
+def test_the_command_line_runs_the_serial_twin_until_the_parallel_kernel_is_compiled(tmp_path):
     cache = tmp_path / "cache"
     # An empty cache: the serial twin compiles and runs; the parallel kernel is not compiled.
     first = _which(cache, "compile")
@@ -115,3 +116,23 @@ def test_a_call_runs_the_serial_twin_until_the_parallel_kernel_is_compiled(tmp_p
     # The next process finds it in the cache: its calls run it, the serial twin is not loaded.
     second = _which(cache, "run")
     assert second == {"parallel": True, "serial_types": 0, "parallel_types": 1}
+
+
+def test_the_python_api_runs_the_parallel_kernel_compiling_it_on_the_first_call(tmp_path):
+    # Without serial_first (the Python API, a bake's workers), an empty cache compiles the
+    # parallel kernel itself: a long computation never runs serial for want of a compile.
+    first = _which(tmp_path / "cache", "run", mode="parallel")
+    assert first == {"parallel": True, "serial_types": 0, "parallel_types": 1}
+
+
+def test_the_command_line_asks_for_the_serial_twins_and_gives_the_setting_back():
+    from meshslide import cli
+
+    seen = []
+    saved = cli._kernel_steps
+    cli._kernel_steps = lambda args: seen.append(_jit.serial_first) or []
+    try:
+        assert cli.main(["info", str(ROOT / "tests" / "data" / "spot_quadrangulated.obj")]) == 0
+    finally:
+        cli._kernel_steps = saved
+    assert seen == [True] and _jit.serial_first is False

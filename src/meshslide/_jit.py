@@ -286,16 +286,22 @@ def kernel_name(dispatcher) -> str:
 # writes rows of its own (its reductions run in serial loops beside it), so serial or
 # parallel it gives the same bits, as it does on any thread count.  A kernel(parallel=True)
 # is therefore two dispatchers of one function, cached apart: the parallel one, and its
-# serial twin (numba runs prange as range).  A call runs the parallel specialization
-# when the process has it or the kernel cache holds it, else the serial twin; so a first
-# run compiles the serial twins only, and the parallel specializations are compiled
-# when asked for (:func:`compile_parallel`: warm_up's last step, the tools that run for
-# long call it in the background).  Which one runs never changes a result.
+# serial twin (numba runs prange as range).  A process that sets :data:`serial_first`
+# (the command line, whose first run is waited on) runs the parallel specialization when
+# the process has it or the kernel cache holds it, else the serial twin: its first run
+# compiles the serial twins only, and the parallel specializations are compiled when
+# asked for (:func:`compile_parallel`, warm_up's last step).  Any other process (the
+# Python API, a bake's workers, the brush) runs the parallel kernels, compiled on their
+# first call as any kernel is, so a long computation never runs serial for want of a
+# compile.  Which one runs never changes a result.
 PARALLEL_RECHECK = 2.0  # seconds the serial twin runs before the kernel cache is asked again
 _parallel_kernels: list = []
 # A process that sets this runs the serial twins alone, whatever the cache holds (the
 # compile plan's record of what a first run calls, meshslide.warmup).
 serial_only = False
+# A process that sets this runs a parallel kernel's serial twin until the parallel
+# specialization is compiled (in this process or in the kernel cache); see above.
+serial_first = False
 
 
 class ParallelKernel:
@@ -319,10 +325,11 @@ class ParallelKernel:
         return self._choose(args)(*args)
 
     def _choose(self, args):
-        """The parallel dispatcher once it has code for the arguments' types in this process
-        or in the cache (from then on, for any types: a process's calls of one kernel have
-        one type signature), else the serial twin for the next ``PARALLEL_RECHECK`` seconds."""
-        if not serial_only and (self.parallel.overloads or
+        """The parallel dispatcher (with :data:`serial_first`, once it has code for the
+        arguments' types in this process or in the cache; from then on, for any types: a
+        process's calls of one kernel have one type signature), else the serial twin for the
+        next ``PARALLEL_RECHECK`` seconds."""
+        if not serial_only and (not serial_first or self.parallel.overloads or
                                 is_cached(self.parallel, tuple(self.parallel.typeof_pyval(a) for a in args))):
             self._parallel_ready = True
             return self.parallel

@@ -963,6 +963,19 @@ def _kernel_steps(args) -> list[str] | None:
     return steps
 
 
+@contextlib.contextmanager
+def _serial_first():
+    """A command waits on its first run: its parallel kernels run their serial twins until
+    the parallel code is in the kernel cache (meshslide._jit.serial_first)."""
+    from . import _jit  # the module, not a name of it: cli.py stays out of the kernel cache's digest
+
+    saved, _jit.serial_first = _jit.serial_first, True
+    try:
+        yield
+    finally:
+        _jit.serial_first = saved
+
+
 def main(argv=None) -> int:
     """Run the command line; returns the exit status (0, 2 for bad input, 130 on Ctrl+C, 143 on SIGTERM)."""
     from .io.atomic import replaced
@@ -976,7 +989,7 @@ def main(argv=None) -> int:
             warnings.simplefilter("ignore")
             args = _parser().parse_args(argv)
             out = _Out(args.quiet)
-            with out.watch_compiles():
+            with out.watch_compiles(), _serial_first():
                 steps = _kernel_steps(args)
                 try:
                     if steps:
