@@ -45,10 +45,15 @@ def test_faces_at_a_crease_and_n_gons_are_not_lifted():
     # A face with a corner on the cube's edges (|two coordinates| = 1) has a vertex normal
     # 45 or 55 degrees off its own.
     on_edge = [bool((np.sum(np.isclose(np.abs(P[c]), 1.0), axis=1) >= 2).any()) for c in fv]
-    got = [bool(liftable(P, N, topo, f)) for f in range(m.n_faces)]
+    table = np.zeros((4, 6))
+    got = []
+    for f in range(m.n_faces):
+        got.append(bool(liftable(P, N, topo, f, table)))
+        if got[-1]:  # the corners' vertex normals, as the lift's corner table keeps them
+            assert np.array_equal(table[:len(fv[f]), 2:5], N[fv[f]])
     assert got == [not e for e in on_edge] and any(got) and not all(got)
     g = ms.Mesh(*Z.ngon_plane())
     sizes = np.diff(g.face_offsets)
     assert (sizes > 4).any()
     gt = g.topology.arrays
-    assert all(bool(liftable(g.vertices, g.vertex_normals, gt, f)) == (sizes[f] <= 4) for f in range(g.n_faces))
+    assert all(bool(liftable(g.vertices, g.vertex_normals, gt, f, table)) == (sizes[f] <= 4) for f in range(g.n_faces))

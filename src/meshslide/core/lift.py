@@ -64,9 +64,11 @@ LIFT_GIVE_UP = 0.5
 
 
 @kernel(nrt=False)
-def liftable(P, N, topo, f):
+def liftable(P, N, topo, f, table):
     """Whether face ``f`` is lifted: a triangle or a quad with every corner's vertex
-    normal within 40° of its face normal (``SHARP_COS``: no crease at any corner)."""
+    normal within 40° of its face normal (``SHARP_COS``: no crease at any corner).  The
+    corners' vertex normals it reads go into columns 2-4 of ``table`` (scratch of at
+    least (face size, 5)), as far as it reads them."""
     s = topo.face_offsets[f]
     nc = topo.face_offsets[f + 1] - s
     if nc > 4:
@@ -76,6 +78,9 @@ def liftable(P, N, topo, f):
         nq = vnormal(P, N, topo, topo.face_vertices[s + j])
         if nq[0] * fx + nq[1] * fy + nq[2] * fz < SHARP_COS:
             return False
+        table[j, 2] = nq[0]
+        table[j, 3] = nq[1]
+        table[j, 4] = nq[2]
     return True
 
 
@@ -195,19 +200,11 @@ def exit_side(nc, u, v):
 def _corner_table(P, N, topo, f, table):
     """Face ``f``'s corners into ``table`` ((n, 6): columns 2-4 each corner's vertex
     normal, 5 the bend of the edge from it to the next corner, :func:`_sagitta`); False
-    where the face is not lifted (:func:`liftable`: its normals read once here)."""
+    where the face is not lifted (:func:`liftable`, which writes the normals)."""
+    if not liftable(P, N, topo, f, table):
+        return False
     s = topo.face_offsets[f]
     nc = topo.face_offsets[f + 1] - s
-    if nc > 4:
-        return False
-    fx, fy, fz = face_normal_at(P, topo.face_offsets, topo.face_vertices, f)
-    for j in range(nc):
-        nq = vnormal(P, N, topo, topo.face_vertices[s + j])
-        if nq[0] * fx + nq[1] * fy + nq[2] * fz < SHARP_COS:
-            return False
-        table[j, 2] = nq[0]
-        table[j, 3] = nq[1]
-        table[j, 4] = nq[2]
     for j in range(nc):
         a = topo.face_vertices[s + j]
         b = topo.face_vertices[s + (j + 1) % nc]

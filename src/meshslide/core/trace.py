@@ -79,10 +79,14 @@ def _step(P, N, topo, f, u0, v0, here, tx, ty, mode, max_faces, scratch):
     chart) the chart is that of the surface point over ``X`` and the landing point is
     lifted off its flat face as the one-step slide's is, unless the step crossed a crease
     (the faces beyond are then the unfolded flat faces, as on the one-step walk)."""
-    X, n, b1, b2 = here
+    X, n, a1, a2 = here
     cx, cy, w, table = scratch
+    # 3-tuples, as the ring's charts hand them to place_point and the lift: one
+    # specialization of each for both.
     nt = (n[0], n[1], n[2])
-    lifted = mode == CHART_GEODESIC and liftable(P, N, topo, f)
+    b1 = (a1[0], a1[1], a1[2])
+    b2 = (a2[0], a2[1], a2[2])
+    lifted = mode == CHART_GEODESIC and liftable(P, N, topo, f, table)
     origin = (X[0], X[1], X[2])
     if lifted:
         origin, _ = surface_point(P, N, topo, f, u0, v0, w)
