@@ -315,6 +315,8 @@ def run(src: pathlib.Path, label: str, only: set | None, say=print, save=None, c
             other["runs"]["cold demo"] = r
             say(f"{other['label']:>8} {'cold demo':<40} wall {r['wall']:7.2f} s  cpu {r['cpu']:7.2f} s  "
                 f"compiled {r['n_compiled']:4d}  load {r['load']:.1f}  (beside)", flush=True)
+            if save is not None:
+                save(results)  # with the other version's cold demo, which record() saved before it ended
         else:
             record("cold demo", demo_cache, *demo)
         if want("warm demo"):
