@@ -224,20 +224,8 @@ def _folder_lock(folder: Path):
             os.close(fd)
 
 
-def kernel(fn=None, *, parallel: bool = False, nrt: bool = True, inline: bool = False):
+def kernel(fn=None, *, parallel: bool = False, nrt: bool = True):
     """Compile ``fn`` with meshslide's flags; ``parallel=True`` enables ``prange``.
-
-    ``inline=True``: numba copies the function's code into each kernel that calls it
-    before typing that kernel (``inline="always"``), so that called from a kernel it is
-    never a compiled function of its own.  numba links the code library of every callee
-    into its caller and optimises and generates machine code for the whole again, each
-    library in a chain of calls repeating all the code below it; a function compiled
-    inline has no library of its own to optimise, to make machine code of, to link and to
-    keep in the kernel cache.  It is for the few-line helpers on 3-tuples and scalars that
-    many kernels call, and for the steps of a walk that one kernel calls at one place
-    (the caller compiles that code once either way).  The caller must have the same
-    ``nrt`` (an ``nrt=False`` helper copied into a kernel with the runtime would count
-    references in its loops).  Called from Python it is compiled as any kernel.
 
     ``nrt=False`` is for the helpers the walking kernels call in their inner loops: they
     read and write the arrays they are handed but never allocate or keep one, so they
@@ -254,8 +242,7 @@ def kernel(fn=None, *, parallel: bool = False, nrt: bool = True, inline: bool = 
         # types, constants (literals) and prange indices (uint64) included: compiled for
         # plain types it compiles once, but runs slower without its constants folded and
         # with signed indices checked for wraparound (docs/algorithm.md, the first run).
-        d = numba.njit(nogil=True, parallel=parallel, fastmath=False, error_model="numpy", _nrt=nrt,
-                       inline="always" if inline else "never")(f)
+        d = numba.njit(nogil=True, parallel=parallel, fastmath=False, error_model="numpy", _nrt=nrt)(f)
         if isinstance(d, _Dispatcher):  # not with NUMBA_DISABLE_JIT=1
             d._cache = _KernelCache(f)  # what cache=True does (Dispatcher.enable_caching), with the locator above
         return d

@@ -207,7 +207,7 @@ def _fill_face(P, N, topo, store, grown, scratch, vc, f, entry, n_grow, unfold):
     return n_grow
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def _along_boundary(P, N, topo, store, grown, scratch, vc, n_grow, start, rem, max_faces):
     """Slide along the open boundary from the chart point ``(xx, xy)`` on boundary halfedge
     ``e`` (``start = (e, xx, xy)``) by the signed length ``rem`` (positive: the halfedge's own direction, the loop's
@@ -318,7 +318,7 @@ def _along_own_boundary(P, N, topo, store, grown, scratch, vc, tx, ty, max_faces
     return f, u, v
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def _in_ring(topo, store, i, p, tx, ty, cx, cy):
     """The face round vertex ``p`` (active ``i``) that holds the target ``(tx, ty)`` in its
     1-ring chart: ``(face or -1, u, v, start)``, ``start`` the face a walk starts from.
@@ -373,7 +373,7 @@ def _in_ring(topo, store, i, p, tx, ty, cx, cy):
     return found, fu, fv, start_f
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def _walk(P, N, face_normals, topo, store, grown, scratch, vc, start_f, tx, ty, rules):
     """Walk the segment from the chart origin to the target ``(tx, ty)`` through projected
     faces from face ``start_f``, growing the chart: ``(face, u, v, status, faces crossed,
@@ -456,7 +456,7 @@ def _locate_vertex(P, N, face_normals, topo, store, grown, scratch, i, p, tx, ty
     return f, u, v, st, steps
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def _lift(P, N, topo, store, grown, scratch, vc, at, target, ring):
     """The target's place ``at = (f, u, v)`` on the flat face (its corners in the chart in
     ``scratch``; ``ring``: a face round the chart's vertex, placed by chords) lifted off

@@ -279,7 +279,7 @@ def walk_fan(P, N, topo, handle, a1, angles, reach, stretch, offsets, samples, n
     return start, count
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def first_crossing(P, topo, handle, X0, m, w):
     """Where a fan's curve in the direction ``w`` leaves the handle: the edge opposite the
     handle that the half-plane of the handle's normal and ``w`` (the plane of normal
@@ -323,7 +323,7 @@ def keep_next(samples, row_, X0, Y, f, nY, length, reached):
     return c, reached
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def start_curve(P, topo, handle, origin, w, samples, r):
     """A fan's curve from the handle's ``origin = (X0, n0, e1)`` in the direction ``w``: its
     first row of ``samples`` (row ``r``, the handle itself) and its first crossing, the

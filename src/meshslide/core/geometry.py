@@ -16,7 +16,7 @@ import numpy as np
 from .._jit import kernel
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def dot3(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
@@ -26,7 +26,7 @@ def cross3(a, b):
     return np.array((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def norm3(a):
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
@@ -77,37 +77,37 @@ def tangent_basis(n, e):
 # where every small numpy array is a heap allocation.
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def row(A, i):
     return (A[i, 0], A[i, 1], A[i, 2])
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def tsub(a, b):
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def tadd(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def tscale(k, a):
     return (k * a[0], k * a[1], k * a[2])
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def tcross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def tlerp(a, b, t):
     return ((1.0 - t) * a[0] + t * b[0], (1.0 - t) * a[1] + t * b[1], (1.0 - t) * a[2] + t * b[2])
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def tunit(a):
     L = norm3(a)
     if L > 0.0:
@@ -115,7 +115,7 @@ def tunit(a):
     return a
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def _turn1(v, n1, n2, s, c):
     a = 2.0 * (n1[0] * v[0] + n1[1] * v[1] + n1[2] * v[2])
     b = (s[0] * v[0] + s[1] * v[1] + s[2] * v[2]) / (1.0 + c)
@@ -145,7 +145,7 @@ def min_rotate_t(v, n1, n2):
 
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def cross2(ax, ay, bx, by):
     return ax * by - ay * bx
 

@@ -93,7 +93,7 @@ def _sagitta(P, N, topo, a, b):
             + (nb[2] - na[2]) * (P[b, 2] - P[a, 2]))
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def surface_point(P, N, topo, f, u, v, w):
     """The point of the smooth surface over ``(u, v)`` on face ``f`` (a triangle or a
     quad) and its unit normal, 3-tuples: ``X + h n`` with ``X`` the face point, ``n`` the

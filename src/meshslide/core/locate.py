@@ -245,7 +245,7 @@ def _beyond_box(n, cx, cy, tx, ty):
     return tx < x0 - m or tx > x1 + m or ty < y0 - m or ty > y1 + m
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def near_face(n, cx, cy, tx, ty):
     """Whether the chart point lies within 1e-6 of the face's size of the projected face's
     polygon (even-odd rule, so concave chart faces count right)."""

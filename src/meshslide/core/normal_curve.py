@@ -211,7 +211,7 @@ def _faces_reach(P, topo, t):
     return math.sqrt(r2)
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def _walk_branch(P, N, topo, s, t, arc, carried, limits, plane, first, cache):
     """The rest of :func:`normal_curve` from its first crossing ``X`` of edge ``exit_h``
     (``first = (exit_h, X, tau_x)``), in the plane ``plane = (X0, n0, m, w)`` of the

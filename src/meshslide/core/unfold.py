@@ -26,7 +26,7 @@ def unfold_corner(P, a, e3, L3, q, ax, ay, ex, ey, L2):
     return ax + k * (x * ex - y * ey) / L2, ay + k * (x * ey + y * ex) / L2
 
 
-@kernel(nrt=False, inline=True)
+@kernel(nrt=False)
 def unfold_face(P, face_offsets, face_vertices, g, entry, cx, cy, ax, ay, bx, by):
     """Chart coordinates of the corners of face ``g`` entered by halfedge ``entry`` (its
     ends already at ``(ax, ay)`` -> ``(bx, by)``): the face laid flat across the edge."""
