@@ -848,7 +848,10 @@ def _write_plan() -> int:
         env = dict(os.environ, NUMBA_CACHE_DIR=tmp, MESHSLIDE_COMPILE_PROCESSES="0")
         env["PYTHONPATH"] = str(Path(__file__).resolve().parent.parent) + os.pathsep + env.get("PYTHONPATH", "")
         out = Path(tmp) / "plan.json"
-        code = ("import json, pathlib; from meshslide.warmup import _record_plan; "
+        # The steps run as the command line's first run does: the serial twins of the
+        # parallel kernels, the parallel ones in the last step alone.
+        code = ("import json, pathlib; from meshslide import _jit; _jit.serial_first = True; "
+                "from meshslide.warmup import _record_plan; "
                 f"pathlib.Path({str(out)!r}).write_text(json.dumps(_record_plan(), indent=1) + '\\n')")
         subprocess.run([sys.executable, "-c", code], env=env, check=True)
         partial = PLAN_FILE.with_name(PLAN_FILE.name + ".partial")
