@@ -169,9 +169,13 @@ def _child(out_json: str, what: str, argv: list[str]) -> int:
     elif what == "brush":
         import numpy as np
 
-        from meshslide import load
+        from meshslide import load, warm_up
         from meshslide.viewer.session import BrushSession
 
+        # As the page does: its warm-up in the background, the first press once it is ready
+        # (the parallel loops go on compiling behind the drag).
+        if not warm_up(background=True).wait():
+            raise SystemExit("the warm-up failed")
         mesh = load(argv[0])
         near = np.array([float(x) for x in argv[1:4]])
         b = BrushSession(mesh, radius=float(argv[4]))

@@ -129,10 +129,11 @@ def test_the_command_line_asks_for_the_serial_twins_and_gives_the_setting_back()
     from meshslide import cli
 
     seen = []
+    before = _jit.serial_first
     saved = cli._kernel_steps
     cli._kernel_steps = lambda args: seen.append(_jit.serial_first) or []
     try:
         assert cli.main(["info", str(ROOT / "tests" / "data" / "spot_quadrangulated.obj")]) == 0
     finally:
         cli._kernel_steps = saved
-    assert seen == [True] and _jit.serial_first is False
+    assert seen == [True] and _jit.serial_first is before

@@ -55,3 +55,28 @@ def test_importing_meshslide_does_not_warm_up():
     code = ("import meshslide, threading, sys; "
             "sys.exit(any(t.name == 'meshslide-warm-up' for t in threading.enumerate()))")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_the_warm_up_is_ready_before_it_compiles_the_parallel_loops():
+    # The serial twins serve the brush and Blender while the parallel kernels compile: the
+    # state is ready when the last step starts, and the step still runs.
+    from meshslide import warmup
+
+    seen = []
+    state = warmup.WarmUp(2)
+    steps = [("mesh", 1.0, lambda m, h: seen.append(("mesh", state.ready))),
+             (warmup.PARALLEL_STEP, 1.0, lambda m, h: seen.append(("parallel", state.ready)))]
+    warmup._run(state, steps, processes=0)
+    assert seen == [("mesh", False), ("parallel", True)]
+    assert state.ready and set(state.step_seconds) == {"mesh", warmup.PARALLEL_STEP}
+
+
+def test_a_failed_parallel_step_leaves_the_warm_up_ready():
+    from meshslide import warmup
+
+    def fail(m, h):
+        raise RuntimeError("no parallel code here")
+
+    state = warmup.WarmUp(2)
+    warmup._run(state, [("mesh", 1.0, lambda m, h: None), (warmup.PARALLEL_STEP, 1.0, fail)], processes=0)
+    assert state.ready and state.error is None and "parallel loops failed" in state.message

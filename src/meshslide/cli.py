@@ -934,13 +934,13 @@ def _kernel_steps(args) -> list[str] | None:
     demo: every feature's, its own first): what a first run compiles in processes while it
     runs (None: none).  A kernel the command calls beyond them is compiled by the workers
     too, when the call comes (:meth:`_Out.compile_ahead`)."""
-    from .warmup import step_names
+    from .warmup import PARALLEL_STEP, step_names
 
     command = getattr(args, "command", None)
     if command == "demo":
         # What the demo runs first, then what the other features run (not the parallel
         # specializations: the serial twins serve them, warm_up() compiles those).
-        return [name for name in step_names() if name != "parallel loops"]
+        return [name for name in step_names() if name != PARALLEL_STEP]
     if command == "render":
         return ["mesh", "files", "picture"]
     if command not in ("slide", "gather", "spread"):

@@ -239,7 +239,7 @@ def _steps():
         ("picture", 5.0, picture),
         # Last: the parallel specializations of the kernels the steps above ran serial
         # (meshslide._jit.ParallelKernel); from then on the calls run them.
-        ("parallel loops", 20.0, lambda m, h: _jit.compile_parallel()),
+        (PARALLEL_STEP, 20.0, lambda m, h: _jit.compile_parallel()),
     ]
 
 
@@ -883,7 +883,26 @@ def step_names() -> list[str]:
     return [name for name, _, _ in _steps()]
 
 
+# The last step compiles the parallel kernels (their serial twins serve until then, with
+# the same bits): the warm-up is ready before it, and it runs after, in the same thread.
+PARALLEL_STEP = "parallel loops"
+
+
 def _run(state: WarmUp, steps, processes: int = 0) -> None:
+    """The warm-up's steps but the last, ready, then the parallel kernels."""
+    first = [s for s in steps if s[0] != PARALLEL_STEP]
+    _run_steps(state, first, processes)
+    late = [s for s in steps if s[0] == PARALLEL_STEP]
+    if late and state.ready:
+        extra = WarmUp(len(late))
+        _run_steps(extra, late, processes)
+        state.step_seconds.update(extra.step_seconds)
+        state.compiled += extra.compiled
+        if extra.error is not None:  # the twins go on serving: a slower run, not a failed one
+            state.message = f"kernels ready; the parallel loops failed: {type(extra.error).__name__}: {extra.error}"
+
+
+def _run_steps(state: WarmUp, steps, processes: int = 0) -> None:
     from numba.core import event
 
     class _Count(event.Listener):  # counts the functions numba compiles while warming up
@@ -966,6 +985,7 @@ def warm_up(*, background: bool = False, processes: int | None = None) -> WarmUp
     steps = _steps()
     state = WarmUp(len(steps))
     processes = compile_processes() if processes is None else int(processes)
+    _jit.serial_first = True  # the twins serve until the last step has the parallel kernels
     if background:
         state.thread = threading.Thread(target=_run, args=(state, steps, processes), name="meshslide-warm-up",
                                         daemon=True)
