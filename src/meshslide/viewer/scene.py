@@ -214,9 +214,8 @@ class MeshView:
             if w.vertices.size == 0:
                 self.wire_handles.append(None)
                 continue
-            lifted = positions[w.vertices] + self.lift * normals[w.vertices]
             self.wire_handles.append(scene.add_mesh_simple(
-                f"/brush/wire/c{k}", lifted.astype(np.float32), w.faces, color=WIRE_COLOUR, wireframe=True,
+                f"/brush/wire/c{k}", self._lifted(w.vertices, positions, normals), w.faces, color=WIRE_COLOUR, wireframe=True,
                 cast_shadow=False, receive_shadow=False))
         self.parts_touched = list(range(len(layout.parts)))
         self.wires_touched = [k for k, h in enumerate(self.wire_handles) if h is not None]
@@ -229,17 +228,23 @@ class MeshView:
         else:
             self.parts_touched, self.wires_touched = self.layout.touched(active)
 
+    def _lifted(self, verts: np.ndarray, positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """The wireframe's vertices ``verts``, lifted off the surface along their normals."""
+        return (positions[verts] + self.lift * normals[verts]).astype(np.float32)
+
     def show(self, positions: np.ndarray, normals: np.ndarray) -> int:
         """Send the touched chunks' vertices; returns the number of bytes queued."""
+        return self._send(self.parts_touched, self.wires_touched, positions, normals)
+
+    def _send(self, parts, wires, positions: np.ndarray, normals: np.ndarray) -> int:
+        """Send the vertices of the chunks ``parts`` and wire chunks ``wires``; the bytes queued."""
         sent = 0
-        for i in self.parts_touched:
-            p = self.layout.parts[i]
-            v = positions[p.vertices].astype(np.float32)
+        for i in parts:
+            v = positions[self.layout.parts[i].vertices].astype(np.float32)
             self.mesh_handles[i].vertices = v
             sent += v.nbytes
-        for k in self.wires_touched:
-            w = self.layout.wires[k].vertices
-            v = (positions[w] + self.lift * normals[w]).astype(np.float32)
+        for k in wires:
+            v = self._lifted(self.layout.wires[k].vertices, positions, normals)
             self.wire_handles[k].vertices = v
             sent += v.nbytes
         return sent
@@ -265,13 +270,7 @@ class MeshView:
         again_wires = {k for k, _ in new.kept_wires}
         sent = self._give_back(positions, normals, [i for i, _ in patch.kept if i not in again],
                                [k for k, _ in patch.kept_wires if k not in again_wires])
-        for i in again:
-            self.mesh_handles[i].vertices = v = positions[self.layout.parts[i].vertices].astype(np.float32)
-            sent += v.nbytes
-        for k in again_wires:
-            w = self.layout.wires[k].vertices
-            self.wire_handles[k].vertices = v = (positions[w] + self.lift * normals[w]).astype(np.float32)
-            sent += v.nbytes
+        sent += self._send(again, again_wires, positions, normals)
         return sent + self._take(active, positions, normals, new)
 
     def _take(self, active, positions, normals, patch=None) -> int:
@@ -297,7 +296,7 @@ class MeshView:
             sent += v.nbytes + faces.nbytes
         if patch.wire is not None:
             verts, faces = patch.wire
-            v = (positions[verts] + self.lift * normals[verts]).astype(np.float32)
+            v = self._lifted(verts, positions, normals)
             nodes.append((verts, True, self.scene.add_mesh_simple(
                 "/brush/patch/wire", v, faces, color=WIRE_COLOUR, wireframe=True, cast_shadow=False,
                 receive_shadow=False, visible=self.wireframe)))
@@ -315,8 +314,7 @@ class MeshView:
         """A drag frame: send the patch's vertices; returns the number of bytes queued."""
         sent = 0
         for verts, lifted, h in self._patch_nodes:
-            v = positions[verts] + self.lift * normals[verts] if lifted else positions[verts]
-            v = v.astype(np.float32)
+            v = self._lifted(verts, positions, normals) if lifted else positions[verts].astype(np.float32)
             h.vertices = v
             sent += v.nbytes
         return sent
@@ -343,7 +341,7 @@ class MeshView:
         for k in wires:
             w = self.layout.wires[k]
             h = self.wire_handles[k]
-            h.vertices = v = (positions[w.vertices] + self.lift * normals[w.vertices]).astype(np.float32)
+            h.vertices = v = self._lifted(w.vertices, positions, normals)
             h.faces = w.faces
             sent += v.nbytes + w.faces.nbytes
         for _, _, h in self._patch_nodes:
