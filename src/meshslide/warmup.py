@@ -303,11 +303,6 @@ def _job_types(job: dict) -> tuple:
     return pickle.loads(base64.b64decode(job["types"]))
 
 
-def _is_cached(dispatcher, types: tuple) -> bool:
-    """Whether the kernel cache holds ``dispatcher``'s code for ``types`` (or the process has it)."""
-    return _jit.is_cached(dispatcher, types)
-
-
 def _wanted(names=None) -> set[int]:
     """The plan's specializations that ``names`` need, with the ones they call: warm-up step
     names, or ``"demo"`` for what ``meshslide demo`` runs (the plan's ``needs``); None: all."""
@@ -358,7 +353,7 @@ def pending_jobs(steps=None) -> list[int]:
 def _missing(jobs: list[dict], i: int) -> bool:
     """Whether job ``i`` names a live kernel whose specialization the kernel cache lacks."""
     try:
-        return not _is_cached(_dispatcher(jobs[i]["kernel"]), _job_types(jobs[i]))
+        return not _jit.is_cached(_dispatcher(jobs[i]["kernel"]), _job_types(jobs[i]))
     except Exception:  # a kernel the plan names that is gone, or types that no longer unpickle
         return False
 
